@@ -1,0 +1,36 @@
+"""Error types and process exit codes, shared by the API and the CLI."""
+from __future__ import annotations
+
+#: Exit codes of the ``subopt`` command (documented in the README).
+EXIT_OK = 0
+EXIT_FAILED = 1          # a simulation that failed (integrator error), or an internal error
+EXIT_INPUT = 2           # bad scenario file or command line
+EXIT_INTERRUPTED = 130   # SIGINT / SIGTERM
+
+
+class SuboptError(Exception):
+    """Base class of the errors subopt reports as one line, without a traceback."""
+
+    exit_code = EXIT_FAILED
+
+
+class ScenarioError(SuboptError):
+    """A scenario or vessel file that cannot be used, located by file, line and key path."""
+
+    exit_code = EXIT_INPUT
+
+    def __init__(self, message: str, file: str | None = None, line: int | None = None,
+                 key: str | None = None):
+        self.message, self.file, self.line, self.key = message, file, line, key
+        super().__init__(self.__str__())
+
+    def __str__(self) -> str:
+        where = ""
+        if self.file:
+            where = self.file + (f":{self.line}" if self.line else "") + ": "
+        key = f"{self.key}: " if self.key else ""
+        return f"{where}{key}{self.message}"
+
+
+class SimulationError(SuboptError):
+    """The integrator could not continue (reported with the time it stopped at)."""

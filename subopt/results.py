@@ -1,0 +1,171 @@
+"""Result files: trajectory.csv and summary.json, written atomically.
+
+Every file is written to a temporary name in its own folder and renamed into place, so a
+reader never sees half a file. A whole results folder is built in a temporary sibling folder
+and swapped in at the end, so an existing folder is never left mixing two runs.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import platform
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from . import __version__
+from .physics import tanks as tk
+
+#: Per-tank columns of trajectory.csv (a published format: keep these names and this order).
+TANK_COLUMNS = ("blow", "vent", "bottle_pressure_pa", "bottle_air_kg", "tank_pressure_pa",
+                "tank_air_kg", "water_expelled_kg", "vented_air_kg", "blowthrough_air_kg")
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write a file through a temporary file in the same folder and an atomic rename."""
+    path = Path(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def results_dir(final: Path) -> Iterator[Path]:
+    """Yield a fresh temporary folder beside ``final``; on success swap it in for ``final``.
+
+    On any exception (an interruption included) the temporary folder is removed and ``final``
+    is left as it was.
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".new", dir=final.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if final.exists():
+        old = final.parent / f".{final.name}.{os.getpid()}.old"
+        os.replace(final, old)
+    os.replace(tmp, final)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def trajectory_columns(result) -> list[tuple[str, np.ndarray]]:
+    """The columns of trajectory.csv: t_s, then per tank the published tank columns."""
+    cols = [("t_s", result.t)]
+    cols += [(name, result[name]) for name in extra_columns(result)]
+    for t in result.scenario.tanks:
+        cols += [(f"{t.name}.{c}", result[f"{t.name}.{c}"]) for c in TANK_COLUMNS]
+    return cols
+
+
+def extra_columns(result) -> list[str]:
+    """Vessel columns ahead of the tank columns (the free-hull model adds its own)."""
+    return list(getattr(result.model, "vessel_columns", ()))
+
+
+def trajectory_csv(result) -> str:
+    cols = trajectory_columns(result)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([c for c, _ in cols])
+    data = np.column_stack([v for _, v in cols])
+    for row in data:
+        w.writerow([f"{v:.10g}" for v in row])
+    return buf.getvalue()
+
+
+def software_versions() -> dict[str, str]:
+    import casadi
+    import matplotlib
+    import yaml
+    return {"subopt": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
+            "matplotlib": matplotlib.__version__, "pyyaml": yaml.__version__,
+            "python": platform.python_version()}
+
+
+def jsonable(obj):
+    """Plain JSON data: numpy values converted, non-finite floats as null."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    return obj
+
+
+def scenario_hash(resolved: dict) -> str:
+    text = json.dumps(jsonable(resolved), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def tank_summary(result) -> dict:
+    """Final values per tank, with the air-mass balance that checks the integration."""
+    out = {}
+    for t in result.scenario.tanks:
+        c = lambda k: float(result[f"{t.name}.{k}"][-1])  # noqa: E731
+        m0 = t.bottle_initial_mass + float(result[f"{t.name}.tank_air_kg"][0])
+        total = c("bottle_air_kg") + c("tank_air_kg") + c("vented_air_kg") + c("blowthrough_air_kg")
+        out[t.name] = {
+            "bottle_pressure_bar": c("bottle_pressure_pa") / 1e5,
+            "bottle_air_kg": c("bottle_air_kg"),
+            "tank_pressure_bar": c("tank_pressure_pa") / 1e5,
+            "tank_air_kg": c("tank_air_kg"),
+            "water_expelled_kg": c("water_expelled_kg"),
+            "water_expelled_fraction": c("water_expelled_kg") / (
+                result.scenario.environment.sea_density * t.max_water_expelled_volume),
+            "vented_air_kg": c("vented_air_kg"),
+            "blowthrough_air_kg": c("blowthrough_air_kg"),
+            "air_used_kg": t.bottle_initial_mass - c("bottle_air_kg"),
+            "air_mass_balance_error_kg": total - m0,
+        }
+    return out
+
+
+def summary(result, extra: dict | None = None) -> dict:
+    resolved = result.scenario.to_dict()
+    out = {
+        "scenario": result.scenario.name,
+        "source": result.scenario.source,
+        "command": "simulate",
+        "status": result.status,
+        "message": result.message,
+        "duration_s": float(result.t[-1]),
+        "tanks": tank_summary(result),
+        "integrator": result.stats,
+        "versions": software_versions(),
+        "scenario_sha256": scenario_hash(resolved),
+        "resolved_scenario": resolved,
+    }
+    if extra:
+        out.update(extra)
+    return jsonable(out)
+
+
+def write_json(path: Path, data: dict) -> None:
+    write_atomic(path, json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")

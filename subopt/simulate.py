@@ -1,0 +1,181 @@
+"""Forward simulation of a scenario with a stiff integrator (CVODES, BDF).
+
+The flood ports make the tank pressure relax in milliseconds (Jacobian eigenvalues of
+-1e3..-1e4 1/s at the start of a blow, ~-4 1/s later): explicit Runge-Kutta on coarse steps
+diverges, so the integrator is CVODES's variable-order BDF with Newton iterations on the exact
+(CasADi) Jacobian.
+
+Time is cut into segments at every output sample and every schedule breakpoint. On a segment
+[a, b] the controls and inputs vary linearly from their value just after a to their value just
+before b, which reproduces both ``linear`` and ``hold`` tables exactly. One integrator serves
+every segment: it integrates over normalised time s in [0, 1] with the segment's length as a
+parameter, on the state scaled to order one.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .errors import SimulationError
+from .model import Model, build_model
+from .scenario.settings import Scenario
+
+
+@dataclass
+class SimulationResult:
+    """A simulated run: samples of states, controls, inputs and outputs against time."""
+
+    scenario: Scenario
+    model: Model
+    t: np.ndarray
+    x: np.ndarray
+    """States, one row per sample (SI units, unscaled)."""
+    u: np.ndarray
+    """Valve apertures, one row per sample."""
+    w: np.ndarray
+    """Exogenous inputs, one row per sample."""
+    y: dict[str, np.ndarray]
+    """Outputs by name (the model's algebraic quantities)."""
+    status: str = "completed"
+    """``completed`` (ran to the end), ``stopped`` (a stop event), or ``failed``."""
+    message: str = ""
+    stats: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Any column by name: a state, a control, an input or an output."""
+        m = self.model
+        if name in m.state_names:
+            return self.x[:, m.state_names.index(name)]
+        if name in m.control_names:
+            return self.u[:, m.control_names.index(name)]
+        if name in m.input_names:
+            return self.w[:, m.input_names.index(name)]
+        if name in self.y:
+            return self.y[name]
+        raise KeyError(name)
+
+
+def time_grid(duration: float, step: float, breakpoints) -> np.ndarray:
+    n = int(np.floor(duration / step + 1e-9))
+    ts = set(np.round(np.arange(n + 1) * step, 9)) | {round(duration, 9)}
+    ts |= {round(b, 9) for b in breakpoints if 0 < b < duration}
+    return np.array(sorted(ts))
+
+
+def make_segment_integrator(model: Model, rtol: float, atol: float) -> ca.Function:
+    """CVODES over normalised time s in [0, 1]; p = [u_a, u_b, w_a, w_b, length]."""
+    nu, nw = model.u.numel(), model.w.numel()
+    xs = ca.SX.sym("xs", model.x.numel())
+    ua, ub = ca.SX.sym("ua", nu), ca.SX.sym("ub", nu)
+    wa, wb = ca.SX.sym("wa", nw), ca.SX.sym("wb", nw)
+    length, s = ca.SX.sym("length"), ca.SX.sym("s")
+    scale = ca.DM(model.x_scale)
+    f = ca.Function("f", [model.x, model.u, model.w], [model.ode])
+    rhs = length * f(xs * scale, ua + s * (ub - ua), wa + s * (wb - wa)) / scale
+    dae = {"x": xs, "p": ca.vertcat(ua, ub, wa, wb, length), "t": s, "ode": rhs}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "linear_solver": "csparse"}
+    return ca.integrator("segment", "cvodes", dae, 0.0, 1.0, opts)
+
+
+def simulate(scenario: Scenario, model: Model | None = None, controls=None) -> SimulationResult:
+    """Simulate the scenario forward in time.
+
+    ``controls`` optionally replaces the scenario's valve schedules: a callable
+    (t, side) -> aperture vector (the optimiser's re-simulation uses it).
+    """
+    model = model or build_model(scenario)
+    set_ = scenario.simulation
+    schedules = [(scenario.valves[t.name].blow, scenario.valves[t.name].vent) for t in scenario.tanks]
+    if controls is None:
+        def controls(t: float, side: str = "right") -> np.ndarray:
+            return np.array([s(t, side) for pair in schedules for s in pair])
+        breaks = [b for pair in schedules for s in pair for b in s.breakpoints]
+    else:
+        breaks = list(getattr(controls, "breakpoints", ()))
+    breaks += [b for s in model.inputs for b in s.breakpoints]
+
+    def inputs(t: float, side: str = "right") -> np.ndarray:
+        return np.array([s(t, side) for s in model.inputs])
+
+    grid = time_grid(set_.duration, set_.output_step, breaks)
+    integ = make_segment_integrator(model, set_.relative_tolerance, set_.absolute_tolerance)
+    scale = model.x_scale
+    events = [(name, ca.Function(name, [model.x, model.w], [g])) for name, g in model.events.items()]
+
+    xs = model.x0 / scale
+    T, X, U, W = [grid[0]], [xs * scale], [controls(grid[0])], [inputs(grid[0])]
+    status, message = "completed", ""
+    t0 = time.perf_counter()
+    n_steps = 0
+    for a, b in zip(grid[:-1], grid[1:]):
+        ua, ub = controls(a, "right"), controls(b, "left")
+        wa, wb = inputs(a, "right"), inputs(b, "left")
+        try:
+            xb = _step(integ, xs, ua, ub, wa, wb, b - a)
+        except RuntimeError as exc:
+            status, message = "failed", f"integrator failed between t = {a:.3f} s and {b:.3f} s: " \
+                                        f"{str(exc).splitlines()[-1][:200]}"
+            break
+        n_steps += 1
+        hit = None
+        for name, g in events:
+            if float(g(xb * scale, wb)) <= 0.0 < float(g(xs * scale, wa)):
+                hit = name
+        if hit is not None:
+            g = dict(events)[hit]
+            theta, xb = _locate(integ, g, xs, ua, ub, wa, wb, b - a, scale)
+            b = a + theta * (b - a)
+            ub, wb = ua + theta * (ub - ua), wa + theta * (wb - wa)
+            status, message = "stopped", f"stop event '{hit}' at t = {b:.3f} s"
+        xs = xb
+        T.append(b), X.append(xs * scale), U.append(ub), W.append(wb)
+        if hit is not None:
+            break
+    wall = time.perf_counter() - t0
+
+    t_arr, x_arr, u_arr, w_arr = map(np.array, (T, X, U, W))
+    yf = model.output_function().map(len(t_arr))
+    y_all = np.array(yf(x_arr.T, u_arr.T, w_arr.T)).reshape(len(model.outputs), len(t_arr))
+    y = {name: y_all[i] for i, name in enumerate(model.outputs)}
+    stats = {"integrator": "cvodes (BDF)", "relative_tolerance": set_.relative_tolerance,
+             "absolute_tolerance": set_.absolute_tolerance, "segments": n_steps,
+             "wall_time_s": wall}
+    return SimulationResult(scenario, model, t_arr, x_arr, u_arr, w_arr, y, status, message, stats)
+
+
+def _step(integ, xs, ua, ub, wa, wb, length):
+    p = np.concatenate([ua, ub, wa, wb, [length]])
+    out = np.array(integ(x0=xs, p=p)["xf"]).ravel()
+    if not np.all(np.isfinite(out)):
+        raise RuntimeError("the state became NaN or infinite")
+    return out
+
+
+def _locate(integ, g, xs, ua, ub, wa, wb, length, scale, iters: int = 30):
+    """Fraction theta of the segment where the event function g crosses 0 (Illinois method)."""
+    def value(theta):
+        ut, wt = ua + theta * (ub - ua), wa + theta * (wb - wa)
+        x = _step(integ, xs, ua, ut, wa, wt, theta * length)
+        return float(g(x * scale, wt)), x
+    lo, glo = 0.0, float(g(xs * scale, wa))
+    hi, (ghi, xhi) = 1.0, value(1.0)
+    side = 0
+    for _ in range(iters):
+        theta = (lo * ghi - hi * glo) / (ghi - glo)
+        gt, xt = value(theta)
+        if abs(gt) < 1e-9 or (hi - lo) * length < 1e-6:
+            return theta, xt
+        if gt > 0:
+            lo, glo = theta, gt
+            if side == -1:
+                ghi *= 0.5
+            side = -1
+        else:
+            hi, ghi, xhi = theta, gt, xt
+            if side == 1:
+                glo *= 0.5
+            side = 1
+    return hi, xhi

@@ -1,0 +1,35 @@
+"""The one place where units of the edges (YAML, CLI, plots) meet SI units inside.
+
+Inside subopt everything is SI: m, kg, s, Pa, K, rad, rad/s, rev/s. Scenario keys carry their
+unit in the name (``_bar``, ``_deg``, ``_rpm``, ...) and are converted here when loaded.
+"""
+from __future__ import annotations
+
+import math
+
+PA_PER_BAR = 1.0e5
+RAD_PER_DEG = math.pi / 180.0
+
+
+def bar_to_pa(x: float) -> float:
+    return x * PA_PER_BAR
+
+
+def pa_to_bar(x):
+    return x / PA_PER_BAR
+
+
+def deg_to_rad(x: float) -> float:
+    return x * RAD_PER_DEG
+
+
+def rad_to_deg(x):
+    return x / RAD_PER_DEG
+
+
+def rpm_to_rev_per_s(x: float) -> float:
+    return x / 60.0
+
+
+def rev_per_s_to_rpm(x):
+    return x * 60.0

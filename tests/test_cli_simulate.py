@@ -1,0 +1,45 @@
+"""`subopt simulate` end to end: the files, their columns, atomic replacement of a folder."""
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from subopt.results import TANK_COLUMNS, results_dir
+
+from .conftest import SCENARIOS
+
+
+def test_simulate_blow_test_writes_the_published_files(tmp_path):
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "stale.txt").write_text("from an earlier run")
+    r = subprocess.run([sys.executable, "-m", "subopt", "simulate", str(SCENARIOS / "blow_test.yaml"),
+                        "-o", str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "tank_MBT2.png", "trajectory.csv"]
+    rows = list(csv.reader((out / "trajectory.csv").open()))
+    assert rows[0] == ["t_s"] + [f"MBT2.{c}" for c in TANK_COLUMNS]
+    data = np.array(rows[1:], dtype=float)
+    assert data[0, 0] == 0.0 and data[-1, 0] == pytest.approx(30.0) and len(data) == 301
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scenario"] == "blow_test" and s["status"] == "completed"
+    assert abs(s["tanks"]["MBT2"]["air_mass_balance_error_kg"]) < 1e-3
+    assert s["tanks"]["MBT2"]["water_expelled_kg"] == pytest.approx(data[-1, 7])
+    assert {"subopt", "casadi", "numpy"} <= set(s["versions"]) and len(s["scenario_sha256"]) == 64
+    assert s["resolved_scenario"]["tanks"][0]["bottle_pressure"] == 250e5
+    assert not list(tmp_path.glob(".*"))  # no temporary folder left behind
+
+
+def test_an_interrupted_write_leaves_the_old_folder_alone(tmp_path):
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    with pytest.raises(KeyboardInterrupt):
+        with results_dir(out) as tmp:
+            (tmp / "new.txt").write_text("half")
+            raise KeyboardInterrupt
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert not list(tmp_path.glob(".*"))

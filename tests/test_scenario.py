@@ -1,0 +1,138 @@
+"""Scenario files: typed loading, unit conversion, and one-line errors with file:line: key."""
+import re
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from subopt.errors import ScenarioError
+from subopt.scenario import load_scenario
+
+from .conftest import SCENARIOS
+
+BASE = (SCENARIOS / "blow_test.yaml").read_text()
+
+
+def write(tmp_path, text, name="s.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def error_of(path) -> ScenarioError:
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    return info.value
+
+
+def test_blow_test_loads_in_si_units():
+    sc = load_scenario(SCENARIOS / "blow_test.yaml")
+    t = sc.tanks[0]
+    assert sc.name == "blow_test" and t.name == "MBT2"
+    assert t.bottle_pressure == 250e5 and t.blow_throat_area == 1.5e-3
+    assert sc.environment.atmospheric_pressure == pytest.approx(101325.0)
+    assert sc.motion.depth(0.0) == 100.0 and sc.valves["MBT2"].blow(5.0) == 0.5
+    assert t.port_position == (22.0, -2.0, 2.5) and t.vent_outlet_position == (22.0, -2.0, -2.5)
+
+
+def test_the_example_error_of_the_issue(tmp_path):
+    text = BASE.replace("pressure_bar: 250.0", "pressure_bar: high")
+    line = next(i for i, l in enumerate(text.splitlines(), 1) if "pressure_bar: high" in l)
+    e = error_of(write(tmp_path, text, "blow_test.yaml"))
+    assert str(e).endswith(f"blow_test.yaml:{line}: tanks[0].bottle.pressure_bar: "
+                           "expected a positive number, got 'high'")
+
+
+@pytest.mark.parametrize("old,new,key,message", [
+    ("volume_m3: 55.0", "volum_m3: 55.0", "tanks[0].volum_m3", "did you mean 'volume_m3'"),
+    ("height_m: 5.0", "height_m: -5.0", "tanks[0].height_m", "expected a positive number"),
+    ("area_m2: 0.8 ", "area_m2: .nan ", "tanks[0].flood_port.area_m2", "expected a finite"),
+    ("centroid_m: [22.0, -2.0, 0.0]", "centroid_m: [22.0, -2.0]", "tanks[0].centroid_m",
+     "expected a list of 3 numbers"),
+    ("initial_air_volume_m3: 0.55", "initial_air_volume_m3: 60.0", "tanks[0].initial_air_volume_m3",
+     "less than the tank volume"),
+    ("pressure_bar: 250.0", "pressure_bar: 5.0", "tanks[0].bottle.pressure_bar", "it cannot blow"),
+    ("MBT2: {blow: 0.5", "MBT3: {blow: 0.5", "valves.MBT3", "no tank named 'MBT3'"),
+    ("MBT2: {blow: 0.5", "MBT2: {blow: 1.5", "valves.MBT2.blow", "in [0.0, 1.0]"),
+    ("discharges_to: sea", "discharges_to: see", "tanks[0].vent.discharges_to", "did you mean 'sea'"),
+    ("type: captive", "type: floating", "motion.type", "expected one of 'captive'"),
+    ("duration_s: 30.0", "duration_s: 0", "simulation.duration_s", "positive number"),
+    ("depth_m: 100.0", "depth_m: {t_s: [0, 10], value: [100]}", "motion.depth_m.value",
+     "expected 2 values"),
+    ("depth_m: 100.0", "depth_m: {t_s: [10, 0], value: [100, 50]}", "motion.depth_m.t_s",
+     "strictly increasing"),
+    ("  - name: MBT2\n", "  - name: MBT2\n    name: again\n", "tanks[0].name", "duplicate key"),
+])
+def test_errors_name_the_line_and_the_key(tmp_path, old, new, key, message):
+    assert old in BASE, old
+    text = BASE.replace(old, new, 1)
+    e = error_of(write(tmp_path, text))
+    assert e.key == key and message in e.message, str(e)
+    assert e.line is not None and e.file.endswith("s.yaml")
+    assert "\n" not in str(e)
+
+
+def test_missing_required_key(tmp_path):
+    text = re.sub(r"\n    blow_valve:\n.*\n", "\n", BASE)
+    e = error_of(write(tmp_path, text))
+    assert e.key == "tanks[0]" and "missing required key 'blow_valve'" in e.message
+
+
+def test_duplicate_tank_names(tmp_path):
+    tank = BASE[BASE.index("  - name: MBT2"):BASE.index("\nmotion:")]
+    text = BASE.replace(tank, tank + "\n" + tank)
+    e = error_of(write(tmp_path, text))
+    assert e.key == "tanks[1].name" and "duplicate tank name 'MBT2'" in e.message
+
+
+@pytest.mark.parametrize("content,message", [
+    ("", "is empty"),
+    ("- a\n- b\n", "expected a mapping of keys at the top, got a list"),
+    ("name: [unclosed\n", "not valid YAML"),
+    (b"\x00\x01\x02binary", "binary file"),
+    (b"\xff\xfe name", "not UTF-8"),
+])
+def test_files_that_are_not_scenarios(tmp_path, content, message):
+    p = tmp_path / "bad.yaml"
+    p.write_bytes(content if isinstance(content, bytes) else content.encode())
+    assert message in str(error_of(p))
+
+
+def test_missing_file_and_directory(tmp_path):
+    assert "no such file" in str(error_of(tmp_path / "nope.yaml"))
+    assert "is a directory" in str(error_of(tmp_path))
+
+
+def test_numbers_written_without_a_dot_are_numbers(tmp_path):
+    sc = load_scenario(write(tmp_path, BASE.replace("throat_area_m2: 1.5e-3", "throat_area_m2: 15e-4")))
+    assert sc.tanks[0].blow_throat_area == pytest.approx(1.5e-3)
+
+
+def test_time_tables(tmp_path):
+    text = BASE.replace("MBT2: {blow: 0.5, vent: 0.0}",
+                        "MBT2:\n    blow: {t_s: [0, 10, 20], value: [0.0, 1.0, 0.5], interpolation: hold}\n"
+                        "    vent: {t_s: [0, 10], value: [0.0, 1.0]}")
+    sc = load_scenario(write(tmp_path, text))
+    b, v = sc.valves["MBT2"].blow, sc.valves["MBT2"].vent
+    assert (b(5.0), b(10.0), b(10.0, "left"), b(25.0)) == (0.0, 1.0, 0.0, 0.5)
+    assert v(5.0) == pytest.approx(0.5) and v(50.0) == 1.0
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "subopt", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_cli_check_ok_and_bad_file_exit_code(tmp_path):
+    ok = run_cli("check", SCENARIOS / "blow_test.yaml")
+    assert ok.returncode == 0 and "ok" in ok.stdout
+    bad = write(tmp_path, BASE.replace("pressure_bar: 250.0", "pressure_bar: high"))
+    r = run_cli("check", bad)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: ")
+    assert "Traceback" not in r.stderr
+    r = run_cli("simulate", tmp_path / "missing.yaml")
+    assert r.returncode == 2 and "no such file" in r.stderr and "Traceback" not in r.stderr
+    r = run_cli("simulate")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
