@@ -59,8 +59,10 @@ def _run(args) -> int:
     from .scenario import load_scenario
     sc = load_scenario(args.scenario)
     if args.command == "check":
+        hull = f", vessel {sc.vessel.name}" if sc.vessel is not None else ""
         print(f"{args.scenario}: ok: scenario '{sc.name}', {len(sc.tanks)} tank(s) "
-              f"({', '.join(t.name for t in sc.tanks)}), motion {type(sc.motion).__name__}")
+              f"({', '.join(t.name for t in sc.tanks)}), "
+              f"{'free' if sc.is_free else 'captive'} motion{hull}")
         return EXIT_OK
     if args.command == "simulate":
         return _simulate(sc, args)
@@ -77,10 +79,18 @@ def _simulate(sc, args) -> int:
         results.write_json(tmp / "summary.json", results.summary(res))
         if not args.no_plots:
             plots.write_tank_figures(res, tmp, args.format)
+            if sc.is_free:
+                plots.save(plots.motion_figure([(sc.name, res, "-")], sc.name, res.status),
+                           tmp / "motion", args.format)
     line = f"{sc.name}: {res.status} at t = {res.t[-1]:.2f} s"
-    for name, s in results.tank_summary(res).items():
-        line += f"; {name}: {s['water_expelled_kg'] / 1000:.2f} t water expelled, " \
-                f"{s['air_used_kg']:.1f} kg air used"
+    if sc.is_free:
+        m = results.motion_summary(res)
+        line += (f"; depth {m['final_depth_m']:.1f} m, max |roll| {m['max_abs_roll_deg']:.2f} deg, "
+                 f"max pitch {m['max_pitch_deg']:.1f} deg, air used {m['air_used_kg']:.0f} kg")
+    else:
+        for name, s in results.tank_summary(res).items():
+            line += f"; {name}: {s['water_expelled_kg'] / 1000:.2f} t water expelled, " \
+                    f"{s['air_used_kg']:.1f} kg air used"
     print(line)
     if res.message:
         print(res.message)

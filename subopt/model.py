@@ -10,12 +10,15 @@ Everything here is symbolic and SI; ``simulate.py`` integrates it, the OCP trans
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from . import units
 from .physics import tanks as tk
+from .physics import vessel
 from .scenario.settings import Scenario, Schedule
 
 #: Per-tank output columns (besides the states), with the TankFlows field each comes from.
@@ -58,6 +61,8 @@ class Model:
     """The first n_dynamic states are the dynamics; the rest are accounting states."""
     events: dict[str, ca.SX] = field(default_factory=dict)
     """Stop events: functions of (x, w), positive while the run goes on; it stops at 0."""
+    vessel_columns: tuple[str, ...] = ()
+    """Vessel columns of trajectory.csv (free motion), ahead of the tank columns."""
 
     def output_function(self) -> ca.Function:
         names = list(self.outputs)
@@ -120,6 +125,66 @@ def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> 
         inputs=[sc.motion.depth], outputs=outputs, n_dynamic=3 * n)
 
 
+#: Vessel columns of trajectory.csv, ahead of the tank columns (a published format).
+VESSEL_COLUMNS = ("x_m", "y_m", "depth_m", "roll_deg", "pitch_deg", "yaw_deg", "u_mps", "v_mps",
+                  "w_mps", "p_degps", "q_degps", "r_degps", "mass_kg", "stern_planes_deg",
+                  "bow_planes_deg", "rudder_deg", "propeller_rpm")
+
+
+def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
+    """The 6-DOF hull coupled with its tanks (Font et al. 2011, eq. 14)."""
+    sm = smoothing if smoothing is not None else sc.smoothing
+    v = sc.vessel
+    v = dataclasses.replace(v, tanks=sc.tanks)
+    n = len(sc.tanks)
+    x = ca.SX.sym("x", 12 + 3 * n + len(TANK_ACCOUNTS) * n)
+    u = ca.SX.sym("u", 2 * n)
+    w = ca.SX.sym("w", 4)
+    eta, nu, xt = x[0:6], x[6:12], x[12:12 + 3 * n]
+    ports, vents = vessel.port_and_vent_depths(v, eta)
+    ders, accounts, outputs, flows = add_tanks(sc, xt, u, ports, vents, sm)
+    water = [t.volume - fl.air_volume for t, fl in zip(sc.tanks, flows)]
+    eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment, eta, nu, w, water)
+
+    mo = sc.motion
+    eta0 = [0.0, 0.0, mo.depth, mo.roll, mo.pitch, mo.heading]
+    nu0 = [mo.speed, 0.0, 0.0, 0.0, 0.0, 0.0]
+    port0, _ = vessel.port_and_vent_depths(v, eta0)
+    x0, scale = [], []
+    for t, d in zip(sc.tanks, port0):
+        x0 += tk.initial_state(t, sc.environment, float(d))
+        scale += tk.state_scale(t, sc.environment, float(d))
+    acc_scale = []
+    for t, s in zip(sc.tanks, np.reshape(scale, (n, 3))):
+        acc_scale += [s[1], s[1], t.volume]
+    eta_scale = [10.0, 10.0, 10.0, 0.1, 0.1, 0.1]
+    nu_scale = [1.0, 0.1, 0.1, 0.01, 0.01, 0.01]
+
+    deg = units.rad_to_deg
+    outputs.update({
+        "x_m": eta[0], "y_m": eta[1], "depth_m": eta[2], "roll_deg": deg(eta[3]),
+        "pitch_deg": deg(eta[4]), "yaw_deg": deg(eta[5]), "u_mps": nu[0], "v_mps": nu[1],
+        "w_mps": nu[2], "p_degps": deg(nu[3]), "q_degps": deg(nu[4]), "r_degps": deg(nu[5]),
+        "mass_kg": m, "cg_x_m": r_g[0], "cg_y_m": r_g[1], "cg_z_m": r_g[2],
+        "stern_planes_deg": deg(w[0]), "bow_planes_deg": deg(w[1]), "rudder_deg": deg(w[2]),
+        "propeller_rpm": units.rev_per_s_to_rpm(w[3]),
+    })
+    events = {}
+    if sc.stop.depth is not None:
+        events["depth_reached"] = eta[2] - sc.stop.depth
+    states, acc_names, controls = tank_names(sc)
+    return Model(
+        x=x, u=u, w=w, ode=ca.vertcat(*eta_dot, nu_dot, *ders, *accounts),
+        x0=np.array(eta0 + nu0 + x0 + [0.0] * len(acc_names)),
+        x_scale=np.array(eta_scale + nu_scale + scale + acc_scale),
+        state_names=[f"eta.{s}" for s in vessel.ETA_NAMES] + [f"nu.{s}" for s in vessel.NU_NAMES]
+        + states + acc_names,
+        control_names=controls, input_names=list(vessel.ACTUATOR_NAMES),
+        inputs=sc.actuators.as_list(), outputs=outputs, n_dynamic=12 + 3 * n, events=events,
+        vessel_columns=VESSEL_COLUMNS)
+    return model
+
+
 def build_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
     """The model the scenario's motion calls for."""
-    return build_captive_model(sc, smoothing)
+    return build_free_model(sc, smoothing) if sc.is_free else build_captive_model(sc, smoothing)

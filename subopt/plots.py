@@ -58,3 +58,28 @@ def tank_figure(result, tank: str) -> Figure:
 def write_tank_figures(result, out_dir: Path, fmt: str = "png") -> list[Path]:
     return [save(tank_figure(result, t.name), Path(out_dir) / f"tank_{t.name}", fmt)
             for t in result.scenario.tanks]
+
+
+def motion_figure(runs, title: str, status: str = "completed") -> Figure:
+    """The paper's Figure 1: depth, pitch and roll against time.
+
+    ``runs`` is a list of (label, result, line style); e.g. the standard manoeuvre dashed and
+    the optimal one solid, as in the paper.
+    """
+    fig = Figure(figsize=(8, 8))
+    ax = fig.subplots(3, 1, sharex=True)
+    for label, res, style in runs:
+        ax[0].plot(res.t, res["depth_m"], style, label=label)
+        ax[1].plot(res.t, res["pitch_deg"], style, label=label)
+        ax[2].plot(res.t, res["roll_deg"], style, label=label)
+    ax[0].invert_yaxis()
+    ax[0].set_ylabel("depth [m]")
+    ax[1].set_ylabel("pitch [deg]")
+    ax[2].set_ylabel("roll [deg] (+ starboard down)")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    if len(runs) > 1:
+        ax[0].legend()
+    fig.suptitle(status_title(title, status))
+    return fig

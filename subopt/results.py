@@ -80,7 +80,7 @@ def trajectory_columns(result) -> list[tuple[str, np.ndarray]]:
 
 def extra_columns(result) -> list[str]:
     """Vessel columns ahead of the tank columns (the free-hull model adds its own)."""
-    return list(getattr(result.model, "vessel_columns", ()))
+    return list(result.model.vessel_columns)
 
 
 def trajectory_csv(result) -> str:
@@ -147,6 +147,24 @@ def tank_summary(result) -> dict:
     return out
 
 
+def motion_summary(result) -> dict:
+    """Manoeuvre metrics of a free run (the paper's Figure 1 quantities)."""
+    sc = result.scenario
+    air = sum(t.bottle_initial_mass - float(result[f"{t.name}.bottle_air_kg"][-1]) for t in sc.tanks)
+    reached = result.status == "stopped" and sc.stop.depth is not None
+    return {
+        "stop_depth_m": sc.stop.depth,
+        "time_to_stop_depth_s": float(result.t[-1]) if reached else None,
+        "final_depth_m": float(result["depth_m"][-1]),
+        "max_abs_roll_deg": float(np.max(np.abs(result["roll_deg"]))),
+        "max_pitch_deg": float(np.max(result["pitch_deg"])),
+        "min_pitch_deg": float(np.min(result["pitch_deg"])),
+        "final_speed_mps": float(result["u_mps"][-1]),
+        "air_used_kg": air,
+        "mass_lost_kg": float(result["mass_kg"][0] - result["mass_kg"][-1]),
+    }
+
+
 def summary(result, extra: dict | None = None) -> dict:
     resolved = result.scenario.to_dict()
     out = {
@@ -156,6 +174,7 @@ def summary(result, extra: dict | None = None) -> dict:
         "status": result.status,
         "message": result.message,
         "duration_s": float(result.t[-1]),
+        "motion": motion_summary(result) if result.scenario.is_free else None,
         "tanks": tank_summary(result),
         "integrator": result.stats,
         "versions": software_versions(),

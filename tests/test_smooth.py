@@ -8,7 +8,7 @@ import pytest
 from subopt.physics import smooth
 
 W = 0.5
-XS = [-10.0, -1.0, -W, -1e-3, -1e-12, 0.0, 1e-12, 1e-3, W, 1.0, 10.0]
+XS = [-1e4, -400.0, -10.0, -1.0, -W, -1e-3, -1e-12, 0.0, 1e-12, 1e-3, W, 1.0, 10.0]
 EXACT = {
     "pos": lambda x: max(x, 0.0),
     "gate": lambda x: 1.0 if x > 0 else 0.0,
@@ -45,9 +45,9 @@ def test_derivative_matches_finite_differences(name):
 def test_error_bounds_of_the_smooth_forms():
     for x in XS:
         p = float(smooth.pos(x, W))
-        assert 0 < p and 0 <= p - max(x, 0) <= W * math.log(2) + 1e-15
+        assert 0 <= p - max(x, 0) <= W * math.log(2) + 1e-15  # (underflows to 0 far below)
         s = float(smooth.step(x, W))
-        assert 0 < s < 1
+        assert 0 <= s <= 1
         assert float(smooth.smax(x, 0.3, W)) >= max(x, 0.3)
         assert float(smooth.smin(x, 0.3, W)) <= min(x, 0.3)
     # far from 0 the smooth forms converge to the exact ones, at the stated rates

@@ -17,6 +17,8 @@ held for minutes does not leak; the signed square root, the flow law itself, is 
 """
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 
 #: Guard, in the argument's own unit, below which the *exact* square roots are linearised.
@@ -34,7 +36,7 @@ def pos(x, width: float):
     """Smooth positive part max(x, 0): the softplus ``w log(1 + exp(x / w))``.
 
     Written in two branches so that exp never overflows (both are the same function).
-    Error: w ln 2 at x = 0, decaying as w exp(-|x|/w). Always > 0 when w > 0.
+    Error: w ln 2 at x = 0, decaying as w exp(-|x|/w) (to an exact 0 where exp underflows).
     The exponential tail matters: a limit that is passed for a long time (a bottle below the
     tank pressure, a tank below its minimum air volume) must not leak through it.
     """
@@ -119,10 +121,31 @@ def sqrt_pos(x, width: float):
     """Smooth sqrt(max(x, 0)): zero flow without a positive driving difference.
 
     Smooth form ``sqrt(pos(x, w))``: at x = 0 it is sqrt(w ln 2); for x << 0 it decays as
-    sqrt(w) exp(-|x| / (2w)); relative error exp(-x/w) / 2 for x >> w.
+    sqrt(w) exp(x / (2w)); relative error exp(-x/w) / 2 for x >> w.
+    For x < 0 it is written sqrt(w) e^(y/2) sqrt(log1p(z)/z), y = x/w, z = e^y, so that neither
+    the value nor its derivative becomes 0/0 where e^y underflows (a bottle far below the tank
+    pressure); log1p(z)/z takes its series below z = 1e-6.
     """
     x = _sym(x)
     if width == 0:
         g = EXACT_GUARD
         return ca.if_else(x > g, ca.sqrt(ca.fmax(x, g)), ca.fmax(x, 0) / ca.sqrt(g))
-    return ca.sqrt(pos(x, width))
+    y = ca.fmin(x, 0) / width
+    z = ca.exp(y)
+    zs = ca.if_else(z > 1e-6, z, 1.0)
+    h = ca.if_else(z > 1e-6, ca.log1p(zs) / zs, 1 - z / 2 + z * z / 3 - z * z * z / 4)
+    neg = math.sqrt(width) * ca.exp(0.5 * y) * ca.sqrt(h)
+    return ca.if_else(x >= 0, ca.sqrt(pos(x, width)), neg)
+
+
+def smooth_abs(x, width: float):
+    """Smooth |x| = sqrt(x^2 + w^2) - w: exact at 0, error at most w for large |x|."""
+    if width == 0:
+        return ca.fabs(x)
+    return ca.sqrt(x * x + width * width) - width
+
+
+def smooth_norm(a, b, width: float):
+    """Smooth sqrt(a^2 + b^2), kept above w: sqrt(a^2 + b^2 + w^2). Used as a denominator
+    (crossflow direction), so it must not reach zero."""
+    return ca.sqrt(a * a + b * b + width * width)

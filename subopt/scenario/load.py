@@ -5,15 +5,18 @@ the key names; conversions go through ``subopt.units``.
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from .. import units
+from ..physics import hydrodynamics, kinematics, propulsion
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge, initial_state
-from .settings import (INTERPOLATIONS, CaptiveMotion, Scenario, Schedule, SimulationSettings,
-                       ValveSchedule)
+from ..physics.vessel import VesselParams
+from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, FreeMotion, Scenario, Schedule,
+                       SimulationSettings, StopConditions, ValveSchedule)
 from .yamlio import Document, Section, load_document, suggest
 
-MOTIONS = ("captive",)
+MOTIONS = ("captive", "free")
 VENT_TARGETS = ("sea", "atmosphere")
 VENT_MODELS = ("isentropic", "polynomial", "table")
 SMOOTHING_MODES = ("smooth", "exact")
@@ -27,10 +30,10 @@ def load_scenario(path: str | Path) -> Scenario:
     description = top.string("description", "")
     environment = read_environment(top.section("environment", None))
 
-    tanks_source: Section = top
+    vessel, tanks_source = None, top
     if top.has("vessel"):
-        tanks_source = read_vessel_ref(top, Path(path).parent)
-    if top.has("tanks") or tanks_source is top:
+        vessel, tanks_source = read_vessel_ref(top, Path(path).parent, environment)
+    if top.has("tanks"):
         tanks_source = top
     tanks = tuple(tanks_source.each("tanks", read_tank))
     if not tanks:
@@ -42,32 +45,120 @@ def load_scenario(path: str | Path) -> Scenario:
                                          f"duplicate tank name {n!r}")
 
     motion = read_motion(top.section("motion"))
+    if isinstance(motion, FreeMotion) and vessel is None:
+        raise top.error("motion", "free motion needs a hull: give a 'vessel' (file or mapping)")
+    actuators = read_actuators(top.section("actuators", None))
+    stop = read_stop(top.section("stop", None), motion)
     valves = read_valves(top.section("valves", None), names)
     simulation = read_simulation(top.section("simulation", None))
     smoothing = read_smoothing(top.section("smoothing", None))
     top.finish()
 
+    if vessel is not None:
+        vessel = dataclasses.replace(vessel, tanks=tanks)
     scenario = Scenario(name=name, description=description, source=doc.file,
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
-                        simulation=simulation, smoothing=smoothing)
+                        simulation=simulation, smoothing=smoothing, vessel=vessel,
+                        actuators=actuators, stop=stop)
     check_physics(scenario, doc, tanks_source)
     return scenario
 
 
-def read_vessel_ref(top: Section, base: Path) -> Section:
-    """``vessel:`` is a path to a vessel file (relative to the scenario) or an inline mapping."""
+def read_vessel_ref(top: Section, base: Path, env: Environment) -> tuple[VesselParams, Section]:
+    """``vessel:`` is a path to a vessel file (relative to the scenario), a mapping
+    ``{file: PATH, scaled_coefficients: {...}, propeller_handedness: ...}`` that changes a few
+    values of that file, or an inline vessel mapping (with ``hull``)."""
     ref = top.raw("vessel")
+    changes: Section | None = None
+    if isinstance(ref, dict) and "file" in ref:
+        changes = top.section("vessel")
+        ref = changes.string("file")
     if isinstance(ref, str):
         vpath = Path(ref) if Path(ref).is_absolute() else base / ref
         vdoc = load_document(vpath, shown_as=str(vpath))
-        vessel = Section(vdoc, (), vdoc.data)
+        sec = Section(vdoc, (), vdoc.data)
     else:
-        vessel = top.sub(("vessel",), ref, "a vessel file name or a mapping")
-    vessel.string("name", "vessel")
-    vessel.string("description", "")
-    vessel.raw("tanks", None)
-    vessel.finish()
-    return vessel
+        sec = top.sub(("vessel",), ref, "a vessel file name or a mapping")
+    vessel = read_vessel(sec, env)
+    if changes is not None:
+        extra = changes.section("scaled_coefficients", None)
+        coeffs = dict(vessel.hydro.coefficients)
+        if extra is not None:
+            coeffs.update(read_coefficients(extra))
+        hand = changes.string("propeller_handedness", vessel.propeller.handedness,
+                              propulsion.HANDEDNESS)
+        changes.finish()
+        vessel = dataclasses.replace(
+            vessel, hydro=dataclasses.replace(vessel.hydro, coefficients=coeffs),
+            propeller=dataclasses.replace(vessel.propeller, handedness=hand))
+    return vessel, sec
+
+
+def read_coefficients(sec: Section, scale: float = 1.0) -> dict[str, float]:
+    out = {}
+    for key in sec.value:
+        if key not in hydrodynamics.ALLOWED:
+            raise sec.error(key, f"unknown coefficient{suggest(key, hydrodynamics.ALLOWED)}")
+        out[key] = scale * sec.number(key)
+    return out
+
+
+def read_vessel(sec: Section, env: Environment) -> VesselParams:
+    name = sec.string("name", "vessel")
+    description = sec.string("description", "")
+    hull = sec.section("hull")
+    length = hull.number("length_m", positive=True)
+    mass_kg = hull.number("mass_kg", positive=True)
+    cg = hull.vector("centre_of_gravity_m", 3)
+    cb = hull.vector("centre_of_buoyancy_m", 3, (0.0, 0.0, 0.0))
+    radii = hull.vector("radii_of_gyration_m", 3)
+    if any(k <= 0 for k in radii):
+        raise hull.error("radii_of_gyration_m", f"expected three positive numbers, got {list(radii)}")
+    displacement = hull.number("displacement_m3", mass_kg / env.sea_density, positive=True)
+    hull.finish()
+
+    hyd = sec.section("hydrodynamics")
+    scale = hyd.number("coefficient_scale", 1.0, positive=True)
+    coeffs = read_coefficients(hyd.section("coefficients"), scale)
+    scaled = hyd.section("scaled_coefficients", None)
+    if scaled is not None:
+        coeffs.update(read_coefficients(scaled))
+    resistance = scale * hyd.number("resistance_coefficient", nonnegative=True)
+    cf = hyd.section("crossflow", None)
+    crossflow = hydrodynamics.CrossflowParams()
+    if cf is not None:
+        d = crossflow
+        crossflow = hydrodynamics.CrossflowParams(
+            drag_coefficient_y=cf.number("drag_coefficient_y", d.drag_coefficient_y, nonnegative=True),
+            drag_coefficient_z=cf.number("drag_coefficient_z", d.drag_coefficient_z, nonnegative=True),
+            height=cf.number("height_m", d.height, positive=True),
+            breadth=cf.number("breadth_m", d.breadth, positive=True),
+            x_aft=cf.number("x_aft_m", -0.5 * length),
+            x_fwd=cf.number("x_fwd_m", 0.5 * length),
+            strips=int(cf.number("strips", d.strips, lo=1, hi=200)))
+        cf.finish()
+        if crossflow.x_fwd <= crossflow.x_aft:
+            raise cf.error("x_fwd_m", "expected x_fwd_m > x_aft_m")
+    hyd.finish()
+
+    pr = sec.section("propeller")
+    prop = propulsion.PropellerParams(
+        diameter=pr.number("diameter_m", positive=True),
+        kt=pr.numbers("kt"), kq=pr.numbers("kq"),
+        thrust_deduction=pr.number("thrust_deduction", 0.1, lo=0.0, hi=0.5),
+        wake_fraction=pr.number("wake_fraction", 0.0, lo=0.0, hi=0.5),
+        handedness=pr.string("handedness", "left", propulsion.HANDEDNESS))
+    if len(prop.kt) > 3 or len(prop.kq) > 3:
+        raise pr.error("kt" if len(prop.kt) > 3 else "kq", "expected at most 3 coefficients (a_0 + a_1 J + a_2 J^2)")
+    pr.finish()
+    tanks = tuple(sec.each("tanks", read_tank, []))
+    sec.finish()
+    return VesselParams(
+        name=name, description=description, mass=mass_kg, centre_of_gravity=cg,
+        centre_of_buoyancy=cb, radii_of_gyration=radii, displacement=displacement,
+        hydro=hydrodynamics.HydroParams(length=length, coefficients=coeffs,
+                                        resistance=resistance, crossflow=crossflow),
+        propeller=prop, tanks=tanks)
 
 
 def read_environment(sec: Section | None) -> Environment:
@@ -171,11 +262,53 @@ def read_schedule(parent: Section, key: str, default: float | None, *, lo: float
     return Schedule(ts, vs, interp)
 
 
-def read_motion(sec: Section) -> CaptiveMotion:
-    sec.string("type", "captive", MOTIONS)
-    depth = read_schedule(sec, "depth_m", None, nonnegative=True)
+def read_motion(sec: Section) -> CaptiveMotion | FreeMotion:
+    kind = sec.string("type", "captive", MOTIONS)
+    if kind == "captive":
+        depth = read_schedule(sec, "depth_m", None, nonnegative=True)
+        sec.finish()
+        return CaptiveMotion(depth=depth)
+    init = sec.section("initial")
+    rad = units.deg_to_rad
+    motion = FreeMotion(
+        depth=init.number("depth_m", nonnegative=True),
+        speed=init.number("speed_mps", 0.0, lo=-5.0, hi=20.0),
+        roll=rad(init.number("roll_deg", 0.0, lo=-45.0, hi=45.0)),
+        pitch=rad(init.number("pitch_deg", 0.0, lo=-45.0, hi=45.0)),
+        heading=rad(init.number("heading_deg", 0.0, lo=-360.0, hi=360.0)))
+    init.finish()
     sec.finish()
-    return CaptiveMotion(depth=depth)
+    return motion
+
+
+def read_actuators(sec: Section | None) -> Actuators:
+    """Planes and rudder in degrees (limited to +-35), shaft speed in rpm (>= 0)."""
+    if sec is None:
+        return Actuators()
+    def angle(key: str) -> Schedule:
+        s = read_schedule(sec, key, 0.0, lo=-35.0, hi=35.0)
+        return Schedule(s.times, tuple(units.deg_to_rad(v) for v in s.values), s.interpolation)
+    out = Actuators(stern_planes=angle("stern_planes_deg"), bow_planes=angle("bow_planes_deg"),
+                    rudder=angle("rudder_deg"))
+    rpm = read_schedule(sec, "propeller_rpm", 0.0, lo=0.0, hi=600.0)
+    out = dataclasses.replace(out, shaft_speed=Schedule(
+        rpm.times, tuple(units.rpm_to_rev_per_s(v) for v in rpm.values), rpm.interpolation))
+    sec.finish()
+    return out
+
+
+def read_stop(sec: Section | None, motion) -> StopConditions:
+    if sec is None:
+        return StopConditions()
+    depth = sec.number("depth_m", None, nonnegative=True)
+    sec.finish()
+    if depth is not None:
+        if not isinstance(motion, FreeMotion):
+            raise sec.error("depth_m", "a stop depth needs free motion (motion.type: free)")
+        if depth >= motion.depth:
+            raise sec.error("depth_m", f"expected a depth above the start ({motion.depth:g} m) "
+                                       f"for a rise, got {depth:g}")
+    return StopConditions(depth=depth)
 
 
 def read_valves(sec: Section | None, names: list[str]) -> dict[str, ValveSchedule]:
@@ -227,12 +360,24 @@ def read_smoothing(sec: Section | None) -> Smoothing:
 
 def check_physics(s: Scenario, doc: Document, tanks_source: Section) -> None:
     """Values that are each valid but together physically impossible."""
-    depth0 = s.motion.depth(0.0)
+    if s.is_free:
+        depth0, phi, theta = s.motion.depth, s.motion.roll, s.motion.pitch
+    else:
+        depth0, phi, theta = s.motion.depth(0.0), 0.0, 0.0
     for i, t in enumerate(s.tanks):
-        port_depth = depth0 + t.port_position[2]
+        port_depth = float(kinematics.point_depth(depth0, phi, theta, t.port_position))
         _, _, p_b0 = initial_state(t, s.environment, port_depth)
+        where = tanks_source.path + ("tanks", i)
+        if port_depth - t.height < 0:
+            raise tanks_source.doc.error(where + ("centroid_m",),
+                                         f"the tank is above the sea surface at {depth0:g} m")
         if t.bottle_pressure <= p_b0:
             raise tanks_source.doc.error(
-                tanks_source.path + ("tanks", i, "bottle", "pressure_bar"),
+                where + ("bottle", "pressure_bar"),
                 f"the bottle ({units.pa_to_bar(t.bottle_pressure):g} bar) is below the tank "
                 f"pressure at {depth0:g} m ({units.pa_to_bar(p_b0):.2f} bar): it cannot blow")
+    if s.vessel is not None:
+        water = sum(s.environment.sea_density * (t.volume - t.initial_air_volume) for t in s.tanks)
+        if water >= s.vessel.mass:
+            raise tanks_source.error("tanks", f"the tanks' water ({water:.0f} kg) outweighs the "
+                                              f"boat ({s.vessel.mass:.0f} kg)")

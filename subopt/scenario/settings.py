@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from ..physics.tanks import Environment, Smoothing, TankParams
+from ..physics.vessel import VesselParams
 
 INTERPOLATIONS = ("linear", "hold")
 
@@ -73,6 +74,43 @@ class CaptiveMotion:
 
 
 @dataclass(frozen=True)
+class FreeMotion:
+    """The hull free in six degrees of freedom, from an initial state."""
+
+    depth: float
+    """Initial depth of the body origin [m]."""
+    speed: float
+    """Initial surge speed u [m/s] (v = w = p = q = r = 0)."""
+    roll: float = 0.0
+    """Initial roll phi [rad]."""
+    pitch: float = 0.0
+    """Initial pitch theta [rad]."""
+    heading: float = 0.0
+    """Initial heading psi [rad]."""
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """Schedules of the control surfaces [rad] and of the shaft speed [rev/s]."""
+
+    stern_planes: Schedule = field(default_factory=lambda: Schedule.constant(0.0))
+    bow_planes: Schedule = field(default_factory=lambda: Schedule.constant(0.0))
+    rudder: Schedule = field(default_factory=lambda: Schedule.constant(0.0))
+    shaft_speed: Schedule = field(default_factory=lambda: Schedule.constant(0.0))
+
+    def as_list(self) -> list[Schedule]:
+        return [self.stern_planes, self.bow_planes, self.rudder, self.shaft_speed]
+
+
+@dataclass(frozen=True)
+class StopConditions:
+    """Events that end a simulation before its duration."""
+
+    depth: float | None = None
+    """Stop when the body origin rises to this depth [m] (for a rise)."""
+
+
+@dataclass(frozen=True)
 class SimulationSettings:
     """How the forward simulation runs and samples."""
 
@@ -97,11 +135,19 @@ class Scenario:
     """The file it was loaded from, as the user named it."""
     environment: Environment
     tanks: tuple[TankParams, ...]
-    motion: CaptiveMotion
+    motion: CaptiveMotion | FreeMotion
     valves: dict[str, ValveSchedule]
     """Valve schedule of every tank, by tank name (tanks not named in the file stay shut)."""
     simulation: SimulationSettings
     smoothing: Smoothing
+    vessel: VesselParams | None = None
+    """The hull (required for free motion); its tanks are ``tanks``."""
+    actuators: Actuators = field(default_factory=Actuators)
+    stop: StopConditions = field(default_factory=StopConditions)
+
+    @property
+    def is_free(self) -> bool:
+        return isinstance(self.motion, FreeMotion)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain data (SI units, defaults filled in, vessel inlined):

@@ -1,0 +1,32 @@
+# The standard emergency rise of Font, Murillo & Garcia (2011), section 4, scenario 1
+# (restated in shared/spec/tank-model.md, last section), on the default generic boat.
+name: emergency_rise
+description: >-
+  Standard emergency rise from 100 m at 2 m/s: stern planes -20 deg, bow planes +20 deg,
+  150 rpm, tanks 2-5 blown at half aperture from t = 0, vents shut, until 10 m depth.
+
+vessel: vessels/generic_70m.yaml
+
+motion:
+  type: free
+  initial:
+    depth_m: 100.0          # paper section 4
+    speed_mps: 2.0          # paper section 4
+actuators:
+  stern_planes_deg: -20.0   # paper section 4
+  bow_planes_deg: 20.0      # paper section 4
+  rudder_deg: 0.0
+  propeller_rpm: 150.0      # paper section 4
+
+valves:                     # paper scenario 1: tanks 2-5 at s = 0.5 from t = 0, vents shut
+  MBT2: {blow: 0.5}
+  MBT3: {blow: 0.5}
+  MBT4: {blow: 0.5}
+  MBT5: {blow: 0.5}
+
+stop:
+  depth_m: 10.0             # paper: simulated until the vessel reaches 10 m depth
+
+simulation:
+  duration_s: 300.0         # a cap; the stop depth ends the run
+  output_step_s: 0.1

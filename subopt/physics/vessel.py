@@ -1,0 +1,83 @@
+"""The submarine: hull, propeller and tanks assembled into A(x) nu_dot = f(t, x, u).
+
+Reference: Font et al. (2011), eq. (14): the tank equations (7), (9), (11) coupled with the
+six kinematic equations and the six Gertler-Hagen / Feldman equations of motion, whose mass,
+centre of gravity and inertia follow the water in the tanks (``mass.py``).
+
+State order: eta = (x_n, y_n, z_n, phi, theta, psi) (NED position of the body origin, z_n =
+depth, and Euler angles), nu = (u, v, w, p, q, r) (body velocities), then (m_F, m_B, p_B) per
+tank. Actuators: stern planes delta_s, bow planes delta_b, rudder delta_r [rad] and shaft
+speed n [rev/s]. Sign conventions: physics.md 1.1 (positive stern plane: trailing edge down,
+bow-down moment; positive rudder: port turning moment).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from . import hydrodynamics, hydrostatics, kinematics, mass, propulsion, rigid_body
+from .tanks import Environment, TankParams
+
+ETA_NAMES = ("x_n", "y_n", "z_n", "phi", "theta", "psi")
+NU_NAMES = ("u", "v", "w", "p", "q", "r")
+ACTUATOR_NAMES = ("stern_planes", "bow_planes", "rudder", "shaft_speed")
+
+
+@dataclass(frozen=True)
+class VesselParams:
+    """A submarine: every number with its unit; sources are in the vessel file."""
+
+    name: str
+    description: str
+    mass: float
+    """m_0 [kg]: the boat with its main ballast tanks at their initial state (flooded)."""
+    centre_of_gravity: tuple[float, float, float]
+    """r_G0 [m] in body axes at m_0."""
+    centre_of_buoyancy: tuple[float, float, float]
+    """r_B [m] in body axes (the hull envelope's; constant while submerged)."""
+    radii_of_gyration: tuple[float, float, float]
+    """(k_x, k_y, k_z) [m] about r_G0 at m_0: I = m_0 k^2 (principal axes)."""
+    displacement: float
+    """Submerged volume nabla [m^3]: buoyancy B = rho g nabla (constant while submerged)."""
+    hydro: hydrodynamics.HydroParams
+    propeller: propulsion.PropellerParams
+    tanks: tuple[TankParams, ...]
+
+    @property
+    def bg(self) -> float:
+        return self.centre_of_gravity[2] - self.centre_of_buoyancy[2]
+
+
+def equations_of_motion(v: VesselParams, env: Environment, eta, nu, actuators,
+                        water_volumes, speed_width: float = 1e-2) -> tuple[list, ca.SX, object, ca.SX]:
+    """(eta_dot, nu_dot, m, r_G): kinematics and the solved A(x) nu_dot = f(x, u)."""
+    rho, g = env.sea_density, env.gravity
+    phi, theta, psi = eta[3], eta[4], eta[5]
+    u, vv, w, p, q, r = (nu[i] for i in range(6))
+    ds, db, dr, n = (actuators[i] for i in range(4))
+
+    dry = mass.dry_boat(v.mass, v.centre_of_gravity, v.radii_of_gyration, v.tanks, rho)
+    m, r_g, I_o = mass.mass_properties(dry, v.tanks, rho, water_volumes)
+
+    A = rigid_body.mass_matrix(m, r_g, I_o) + hydrodynamics.added_mass_matrix(v.hydro, rho)
+    motion = hydrodynamics.Motion(u, vv, w, p, q, r, ds, db, dr)
+    tau_h = ca.vertcat(*hydrodynamics.forces(v.hydro, rho, motion, speed_width))
+    tau_s = hydrostatics.forces(m * g, rho * g * v.displacement, r_g, v.centre_of_buoyancy, phi, theta)
+    X_p, K_p = propulsion.hull_forces(v.propeller, rho, u, n)
+    tau_p = ca.vertcat(X_p, 0, 0, K_p, 0, 0)
+    f = tau_h + tau_s + tau_p - rigid_body.coriolis_forces(m, r_g, I_o, nu)
+    nu_dot = ca.solve(A, f)
+
+    R = kinematics.rotation_body_to_ned(phi, theta, psi)
+    pos_dot = ca.mtimes(R, nu[0:3])
+    eta_dot = [pos_dot[0], pos_dot[1], pos_dot[2], *kinematics.euler_rates(phi, theta, p, q, r)]
+    return eta_dot, nu_dot, m, r_g
+
+
+def port_and_vent_depths(v: VesselParams, eta) -> tuple[list, list]:
+    """Depths of each tank's flood port and vent outlet: hull depth, pitch and roll."""
+    depth, phi, theta = eta[2], eta[3], eta[4]
+    ports = [kinematics.point_depth(depth, phi, theta, t.port_position) for t in v.tanks]
+    vents = [kinematics.point_depth(depth, phi, theta, t.vent_outlet_position) for t in v.tanks]
+    return ports, vents
