@@ -82,6 +82,7 @@ def add_tanks(sc: Scenario, x_tanks: ca.SX, u: ca.SX, port_depths: list, vent_de
         accounts += [getattr(fl, f) for f in TANK_ACCOUNTS.values()]
         for col, f in TANK_OUTPUTS.items():
             outputs[f"{t.name}.{col}"] = getattr(fl, f)
+        outputs[f"{t.name}.port_depth_m"] = port_depths[i]
     return ders, accounts, outputs, flows
 
 

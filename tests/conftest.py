@@ -29,3 +29,37 @@ def captive(base, *, depth=100.0, blow=0.5, vent=0.0, duration=30.0, step=0.5, s
         valves={tank.name: ValveSchedule(as_sched(blow), as_sched(vent))},
         simulation=SimulationSettings(duration=duration, output_step=step),
         smoothing=smoothing if smoothing is not None else base.smoothing)
+
+
+@pytest.fixture(scope="session")
+def rise():
+    return load_scenario(SCENARIOS / "emergency_rise.yaml")
+
+
+def free(base, *, depth=100.0, speed=2.0, roll=0.0, pitch=0.0, stern=None, bow=None, rpm=None,
+         blow=None, handedness=None, duration=None, step=0.1, stop_depth="keep", vessel=None,
+         tanks=None):
+    """The emergency rise with changes: angles in degrees, rpm, blow {tank: aperture}."""
+    import math
+
+    from subopt.scenario.settings import Actuators, FreeMotion, StopConditions
+    sc = base
+    v = vessel or sc.vessel
+    if handedness is not None:
+        v = dataclasses.replace(v, propeller=dataclasses.replace(v.propeller, handedness=handedness))
+    tanks = tanks if tanks is not None else sc.tanks
+    v = dataclasses.replace(v, tanks=tanks)
+    act = sc.actuators
+    c = lambda x: Schedule.constant(x)  # noqa: E731
+    act = Actuators(
+        stern_planes=c(math.radians(stern)) if stern is not None else act.stern_planes,
+        bow_planes=c(math.radians(bow)) if bow is not None else act.bow_planes,
+        rudder=act.rudder,
+        shaft_speed=c(rpm / 60.0) if rpm is not None else act.shaft_speed)
+    valves = sc.valves if blow is None else {
+        t.name: ValveSchedule(c(blow.get(t.name, 0.0))) for t in tanks}
+    stop = sc.stop if stop_depth == "keep" else StopConditions(stop_depth)
+    simulation = SimulationSettings(duration=duration or sc.simulation.duration, output_step=step)
+    return dataclasses.replace(
+        sc, vessel=v, tanks=tanks, actuators=act, valves=valves, stop=stop, simulation=simulation,
+        motion=FreeMotion(depth=depth, speed=speed, roll=math.radians(roll), pitch=math.radians(pitch)))

@@ -92,3 +92,10 @@ def test_gate_has_compact_support():
     for x in (W, W + 1e-9, 10.0):
         assert float(smooth.gate(x, W)) == 1.0
     assert float(smooth.gate(W / 2, W)) == pytest.approx(0.5)
+
+
+def test_smooth_abs_and_norm():
+    assert float(smooth.smooth_abs(0.0, 0.01)) == pytest.approx(0.01)
+    assert float(smooth.smooth_abs(-3.0, 0.01)) == pytest.approx(3.0, rel=1e-5)
+    assert float(smooth.smooth_norm(3.0, 4.0, 0.01)) == pytest.approx(5.0, rel=1e-5)
+    assert float(smooth.smooth_norm(0.0, 0.0, 0.01)) == pytest.approx(0.01)

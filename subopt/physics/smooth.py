@@ -139,10 +139,11 @@ def sqrt_pos(x, width: float):
 
 
 def smooth_abs(x, width: float):
-    """Smooth |x| = sqrt(x^2 + w^2) - w: exact at 0, error at most w for large |x|."""
+    """Smooth |x| = sqrt(x^2 + w^2): error w at 0, relative w^2 / (2 x^2) for |x| >> w.
+    (In a drag law x |x| the product is still exactly 0 at x = 0.)"""
     if width == 0:
         return ca.fabs(x)
-    return ca.sqrt(x * x + width * width) - width
+    return ca.sqrt(x * x + width * width)
 
 
 def smooth_norm(a, b, width: float):

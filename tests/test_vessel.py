@@ -1,0 +1,163 @@
+"""The 6-DOF hull coupled to its tanks: equilibria, signs, periods, symmetry, variable mass."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from subopt.physics import propulsion
+from subopt.simulate import simulate
+
+from .conftest import free
+
+G = 9.81
+
+
+def sim(sc):
+    res = simulate(sc)
+    assert res.status in ("completed", "stopped"), res.message
+    return res
+
+
+def self_propulsion_rpm(v, u, rho=1025.0):
+    """Shaft speed [rpm] at which (1 - t) T = R at speed u (hand solution of a quadratic)."""
+    p, h = v.propeller, v.hydro
+    R = 0.5 * rho * h.length ** 2 * h.resistance * u * u
+    a0, a1, a2 = p.kt
+    k = (1 - p.thrust_deduction) * rho * p.diameter ** 4
+    # k (a0 n^2 + a1 n u/D + a2 u^2/D^2) = R
+    A, B, C = k * a0, k * a1 * u / p.diameter, k * a2 * u * u / p.diameter ** 2 - R
+    n = (-B + math.sqrt(B * B - 4 * A * C)) / (2 * A)
+    T, _ = propulsion.thrust_and_torque(p, rho, u, n)
+    assert (1 - p.thrust_deduction) * float(T) == pytest.approx(R, rel=1e-9)
+    return 60.0 * n
+
+
+def test_resistance_is_realistic(rise):
+    """default-vessel.md: ~61 kN at 10 kn once the NPS C_d0 is scaled."""
+    h = rise.vessel.hydro
+    u = 10 * 0.5144
+    assert 0.5 * 1025 * h.length ** 2 * h.resistance * u * u == pytest.approx(61e3, rel=0.03)
+
+
+def test_at_rest_neutral_and_trimmed_stays_put(rise):
+    res = sim(free(rise, speed=0.0, stern=0.0, bow=0.0, rpm=0.0, blow={}, duration=60.0,
+                   step=1.0, stop_depth=None))
+    for c in ("u_mps", "v_mps", "w_mps", "p_degps", "q_degps", "r_degps", "roll_deg", "pitch_deg"):
+        assert np.max(np.abs(res[c])) < 1e-8, c
+    assert np.max(np.abs(res["depth_m"] - 100.0)) < 1e-8
+
+
+def test_steady_speed_planes_at_trim_is_straight_and_level(rise):
+    rpm = self_propulsion_rpm(rise.vessel, 3.0)
+    res = sim(free(rise, speed=3.0, stern=0.0, bow=0.0, rpm=rpm, blow={}, handedness="none",
+                   duration=60.0, step=1.0, stop_depth=None))
+    # the smooth |u| of the resistance (width 0.01 m/s) shifts it by 6e-6 relative at 3 m/s
+    assert np.max(np.abs(res["u_mps"] - 3.0)) < 1e-4
+    assert np.max(np.abs(res["depth_m"] - 100.0)) < 1e-6
+    assert np.max(np.abs(res["pitch_deg"])) < 1e-6 and np.max(np.abs(res["roll_deg"])) < 1e-6
+    assert np.max(np.abs(res["yaw_deg"])) < 1e-6
+    assert res["x_m"][-1] == pytest.approx(180.0, rel=1e-6)
+
+
+def test_a_small_heel_decays_with_the_natural_roll_period(rise):
+    """T = 2 pi sqrt(I_xx,total / (W BG)), I_xx,total = m k_x^2 + the roll added inertia.
+    Coasting at 0.3 m/s the NPS roll damping K'p u p gives a damping ratio of ~0.2, which
+    lengthens the period by ~2 %: the stated tolerance is 4 %."""
+    v = rise.vessel
+    m = v.mass
+    I_total = m * v.radii_of_gyration[0] ** 2 \
+        - v.hydro.coefficients["K_pdot"] * 0.5 * 1025 * v.hydro.length ** 5
+    T = 2 * math.pi * math.sqrt(I_total / (m * G * v.bg))
+    assert T == pytest.approx(12.2, abs=0.2)  # default-vessel.md: 'a free roll period near 12 s'
+    res = sim(free(rise, speed=0.3, roll=2.0, stern=0.0, bow=0.0, rpm=0.0, blow={},
+                   handedness="none", duration=40.0, step=0.05, stop_depth=None))
+    phi, t = res["roll_deg"], res.t
+    up = np.where((phi[:-1] < 0) & (phi[1:] >= 0))[0]
+    crossings = t[up] - phi[up] * (t[up + 1] - t[up]) / (phi[up + 1] - phi[up])
+    assert len(crossings) >= 2
+    period = np.mean(np.diff(crossings))
+    assert period == pytest.approx(T, rel=0.04)
+    peaks = [np.max(phi[(t >= a) & (t < a + T)]) for a in (0.0, T)]
+    assert peaks[1] < 0.8 * peaks[0]  # it decays
+
+
+def test_symmetric_blowing_without_propeller_torque_does_not_roll(rise):
+    res = sim(free(rise, handedness="none"))
+    assert np.max(np.abs(res["roll_deg"])) < 1e-9
+    assert res["depth_m"][-1] == pytest.approx(10.0, abs=1e-3)
+
+
+def mirrored(tanks):
+    """Port <-> starboard: every tank's y (and its port and vent positions) change sign."""
+    flip = lambda p: None if p is None else (p[0], -p[1], p[2])  # noqa: E731
+    return tuple(dataclasses.replace(t, centroid=flip(t.centroid),
+                                     flood_port_position=flip(t.flood_port_position),
+                                     vent_position=flip(t.vent_position)) for t in tanks)
+
+
+def test_mirror_port_starboard_and_the_roll_changes_sign(rise):
+    blow = {"MBT2": 0.8, "MBT3": 0.3, "MBT4": 0.5, "MBT5": 0.2}   # deliberately asymmetric
+    a = sim(free(rise, blow=blow, handedness="left"))
+    b = sim(free(rise, blow=blow, handedness="right", tanks=mirrored(rise.tanks)))
+    assert np.max(np.abs(a["roll_deg"])) > 1.0
+    assert len(a.t) == len(b.t)
+    np.testing.assert_allclose(b["roll_deg"], -a["roll_deg"], atol=1e-6)
+    np.testing.assert_allclose(b["yaw_deg"], -a["yaw_deg"], atol=1e-6)
+    np.testing.assert_allclose(b["depth_m"], a["depth_m"], atol=1e-6)
+
+
+def test_propeller_hand_sets_the_side_of_the_heel(rise):
+    left = sim(free(rise, handedness="left", duration=10.0, stop_depth=None))
+    right = sim(free(rise, handedness="right", duration=10.0, stop_depth=None))
+    assert left["roll_deg"][-1] > 1.0 and right["roll_deg"][-1] < -1.0  # + is starboard down
+
+
+@pytest.mark.parametrize("stern,bow,sign", [(10.0, 0.0, -1), (-10.0, 0.0, 1), (0.0, 10.0, 1)])
+def test_plane_sign_conventions(rise, stern, bow, sign):
+    """Positive stern plane (trailing edge down) pitches bow-down; physics.md 1.1."""
+    rpm = self_propulsion_rpm(rise.vessel, 3.0)
+    res = sim(free(rise, speed=3.0, stern=stern, bow=bow, rpm=rpm, blow={}, handedness="none",
+                   duration=10.0, step=0.5, stop_depth=None))
+    assert sign * res["pitch_deg"][-1] > (0.5 if stern else 0.1)   # bow planes are weaker
+
+
+def test_mass_falls_by_exactly_the_water_expelled(rise):
+    res = sim(free(rise, duration=30.0, stop_depth=None))
+    expelled = sum(res[f"{t.name}.water_expelled_kg"] for t in rise.tanks)
+    np.testing.assert_allclose(rise.vessel.mass - res["mass_kg"], expelled, rtol=0, atol=1e-6 * 3e6)
+    assert expelled[-1] > 1e5
+
+
+def test_flood_ports_follow_depth_pitch_and_roll(rise):
+    res = sim(free(rise))
+    k = -1
+    theta, phi = np.radians(res["pitch_deg"][k]), np.radians(res["roll_deg"][k])
+    fwd, aft = rise.tank("MBT2"), rise.tank("MBT4")
+    d = res["MBT4.port_depth_m"][k] - res["MBT2.port_depth_m"][k]
+    hand = (fwd.centroid[0] - aft.centroid[0]) * math.sin(theta)
+    assert d == pytest.approx(hand, rel=1e-9) and d > 10.0   # the pitched boat's aft ports are deeper
+    port, stbd = res["MBT2.port_depth_m"][k], res["MBT3.port_depth_m"][k]
+    assert stbd - port == pytest.approx(4.0 * math.cos(theta) * math.sin(phi), rel=1e-9)
+
+
+def test_the_standard_rise_climbs_pitches_up_and_rolls_a_few_degrees(rise):
+    """The paper's Figure 1 (scenario 1): it rolls 3-4 deg for most of the rise."""
+    res = sim(rise)
+    assert res.status == "stopped" and res["depth_m"][-1] == pytest.approx(10.0, abs=1e-3)
+    assert 20.0 < res.t[-1] < 80.0
+    assert res["pitch_deg"][-1] > 15.0
+    late = res["roll_deg"][res.t > 10.0]
+    assert np.all((late > 2.0) & (late < 5.0))   # starboard down, a few degrees
+    assert res["mass_kg"][-1] < rise.vessel.mass - 150e3
+
+
+def test_sail_like_kvw_makes_the_rise_roll_unstable(rise):
+    from subopt.scenario import load_scenario
+
+    from .conftest import SCENARIOS
+    sc = load_scenario(SCENARIOS / "roll_instability.yaml")
+    assert sc.vessel.hydro.coefficients["K_vw"] == 0.2
+    res = sim(sc)
+    base = sim(rise)
+    assert np.max(np.abs(res["roll_deg"])) > 5 * np.max(np.abs(base["roll_deg"]))
