@@ -11,7 +11,9 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, SuboptError
+import numpy as np
+
+from .errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError, SuboptError
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -31,6 +33,23 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output", help="results folder (default results/<scenario name>)")
     s.add_argument("--format", choices=("png", "pdf"), default="png", help="figure format")
     s.add_argument("--no-plots", action="store_true", help="write the data files only")
+    for name, helptext in (("solve", "compute optimal valve schedules (the paper's scenario 2)"),
+                           ("compare", "standard vs blow-only vs blow+vent optima")):
+        o = sub.add_parser(name, help=helptext)
+        o.add_argument("scenario")
+        o.add_argument("-o", "--output", help="results folder (default results/<scenario name>"
+                       + ("" if name == "solve" else "_compare") + ")")
+        o.add_argument("--transcription", choices=("collocation", "multiple_shooting"))
+        o.add_argument("-N", "--intervals", type=int, help="control intervals on the horizon")
+        o.add_argument("--solver", choices=("ipopt", "fatrop"))
+        o.add_argument("--max-iter", type=int, help="solver iteration limit")
+        o.add_argument("--after-horizon", choices=("simulate", "constrain"))
+        o.add_argument("--quiet", action="store_true", help="no solver progress on the terminal")
+        o.add_argument("--format", choices=("png", "pdf"), default="png", help="figure format")
+        o.add_argument("--no-plots", action="store_true", help="write the data files only")
+        if name == "solve":
+            o.add_argument("--controls", choices=("blow", "blow+vent"))
+            o.add_argument("--warm-start", metavar="DIR", help="start from an earlier solve's results")
     return p
 
 
@@ -66,7 +85,105 @@ def _run(args) -> int:
         return EXIT_OK
     if args.command == "simulate":
         return _simulate(sc, args)
-    raise AssertionError(args.command)
+    if not sc.is_free:
+        raise ScenarioError("optimisation needs free motion (motion.type: free) and a vessel",
+                            args.scenario, key="motion")
+    sc = _with_options(sc, args)
+    if args.command == "solve":
+        return _solve(sc, args)
+    return _compare(sc, args)
+
+
+def _with_options(sc, args):
+    """Command-line options override the scenario's optimisation section."""
+    import dataclasses
+    changes = {k: v for k, v in (("transcription", args.transcription), ("intervals", args.intervals),
+                                 ("solver", args.solver), ("max_iterations", args.max_iter),
+                                 ("after_horizon", args.after_horizon),
+                                 ("controls", getattr(args, "controls", None))) if v is not None}
+    if args.intervals is not None and args.intervals < 2:
+        raise ScenarioError(f"-N must be at least 2, got {args.intervals}")
+    return dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, **changes))
+
+
+def _solve(sc, args) -> int:
+    from . import results
+    from .ocp.solve import solve
+    out = Path(args.output) if args.output else Path("results") / sc.name
+    warm = None
+    if args.warm_start:
+        warm = _read_warm_start(sc, Path(args.warm_start))
+    r = solve(sc, quiet=args.quiet, warm_start=warm)
+    with results.results_dir(out) as tmp:
+        results.write_solve(r, tmp, args.format, plots=not args.no_plots)
+    _report(r)
+    print(f"results in {out}/")
+    return r.exit_code
+
+
+def _report(r) -> None:
+    m, s = r.metrics["optimal"], r.metrics["standard"]
+    word = "optimal" if r.status == "converged" else f"NOT OPTIMAL ({r.status}: {r.solver_status})"
+    print(f"{r.scenario.name} [{r.settings.controls}]: {word} after {r.iterations} iterations, "
+          f"{r.solve_time:.1f} s (build {r.build_time:.1f} s); objective {r.objective:.4g}")
+    print(f"  max |roll| on [0, {r.settings.horizon:g}] s: {m['max_abs_roll_window_deg']:.2f} deg "
+          f"(standard {s['max_abs_roll_window_deg']:.2f}); RMS after 5 s: "
+          f"{m['rms_roll_after_5s_window_deg']:.3f} (standard {s['rms_roll_after_5s_window_deg']:.3f})")
+    t_opt, t_std = m["time_to_stop_depth_s"], s["time_to_stop_depth_s"]
+    print(f"  max pitch: {m['max_pitch_window_deg']:.1f} deg on the horizon, {m['max_pitch_deg']:.1f} "
+          f"over the whole run (standard {s['max_pitch_deg']:.1f}); time to stop depth: "
+          f"{t_opt if t_opt is None else round(t_opt, 1)} s (standard {t_std if t_std is None else round(t_std, 1)})")
+    print(f"  re-simulation gap: {r.gap['max_scaled']:.3g} (scaled, {r.gap['state']} at "
+          f"t = {r.gap['time_s']:.1f} s)")
+
+
+def _read_warm_start(sc, folder: Path) -> dict:
+    from . import results
+    from .errors import ScenarioError as SE
+    from .simulate import simulate
+    ctl = folder / "controls.csv"
+    if not ctl.is_file():
+        raise SE("expected the results folder of an earlier solve (no controls.csv)", str(folder))
+    try:
+        data = results.read_controls_csv(ctl)
+    except (ValueError, IndexError, OSError) as exc:
+        raise SE(f"cannot read controls.csv: {exc}", str(folder)) from None
+    from .ocp.problem import build_problem
+    from .ocp.solve import ControlSchedule
+    prob = build_problem(sc)
+    Z = np.zeros((len(data["Z"]), prob.nz))
+    for i, c in enumerate(prob.free):
+        Z[:, i] = data["Z"][:, data["names"].index(c.name)] if c.name in data["names"] \
+            else [prob.scheduled_z(t)[i] for t in data["t"][:-1]]
+    resim = simulate(sc, controls=ControlSchedule(prob, data["t"], Z))
+    return {"t": data["t"], "Z": Z, "names": [c.name for c in prob.free], "resim": resim}
+
+
+def _compare(sc, args) -> int:
+    from . import plots, results
+    from .compare import compare, markdown_table, table_rows
+    out = Path(args.output) if args.output else Path("results") / f"{sc.name}_compare"
+    standard, blow, both = compare(sc, quiet=args.quiet)
+    table = markdown_table(table_rows(standard, blow, both))
+    with results.results_dir(out) as tmp:
+        results.write_atomic(tmp / "comparison.md", f"# {sc.name}: standard vs blow-only vs blow+vent\n\n" + table)
+        for name, r in (("blow", blow), ("blow+vent", both)):
+            sub = tmp / name.replace("+", "_")
+            sub.mkdir()
+            results.write_solve(r, sub, args.format, plots=not args.no_plots, command="compare")
+        if not args.no_plots:
+            status = "converged" if blow.ok and both.ok else "not all converged"
+            runs = [("standard", standard, "--"), (_label("blow-only", blow), blow.resim, "-."),
+                    (_label("blow+vent", both), both.resim, "-")]
+            plots.save(plots.motion_figure(runs, f"{sc.name}: comparison", status),
+                       tmp / "figure1_comparison", args.format)
+    print(table)
+    print(f"results in {out}/")
+    return max(blow.exit_code, both.exit_code)
+
+
+def _label(name: str, r) -> str:
+    return name if r.ok else f"{name} [{r.status}]"
 
 
 def _simulate(sc, args) -> int:

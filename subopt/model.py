@@ -63,6 +63,9 @@ class Model:
     """Stop events: functions of (x, w), positive while the run goes on; it stops at 0."""
     vessel_columns: tuple[str, ...] = ()
     """Vessel columns of trajectory.csv (free motion), ahead of the tank columns."""
+    x_lower: np.ndarray | None = None
+    """Physical lower bounds of the dynamic states (where the model is defined), for the NLP."""
+    x_upper: np.ndarray | None = None
 
     def output_function(self) -> ca.Function:
         names = list(self.outputs)
@@ -91,6 +94,18 @@ def tank_names(sc: Scenario) -> tuple[list[str], list[str], list[str]]:
     accounts = [f"{t.name}.{a}" for t in sc.tanks for a in TANK_ACCOUNTS]
     controls = [f"{t.name}.{c}" for t in sc.tanks for c in ("blow", "vent")]
     return states, accounts, controls
+
+
+def tank_bounds(sc: Scenario, x0: list, scale: list) -> tuple[list, list]:
+    """Where the tank equations are defined: air masses positive, pressures between a tenth
+    of an atmosphere and the bottle's; the bottle never gains air."""
+    lo, hi = [], []
+    for i, t in enumerate(sc.tanks):
+        m_f0, m_b0, _ = x0[3 * i:3 * i + 3]
+        m_full = scale[3 * i + 1]
+        lo += [0.0, 1e-6 * m_full, 1e4]
+        hi += [1.001 * m_f0, m_f0 + m_b0 + 10 * m_full, 1.01 * t.bottle_pressure]
+    return lo, hi
 
 
 def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
@@ -174,7 +189,12 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Mod
     if sc.stop.depth is not None:
         events["depth_reached"] = eta[2] - sc.stop.depth
     states, acc_names, controls = tank_names(sc)
+    lo, hi = tank_bounds(sc, x0, scale)
+    inf = np.inf
+    eta_lo, eta_hi = [-inf, -inf, -200.0, -1.4, -1.4, -inf], [inf, inf, 2000.0, 1.4, 1.4, inf]
+    nu_lo, nu_hi = [-10.0, -20.0, -20.0, -2.0, -2.0, -2.0], [40.0, 20.0, 20.0, 2.0, 2.0, 2.0]
     return Model(
+        x_lower=np.array(eta_lo + nu_lo + lo), x_upper=np.array(eta_hi + nu_hi + hi),
         x=x, u=u, w=w, ode=ca.vertcat(*eta_dot, nu_dot, *ders, *accounts),
         x0=np.array(eta0 + nu0 + x0 + [0.0] * len(acc_names)),
         x_scale=np.array(eta_scale + nu_scale + scale + acc_scale),

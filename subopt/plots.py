@@ -31,7 +31,7 @@ def status_title(title: str, status: str) -> str:
     return title if status in ("completed", "stopped", "converged") else f"{title}  [{status.upper()}]"
 
 
-def tank_figure(result, tank: str) -> Figure:
+def tank_figure(result, tank: str, status: str | None = None) -> Figure:
     """Four panels for one tank: bottle pressure, tank pressure, water expelled, air flows."""
     t = result.t
     fig = Figure(figsize=(10, 7))
@@ -51,12 +51,12 @@ def tank_figure(result, tank: str) -> Figure:
         a.set_xlabel("time [s]")
     for a in ax.flat:
         a.grid(True, alpha=0.3)
-    fig.suptitle(status_title(f"{result.scenario.name}: tank {tank}", result.status))
+    fig.suptitle(status_title(f"{result.scenario.name}: tank {tank}", status or result.status))
     return fig
 
 
-def write_tank_figures(result, out_dir: Path, fmt: str = "png") -> list[Path]:
-    return [save(tank_figure(result, t.name), Path(out_dir) / f"tank_{t.name}", fmt)
+def write_tank_figures(result, out_dir: Path, fmt: str = "png", status: str | None = None) -> list[Path]:
+    return [save(tank_figure(result, t.name, status), Path(out_dir) / f"tank_{t.name}", fmt)
             for t in result.scenario.tanks]
 
 
@@ -83,3 +83,35 @@ def motion_figure(runs, title: str, status: str = "completed") -> Figure:
         ax[0].legend()
     fig.suptitle(status_title(title, status))
     return fig
+
+
+def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float) -> Figure:
+    """The paper's Figures 2 (blow) and 3 (vent): aperture of each tank against time."""
+    fig = Figure(figsize=(9, 2.0 * len(tanks) + 1))
+    ax = fig.subplots(len(tanks), 1, sharex=True, squeeze=False)[:, 0]
+    for a, tank in zip(ax, tanks):
+        for label, res, style in runs:
+            a.step(res.t, res[f"{tank}.{kind}"], style, where="post", label=label)
+        a.set_ylabel(f"{tank}")
+        a.set_ylim(-0.05, 1.05)
+        a.axvline(horizon, color="0.6", lw=0.8)
+        a.grid(True, alpha=0.3)
+    ax[0].legend(fontsize=8)
+    ax[-1].set_xlabel("time [s]")
+    fig.suptitle(status_title(f"{title}: {kind} valve apertures", status))
+    return fig
+
+
+def write_solve_figures(r, out_dir: Path, fmt: str = "png") -> list[Path]:
+    """Figure 1 (standard dashed, optimal solid), Figures 2-3, tank panels of the optimum."""
+    label = "optimal" if r.status == "converged" else f"{r.status} (not optimal)"
+    runs = [("standard", r.standard, "--"), (label, r.resim, "-")]
+    name = r.scenario.name
+    tanks = sorted({c.split(".")[0] for c in r.control_names}, key=[t.name for t in r.scenario.tanks].index)
+    out = [save(motion_figure(runs, name, r.status), Path(out_dir) / "figure1_depth_pitch_roll", fmt)]
+    out.append(save(valve_figure(runs, "blow", tanks, name, r.status, r.settings.horizon),
+                    Path(out_dir) / "figure2_blow", fmt))
+    out.append(save(valve_figure(runs, "vent", tanks, name, r.status, r.settings.horizon),
+                    Path(out_dir) / "figure3_vent", fmt))
+    out += write_tank_figures(r.resim, out_dir, fmt, status=r.status)
+    return out

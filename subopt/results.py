@@ -188,3 +188,61 @@ def summary(result, extra: dict | None = None) -> dict:
 
 def write_json(path: Path, data: dict) -> None:
     write_atomic(path, json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
+
+
+def controls_csv(opt_result) -> str:
+    """controls.csv: one row per control interval, the free valves' apertures."""
+    r = opt_result
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["t_start_s", "t_end_s", *r.control_names])
+    for k in range(len(r.Z)):
+        w.writerow([f"{r.t_grid[k]:.10g}", f"{r.t_grid[k + 1]:.10g}", *[f"{v:.10g}" for v in r.Z[k]]])
+    return buf.getvalue()
+
+
+def read_controls_csv(path: Path) -> dict:
+    """The free controls of an earlier solve: {"t": interval starts + end, "Z", "names"}."""
+    rows = list(csv.reader(Path(path).open()))
+    names = rows[0][2:]
+    data = np.array(rows[1:], dtype=float)
+    return {"t": np.append(data[:, 0], data[-1, 1]), "Z": data[:, 2:], "names": names}
+
+
+def solve_summary(r, command: str = "solve") -> dict:
+    """summary.json of a solve: status first, then what was solved and what came out."""
+    resolved = r.scenario.to_dict()
+    st = r.settings
+    return jsonable({
+        "scenario": r.scenario.name,
+        "source": r.scenario.source,
+        "command": command,
+        "status": r.status,
+        "optimal": r.status == "converged",
+        "solver": {"name": st.solver, "status": r.solver_status, "iterations": r.iterations,
+                   "passes": r.passes, "build_time_s": r.build_time, "solve_time_s": r.solve_time},
+        "problem": {"transcription": st.transcription, "scheme": st.scheme, "degree": st.degree,
+                    "intervals": st.intervals, "horizon_s": st.horizon, "controls": st.controls,
+                    "free_controls": r.control_names, "after_horizon": st.after_horizon,
+                    "pitch_max_deg": None if st.pitch_max is None else math.degrees(st.pitch_max)},
+        "objective": r.objective,
+        "objective_terms": r.terms,
+        "metrics": r.metrics,
+        "after_horizon_phase": r.phase2 or None,
+        "resimulation": {"status": r.resim.status, "message": r.resim.message,
+                         "gap": r.gap, "integrator": r.resim.stats},
+        "convergence_history": r.history,
+        "versions": software_versions(),
+        "scenario_sha256": scenario_hash(resolved),
+        "resolved_scenario": resolved,
+    })
+
+
+def write_solve(r, out_dir: Path, fmt: str = "png", plots: bool = True, command: str = "solve") -> None:
+    """All files of a solve into out_dir (which the caller swaps in atomically)."""
+    from . import plots as pl
+    write_atomic(out_dir / "trajectory.csv", trajectory_csv(r.resim))
+    write_atomic(out_dir / "controls.csv", controls_csv(r))
+    write_json(out_dir / "summary.json", solve_summary(r, command))
+    if plots:
+        pl.write_solve_figures(r, out_dir, fmt)

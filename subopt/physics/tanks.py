@@ -289,3 +289,21 @@ def tank_flows(p: TankParams, env: Environment, sm: Smoothing, x: Sequence, u: S
         blowthrough_flow=blowthrough, water_expelled=rho * (V_b - p.initial_air_volume),
         derivative=[dm_f, dm_b, dp_b],
     )
+
+
+def quasi_static_pressure(p: TankParams, env: Environment, air_mass, port_depth):
+    """Tank pressure [Pa] of a shut tank in equilibrium with the sea at its flood port.
+
+    The limit of eq. (10)-(11) for a port that passes water instantly (q_B -> 0 needs
+    Delta p -> 0): p_B + rho g h_wc = p_SEA with h_wc = H (V_tk - V)/V_tk and p_B V = m_B R T_B.
+    Writing a = rho g H / V_tk and b = p_SEA - rho g H, (b + a V) V = m_B R T_B, so
+    V = (-b + sqrt(b^2 + 4 a m_B R T_B)) / (2a) and p_B = m_B R T_B / V.
+    The optimiser uses it for tanks whose valves stay shut: they hold the stiffest, most curved
+    part of the flood-port law (Delta p ~ 0 on a small air pocket) while doing nothing.
+    """
+    rho, g = env.sea_density, env.gravity
+    c = air_mass * gas.R_AIR * env.water_temperature
+    a = rho * g * p.height / p.volume
+    b = env.sea_pressure(port_depth) - rho * g * p.height
+    V = 2.0 * c / (b + ca.sqrt(b * b + 4.0 * a * c))   # the same root, without cancellation
+    return c / V

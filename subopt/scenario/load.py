@@ -12,8 +12,10 @@ from .. import units
 from ..physics import hydrodynamics, kinematics, propulsion
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge, initial_state
 from ..physics.vessel import VesselParams
-from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, FreeMotion, Scenario, Schedule,
-                       SimulationSettings, StopConditions, ValveSchedule)
+from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, INTERPOLATIONS, SOLVERS,
+                       TRANSCRIPTIONS, Actuators, CaptiveMotion, FreeMotion, ObjectiveWeights,
+                       Optimisation, Scenario, Schedule, SimulationSettings, StopConditions,
+                       ValveSchedule)
 from .yamlio import Document, Section, load_document, suggest
 
 MOTIONS = ("captive", "free")
@@ -52,6 +54,7 @@ def load_scenario(path: str | Path) -> Scenario:
     valves = read_valves(top.section("valves", None), names)
     simulation = read_simulation(top.section("simulation", None))
     smoothing = read_smoothing(top.section("smoothing", None))
+    optimisation = read_optimisation(top.section("optimisation", None), names)
     top.finish()
 
     if vessel is not None:
@@ -59,7 +62,7 @@ def load_scenario(path: str | Path) -> Scenario:
     scenario = Scenario(name=name, description=description, source=doc.file,
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
                         simulation=simulation, smoothing=smoothing, vessel=vessel,
-                        actuators=actuators, stop=stop)
+                        actuators=actuators, stop=stop, optimisation=optimisation)
     check_physics(scenario, doc, tanks_source)
     return scenario
 
@@ -356,6 +359,93 @@ def read_smoothing(sec: Section | None) -> Smoothing:
     )
     sec.finish()
     return Smoothing.exact() if mode == "exact" else out
+
+
+def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
+    """The optimal-control problem (docs/scenario.md, ``optimisation``)."""
+    d = Optimisation()
+    if sec is None:
+        return d
+    rad = units.deg_to_rad
+    valves = {}
+    vsec = sec.section("valves", None)
+    if vsec is not None:
+        for tank in vsec.value:
+            if tank not in names:
+                raise vsec.error(tank, f"no tank named {tank!r}{suggest(tank, names)}")
+            t = vsec.section(tank)
+            entry = {}
+            for kind in ("blow", "vent"):
+                raw = t.raw(kind, None)
+                if raw is None or raw == "fixed":
+                    entry[kind] = None
+                    continue
+                lo_hi = t.numbers(kind, min_len=2, lo=0.0, hi=1.0)
+                if len(lo_hi) != 2 or lo_hi[0] > lo_hi[1]:
+                    raise t.error(kind, f"expected bounds [lower, upper] within [0, 1] or 'fixed', got {raw!r}")
+                entry[kind] = lo_hi
+            t.finish()
+            valves[tank] = entry
+    if not valves:
+        raise sec.error("valves", "expected at least one tank with a free valve")
+    col = sec.section("collocation", None)
+    scheme, degree = d.scheme, d.degree
+    if col is not None:
+        scheme = col.string("scheme", d.scheme, COLLOCATION_SCHEMES)
+        degree = int(col.number("degree", d.degree, lo=1, hi=9))
+        col.finish()
+    con = sec.section("constraints", None)
+    pitch_max, roll_max, depth_min, final_depth_max = d.pitch_max, None, None, None
+    if con is not None:
+        pm = con.number("pitch_max_deg", units.rad_to_deg(d.pitch_max), lo=0.0, hi=89.0)
+        pitch_max = rad(pm)
+        rm = con.number("roll_max_deg", None, positive=True, hi=89.0)
+        roll_max = None if rm is None else rad(rm)
+        depth_min = con.number("depth_min_m", None)
+        final_depth_max = con.number("final_depth_max_m", None)
+        con.finish()
+    obj = sec.section("objective", None)
+    weights, target, track_from = ObjectiveWeights(), d.pitch_target, d.pitch_tracking_from
+    if obj is not None:
+        dw = ObjectiveWeights()
+        weights = ObjectiveWeights(**{k: obj.number(k, getattr(dw, k), nonnegative=True)
+                                      for k in ("roll", "pitch_tracking", "final_depth", "effort",
+                                                "rate", "air")})
+        target = rad(obj.number("pitch_target_deg", units.rad_to_deg(d.pitch_target), lo=-45.0, hi=45.0))
+        track_from = obj.number("pitch_tracking_from_s", d.pitch_tracking_from, nonnegative=True)
+        obj.finish()
+    sm_sec = sec.section("smoothing", None)
+    nlp_smoothing = read_smoothing(sm_sec) if sm_sec is not None else d.smoothing
+    if nlp_smoothing.is_exact:
+        raise sec.error("smoothing", "the optimiser needs smooth functions: mode 'exact' is for simulation")
+    sol = sec.section("solver", None)
+    solver, max_iter, tol, wall, extra = d.solver, d.max_iterations, d.tolerance, d.max_wall_time, {}
+    if sol is not None:
+        solver = sol.string("name", d.solver, SOLVERS)
+        max_iter = int(sol.number("max_iterations", d.max_iterations, lo=1, hi=1e6))
+        tol = sol.number("tolerance", d.tolerance, positive=True, hi=1.0)
+        wall = sol.number("max_wall_time_s", d.max_wall_time, positive=True)
+        extra = dict(sol.raw("options", {}) or {})
+        sol.finish()
+    out = Optimisation(
+        horizon=sec.number("horizon_s", d.horizon, positive=True),
+        intervals=int(sec.number("intervals", d.intervals, lo=2, hi=2000)),
+        transcription=sec.string("transcription", d.transcription, TRANSCRIPTIONS),
+        scheme=scheme, degree=degree,
+        shooting_steps=int(sec.number("shooting_steps", d.shooting_steps, lo=1, hi=50)),
+        controls=sec.string("controls", d.controls, CONTROL_SETS),
+        valves=valves, pitch_max=pitch_max, roll_max=roll_max, depth_min=depth_min,
+        final_depth_max=final_depth_max, pitch_target=target, pitch_tracking_from=track_from,
+        weights=weights,
+        after_horizon=sec.string("after_horizon", d.after_horizon, AFTER_HORIZON),
+        after_intervals=int(sec.number("after_intervals", d.after_intervals, lo=1, hi=2000)),
+        smoothing=nlp_smoothing, solver=solver, max_iterations=max_iter, tolerance=tol,
+        max_wall_time=wall, solver_options=extra,
+        scaling=sec.boolean("scaling", True),
+        quasi_static_shut_tanks=sec.boolean("quasi_static_shut_tanks", True),
+        feasibility_pass=sec.boolean("feasibility_pass", True))
+    sec.finish()
+    return out
 
 
 def check_physics(s: Scenario, doc: Document, tanks_source: Section) -> None:

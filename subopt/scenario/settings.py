@@ -124,6 +124,98 @@ class SimulationSettings:
     """Absolute tolerance on the scaled state (states are scaled to about 1)."""
 
 
+TRANSCRIPTIONS = ("collocation", "multiple_shooting")
+COLLOCATION_SCHEMES = ("radau", "legendre")
+CONTROL_SETS = ("blow", "blow+vent")
+SOLVERS = ("ipopt", "fatrop")
+AFTER_HORIZON = ("simulate", "constrain")
+
+
+@dataclass(frozen=True)
+class ObjectiveWeights:
+    """Weights of the named objective terms (the paper's eq. 15, a Bolza problem).
+
+    Each term is normalised so that weight 1 means "one unit of this quantity":
+    """
+
+    roll: float = 1.0
+    """Mean square roll over the horizon [deg^2]: (1/T) int (phi / 1 deg)^2 dt."""
+    pitch_tracking: float = 0.0
+    """Mean square pitch error [deg^2] around ``pitch_target``, counted from ``pitch_tracking_from``."""
+    final_depth: float = 0.0
+    """Depth at the end of the horizon [m] (rise progress)."""
+    effort: float = 0.0
+    """Mean square aperture of the free valves [-]."""
+    rate: float = 0.0
+    """Mean square rate of the free valves [1/s^2]: (1/T) sum ((u_k - u_k-1)/h)^2 h."""
+    air: float = 0.0
+    """Air taken from the bottles over the horizon [t]."""
+
+
+@dataclass(frozen=True)
+class Optimisation:
+    """The optimal-control problem and how it is transcribed and solved."""
+
+    horizon: float = 30.0
+    """Control window [s] (the paper's [0, 30] s)."""
+    intervals: int = 60
+    """Control intervals N on the horizon."""
+    transcription: str = "collocation"
+    """``collocation`` or ``multiple_shooting``."""
+    scheme: str = "radau"
+    """Collocation points: ``radau`` or ``legendre`` (also the implicit step of multiple shooting)."""
+    degree: int = 3
+    """Collocation degree (points per interval, or per shooting step)."""
+    shooting_steps: int = 1
+    """Implicit collocation steps inside each multiple-shooting interval."""
+    controls: str = "blow+vent"
+    """Control set: ``blow`` (vents held shut) or ``blow+vent``."""
+    valves: dict = field(default_factory=dict)
+    """Free valves: tank name -> {"blow": (lo, hi) or None, "vent": (lo, hi) or None}. A valve
+    that is not listed follows its schedule in ``valves`` (fixed)."""
+    pitch_max: float | None = 25.0 * 3.141592653589793 / 180.0
+    """Path constraint theta <= pitch_max [rad] (None: no limit)."""
+    roll_max: float | None = None
+    """Path constraint |phi| <= roll_max [rad]."""
+    depth_min: float | None = None
+    """Path constraint depth >= depth_min [m]."""
+    final_depth_max: float | None = None
+    """Terminal constraint: depth at the end of the horizon <= this [m]."""
+    pitch_target: float = 20.0 * 3.141592653589793 / 180.0
+    """Target of the pitch-tracking term [rad]."""
+    pitch_tracking_from: float = 0.0
+    """Time [s] from which pitch tracking counts."""
+    weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
+    after_horizon: str = "simulate"
+    """``simulate``: the paper's rule, controls back to the schedule after the horizon, simulated
+    to the stop depth after the solve. ``constrain``: that phase inside the NLP too (controls
+    held, free final time until the stop depth, the same path constraints)."""
+    after_intervals: int = 20
+    """Intervals of the phase after the horizon (``constrain``)."""
+    smoothing: Smoothing = field(default_factory=lambda: Smoothing(flood_port_dp=2000.0, tank_volume=2.0))
+    """Smoothing widths in the NLP, wider than in simulation. Measured on the default rise
+    (blow-only, N = 30): with the simulation's 0.02 m^3 tank-dry gate IPOPT never converged
+    (tanks 2-5 go dry inside the horizon); with 2 m^3 it converged in 268 iterations at a
+    500 Pa flood-port width and 154 at 2000 Pa, to the same optimum (re-simulation gap 0.016)."""
+    solver: str = "ipopt"
+    """``ipopt`` (MUMPS) or ``fatrop``."""
+    max_iterations: int = 1000
+    tolerance: float = 1e-6
+    """Solver tolerance on the scaled KKT conditions."""
+    max_wall_time: float = 600.0
+    """Solver wall-time limit [s]."""
+    scaling: bool = True
+    """Scale states, controls and constraints by declared physical magnitudes."""
+    solver_options: dict = field(default_factory=dict)
+    """Extra options passed to the solver as they are (e.g. IPOPT's ``mu_init``)."""
+    quasi_static_shut_tanks: bool = True
+    """Model the tanks whose valves stay shut as in equilibrium with the sea (no state) in the
+    NLP; the re-simulation keeps the full model, and its gap measures the difference."""
+    feasibility_pass: bool = True
+    """Solve once with the controls frozen at the schedule, then free them from that point
+    (ocp-lessons.md: what it took a prototype to converge)."""
+
+
 @dataclass(frozen=True)
 class Scenario:
     """Everything one run needs, in SI units."""
@@ -144,6 +236,7 @@ class Scenario:
     """The hull (required for free motion); its tanks are ``tanks``."""
     actuators: Actuators = field(default_factory=Actuators)
     stop: StopConditions = field(default_factory=StopConditions)
+    optimisation: Optimisation = field(default_factory=Optimisation)
 
     @property
     def is_free(self) -> bool:

@@ -189,6 +189,12 @@ class Section:
                                   f"{value!r}{suggest(value, choices)}")
         return value
 
+    def boolean(self, key: str, default: Any = REQUIRED) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"expected true or false, got {_kind(value)}")
+        return value
+
     def vector(self, key: str, n: int, default: Any = REQUIRED) -> tuple[float, ...]:
         value = self.raw(key, default)
         if value is default and default is not REQUIRED:

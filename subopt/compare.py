@@ -1,0 +1,51 @@
+"""``subopt compare``: the standard manoeuvre, the blow-only and the blow+vent optima.
+
+Both optima are solved on the same grid, scaling and transcription; blow+vent is warm-started
+from the blow-only optimum (ocp-lessons.md: started on its own it did not converge).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from .ocp.solve import OptimalResult, solve
+from .scenario.settings import Scenario
+from .simulate import SimulationResult, simulate
+
+COLUMNS = ("objective", "max |roll| 0-T [deg]", "RMS roll 5 s-T [deg]", "max pitch [deg]",
+           "time to stop depth [s]", "air used [kg]", "iterations", "solve time [s]", "status")
+
+
+def compare(sc: Scenario, quiet: bool = False, log=print) -> tuple[SimulationResult, OptimalResult, OptimalResult]:
+    standard = simulate(sc)
+    opt = sc.optimisation
+    if not quiet:
+        log("== blow-only")
+    blow = solve(sc, dataclasses.replace(opt, controls="blow"), quiet=quiet, standard=standard, log=log)
+    if not quiet:
+        log("== blow+vent, warm-started from blow-only")
+    both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), quiet=quiet, standard=standard,
+                 warm_start=blow, log=log)
+    return standard, blow, both
+
+
+def table_rows(standard: SimulationResult, blow: OptimalResult, both: OptimalResult) -> list[list]:
+    def row(name, m, r):
+        return [name, None if r is None else r.objective, m["max_abs_roll_window_deg"],
+                m["rms_roll_after_5s_window_deg"], m["max_pitch_deg"], m["time_to_stop_depth_s"],
+                m["air_used_kg"], None if r is None else r.iterations,
+                None if r is None else r.solve_time, "-" if r is None else r.status]
+    return [row("standard", blow.metrics["standard"], None),
+            row("blow-only", blow.metrics["optimal"], blow),
+            row("blow+vent", both.metrics["optimal"], both)]
+
+
+def markdown_table(rows: list[list]) -> str:
+    def fmt(v):
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+        return str(v)
+    head = "| run | " + " | ".join(COLUMNS) + " |"
+    sep = "|---" * (len(COLUMNS) + 1) + "|"
+    return "\n".join([head, sep] + ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]) + "\n"

@@ -1,0 +1,1 @@
+"""The optimal-control problem (the paper's eq. 15): definition, transcriptions, solvers."""

@@ -1,0 +1,180 @@
+"""The optimal-control problem, defined once and independent of any transcription.
+
+Font et al. (2011), eq. (15): minimise J(u) = Phi(x(t_f)) + int_0^t_f F(t, x) dt subject to
+the state law A(x) x' = f(t, x, u), x(0) = x_0 and 0 <= s_i, v_i <= 1, x(t) in Omega. Here:
+
+* the controls z are the free valve apertures (a subset of u, the blow and vent of each
+  tank); the other valves follow their schedules;
+* Omega is the path constraint set: pitch <= limit, optionally |roll| <= limit, depth >= limit;
+* J is a weighted sum of named, normalised terms (``ObjectiveWeights``).
+
+Only the dynamic states enter the NLP; the accounting states of ``model.py`` are re-computed by
+the re-simulation.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .. import units
+from ..model import Model, build_model
+from ..physics import tanks as tk
+from ..physics import vessel
+from ..scenario.settings import Optimisation, Scenario
+
+DEG = units.RAD_PER_DEG
+# state indices of the free hull (physics/vessel.py order)
+I_DEPTH, I_ROLL, I_PITCH = 2, 3, 4
+
+
+@dataclass(frozen=True)
+class FreeControl:
+    name: str          # e.g. "MBT2.blow"
+    index: int         # index in the model's control vector u
+    lower: float
+    upper: float
+
+
+@dataclass
+class PathConstraint:
+    name: str
+    expr: ca.SX        # function of x (dynamic states)
+    lower: float
+    upper: float
+    scale: float
+
+
+@dataclass
+class Problem:
+    """Everything a transcription needs, as CasADi functions and numbers."""
+
+    scenario: Scenario
+    settings: Optimisation
+    model: Model
+    nx: int
+    free: list[FreeControl]
+    f: ca.Function
+    """(x, z, u_fixed, w) -> x_dot, the dynamic states only."""
+    stage_cost: ca.Function
+    """(x, z, tracking_on) -> the integrand of the objective [1/s] (normalised by T)."""
+    terminal_cost: ca.Function
+    """(x_T) -> Phi."""
+    path: list[PathConstraint]
+    x0: np.ndarray
+    x_scale: np.ndarray
+    x_lower: np.ndarray
+    x_upper: np.ndarray
+    state_index: np.ndarray = None
+    """Indices, in the model's dynamic states, of the NLP's states."""
+    quasi_static: list = field(default_factory=list)
+    """Tanks modelled in equilibrium (no states) in the NLP."""
+    terms: dict[str, ca.Function] = field(default_factory=dict)
+    """Each objective term alone, for reporting: name -> (integrand or terminal) function."""
+
+    @property
+    def nz(self) -> int:
+        return len(self.free)
+
+    def fixed_controls(self, t: float) -> np.ndarray:
+        """The scheduled apertures at time t (the free entries are overwritten by z)."""
+        sc = self.scenario
+        return np.array([s(t) for tk in sc.tanks
+                         for s in (sc.valves[tk.name].blow, sc.valves[tk.name].vent)])
+
+    def scheduled_z(self, t: float) -> np.ndarray:
+        """The scheduled values of the free controls (the initial guess, scenario 1)."""
+        u = self.fixed_controls(t)
+        return np.array([u[c.index] for c in self.free])
+
+    def inputs(self, t: float) -> np.ndarray:
+        return np.array([s(t) for s in self.model.inputs])
+
+    path_fn: ca.Function = None
+    """(x) -> the path-constrained quantities, in the order of ``path``."""
+
+
+def free_controls(sc: Scenario, opt: Optimisation) -> list[FreeControl]:
+    names = [t.name for t in sc.tanks]
+    out = []
+    for tank, kinds in opt.valves.items():
+        i = names.index(tank)
+        for k, kind in enumerate(("blow", "vent")):
+            bounds = kinds.get(kind)
+            if bounds is None or (kind == "vent" and opt.controls == "blow"):
+                continue
+            out.append(FreeControl(f"{tank}.{kind}", 2 * i + k, bounds[0], bounds[1]))
+    return sorted(out, key=lambda c: c.index)
+
+
+def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
+    opt = opt or sc.optimisation
+    if not sc.is_free:
+        raise ValueError("an optimal-control problem needs free motion")
+    model = build_model(sc, opt.smoothing)
+    n = model.n_dynamic
+    free = free_controls(sc, opt)
+    # shut tanks: valves not free and scheduled shut throughout -> quasi-static in the NLP
+    free_tanks = {c.name.split(".")[0] for c in free}
+    qs = [i for i, t in enumerate(sc.tanks) if opt.quasi_static_shut_tanks
+          and t.name not in free_tanks
+          and all(s_.is_constant and s_.values[0] == 0.0
+                  for s_ in (sc.valves[t.name].blow, sc.valves[t.name].vent))]
+    keep = [i for i in range(n) if not (i >= 12 and (i - 12) // 3 in qs)]
+    x = ca.SX.sym("x", len(keep))
+    full = [None] * n
+    for j, i in enumerate(keep):
+        full[i] = x[j]
+    ports, _ = vessel.port_and_vent_depths(dataclasses.replace(sc.vessel, tanks=sc.tanks), x[0:6])
+    for i in qs:
+        t = sc.tanks[i]
+        m_f0, m_b0 = model.x0[12 + 3 * i], model.x0[13 + 3 * i]
+        full[12 + 3 * i] = ca.SX(m_f0)
+        full[13 + 3 * i] = ca.SX(m_b0)
+        full[14 + 3 * i] = tk.quasi_static_pressure(t, sc.environment, m_b0, ports[i])
+    x_dyn = ca.vertcat(*full)
+    z = ca.SX.sym("z", len(free))
+    uf = ca.SX.sym("u_fixed", model.u.numel())
+    parts = [uf[i] for i in range(uf.numel())]
+    for k, c in enumerate(free):
+        parts[c.index] = z[k]
+    u = ca.vertcat(*parts)
+    f_full = ca.Function("f_full", [model.x, model.u, model.w], [model.ode])
+    xfull = ca.vertcat(x_dyn, ca.DM.zeros(model.x.numel() - n))
+    xdot = f_full(xfull, u, model.w)[keep]
+    f = ca.Function("f", [x, z, uf, model.w], [xdot], ["x", "z", "u_fixed", "w"], ["xdot"])
+
+    T, W = opt.horizon, opt.weights
+    on = ca.SX.sym("tracking_on")
+    roll_ms = (x[I_ROLL] / DEG) ** 2 / T
+    pitch_ms = on * ((x[I_PITCH] - opt.pitch_target) / DEG) ** 2 / T
+    effort = ca.sumsqr(z) / max(len(free), 1) / T
+    integrand = W.roll * roll_ms + W.pitch_tracking * pitch_ms + W.effort * effort
+    m_f = ca.vertcat(*[x_dyn[12 + 3 * i] for i in range(len(sc.tanks))])
+    air_t = (sum(t.bottle_initial_mass for t in sc.tanks) - ca.sum1(m_f)) / 1000.0
+    terminal = W.final_depth * x[I_DEPTH] + W.air * air_t
+    terms = {
+        "roll": ca.Function("roll", [x, z, on], [roll_ms]),
+        "pitch_tracking": ca.Function("pitch_tracking", [x, z, on], [pitch_ms]),
+        "effort": ca.Function("effort", [x, z, on], [effort]),
+        "final_depth": ca.Function("final_depth", [x], [x[I_DEPTH]]),
+        "air": ca.Function("air", [x], [air_t]),
+    }
+    path = []
+    if opt.pitch_max is not None:
+        path.append(PathConstraint("pitch", x[I_PITCH], -np.inf, opt.pitch_max, DEG))
+    if opt.roll_max is not None:
+        path.append(PathConstraint("roll", x[I_ROLL], -opt.roll_max, opt.roll_max, DEG))
+    if opt.depth_min is not None:
+        path.append(PathConstraint("depth", x[I_DEPTH], opt.depth_min, np.inf, 1.0))
+    prob = Problem(
+        scenario=sc, settings=opt, model=model, nx=len(keep), free=free, f=f,
+        stage_cost=ca.Function("l", [x, z, on], [integrand]),
+        terminal_cost=ca.Function("phi", [x], [terminal]),
+        path=path, x0=model.x0[keep], x_scale=model.x_scale[keep], terms=terms,
+        x_lower=model.x_lower[keep], x_upper=model.x_upper[keep], state_index=np.array(keep),
+        quasi_static=[sc.tanks[i].name for i in qs],
+        path_fn=ca.Function("path", [x], [ca.vertcat(*[p.expr for p in path])]))
+    return prob

@@ -1,0 +1,168 @@
+"""Transcriptions of the problem into an NLP, behind one interface.
+
+``Collocation`` (direct collocation, Radau or Legendre points of a chosen degree) and
+``MultipleShooting`` (an implicit collocation integrator inside each interval: L-stable with
+Radau points, as the stiff flood ports need) both turn one phase of ``Problem`` into Opti
+variables and constraints and return a ``Phase``. They know nothing of submarines.
+
+Variables are declared stage by stage (x_k, then the stage's controls and collocation states,
+then x_k+1, with the gap-closing constraint first), the order FATROP's structure detection
+needs (ocp-lessons.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .problem import Problem
+
+
+@dataclass
+class Phase:
+    """One transcribed phase: its variables and what the solver layer needs of them."""
+
+    t0: float
+    durations: list               # h_k: floats, or MX when the phase's duration is free
+    X: list                       # MX (nx) at the N+1 nodes
+    Z: list                       # MX (nz) per interval (empty when the controls are fixed)
+    XC: list = field(default_factory=list)   # collocation states per interval (collocation)
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(0))  # collocation points in [0, 1]
+    integral: object = 0          # int of the stage cost
+    path_points: list = field(default_factory=list)   # (t_nominal, x MX) where path holds
+
+
+def collocation_coefficients(degree: int, scheme: str):
+    """tau (d), C ((d+1) x d), D (d+1), B (d) of Lagrange collocation on [0, 1].
+
+    C[r, j] = dL_r/dtau at tau_j (state derivative), D[r] = L_r(1) (end value), B[j] = int L_j
+    (quadrature). Standard construction (e.g. Biegler, *Nonlinear Programming*, 2010, ch. 10).
+    """
+    tau = np.append(0.0, ca.collocation_points(degree, scheme))
+    d = degree
+    C, D, B = np.zeros((d + 1, d)), np.zeros(d + 1), np.zeros(d)
+    for r in range(d + 1):
+        p = np.poly1d([1.0])
+        for s in range(d + 1):
+            if s != r:
+                p *= np.poly1d([1.0, -tau[s]]) / (tau[r] - tau[s])
+        D[r] = p(1.0)
+        dp = np.polyder(p)
+        for j in range(1, d + 1):
+            C[r, j - 1] = dp(tau[j])
+        if r > 0:
+            B[r - 1] = np.polyint(p)(1.0)
+    return tau[1:], C, D, B
+
+
+class Collocation:
+    """Direct collocation: states at the collocation points are NLP variables."""
+
+    name = "collocation"
+
+    def __init__(self, scheme: str = "radau", degree: int = 3):
+        self.scheme, self.degree = scheme, degree
+        self.tau, self.C, self.D, self.B = collocation_coefficients(degree, scheme)
+
+    def interval_function(self, prob: Problem) -> ca.Function:
+        """(x_k, XC, z, u_fixed, w, h, on) -> (residuals / x_scale, x_end, integral)."""
+        nx, nz, d = prob.nx, prob.nz, self.degree
+        xk, XC = ca.SX.sym("xk", nx), ca.SX.sym("XC", nx, d)
+        z, uf = ca.SX.sym("z", nz), ca.SX.sym("uf", prob.model.u.numel())
+        w, h, on = ca.SX.sym("w", prob.model.w.numel()), ca.SX.sym("h"), ca.SX.sym("on")
+        Xall = ca.horzcat(xk, XC)
+        scale = ca.DM(prob.x_scale)
+        res, q = [], 0
+        for j in range(d):
+            xp = ca.mtimes(Xall, ca.DM(self.C[:, j]))
+            fj = prob.f(XC[:, j], z, uf, w)
+            res.append((h * fj - xp) / scale)
+            q += self.B[j] * h * prob.stage_cost(XC[:, j], z, on)
+        x_end = ca.mtimes(Xall, ca.DM(self.D))
+        return ca.Function("interval", [xk, XC, z, uf, w, h, on],
+                           [ca.vertcat(*res), x_end, q])
+
+    def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
+                   nominal_h: list, controls: str, tracking_from: float) -> Phase:
+        F = self.interval_function(prob)
+        nx, d = prob.nx, self.degree
+        X, Z, XC, points = [x_start], [], [], []
+        integral, t = 0, t0
+        for k, (h, hn) in enumerate(zip(durations, nominal_h)):
+            z = opti.variable(prob.nz) if controls == "free" else ca.DM(prob.scheduled_z(t))
+            xc = opti.variable(nx, d)
+            xn = opti.variable(nx)
+            uf = prob.fixed_controls(t)
+            w = prob.inputs(t)
+            on = 1.0 if t >= tracking_from else 0.0
+            res, x_end, q = F(X[-1], xc, z, uf, w, h, on)
+            opti.subject_to(xn == x_end, ca.DM(prob.x_scale))   # gap closing first
+            opti.subject_to(res == 0)
+            points.append((t, X[-1]))
+            for j in range(d):
+                points.append((t + self.tau[j] * hn, xc[:, j]))
+            integral += q
+            X.append(xn)
+            XC.append(xc)
+            if controls == "free":
+                Z.append(z)
+            t += hn
+        points.append((t, X[-1]))
+        return Phase(t0, durations, X, Z, XC, self.tau, integral, points)
+
+
+class MultipleShooting:
+    """Direct multiple shooting: the states at the nodes are variables; inside each interval
+    an implicit collocation integrator (CasADi's ``collocation`` plugin, Newton solve in each
+    step) carries them across."""
+
+    name = "multiple_shooting"
+
+    def __init__(self, scheme: str = "radau", degree: int = 3, steps: int = 1):
+        self.scheme, self.degree, self.steps = scheme, degree, steps
+        self.tau = np.zeros(0)
+
+    def step_function(self, prob: Problem) -> ca.Function:
+        nx, nz = prob.nx, prob.nz
+        x, z = ca.SX.sym("x", nx), ca.SX.sym("z", nz)
+        uf, w = ca.SX.sym("uf", prob.model.u.numel()), ca.SX.sym("w", prob.model.w.numel())
+        h, on = ca.SX.sym("h"), ca.SX.sym("on")
+        scale = ca.DM(prob.x_scale)
+        xs = ca.SX.sym("xs", nx)
+        dae = {"x": xs, "p": ca.vertcat(z, uf, w, h, on),
+               "ode": h * prob.f(xs * scale, z, uf, w) / scale,
+               "quad": h * prob.stage_cost(xs * scale, z, on)}
+        opts = {"number_of_finite_elements": self.steps, "interpolation_order": self.degree,
+                "collocation_scheme": self.scheme, "rootfinder": "fast_newton",
+                "simplify": True}
+        I = ca.integrator("step", "collocation", dae, 0.0, 1.0, opts)
+        out = I(x0=x / scale, p=ca.vertcat(z, uf, w, h, on))
+        return ca.Function("shoot", [x, z, uf, w, h, on], [out["xf"] * scale, out["qf"]])
+
+    def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
+                   nominal_h: list, controls: str, tracking_from: float) -> Phase:
+        F = self.step_function(prob)
+        X, Z, points = [x_start], [], []
+        integral, t = 0, t0
+        for h, hn in zip(durations, nominal_h):
+            z = opti.variable(prob.nz) if controls == "free" else ca.DM(prob.scheduled_z(t))
+            xn = opti.variable(prob.nx)
+            uf, w = prob.fixed_controls(t), prob.inputs(t)
+            on = 1.0 if t >= tracking_from else 0.0
+            x_end, q = F(X[-1], z, uf, w, h, on)
+            opti.subject_to(xn == x_end, ca.DM(prob.x_scale))
+            points.append((t, X[-1]))
+            integral += q
+            X.append(xn)
+            if controls == "free":
+                Z.append(z)
+            t += hn
+        points.append((t, X[-1]))
+        return Phase(t0, durations, X, Z, [], self.tau, integral, points)
+
+
+def make_transcription(settings) -> Collocation | MultipleShooting:
+    if settings.transcription == "collocation":
+        return Collocation(settings.scheme, settings.degree)
+    return MultipleShooting(settings.scheme, settings.degree, settings.shooting_steps)
