@@ -30,3 +30,24 @@ stop:
 simulation:
   duration_s: 300.0         # a cap; the stop depth ends the run
   output_step_s: 0.1
+
+# The paper's scenario 2: the valves of tanks 2-5 optimised on [0, 30] s from scenario 1's
+# controls; after 30 s they return to scenario 1's values and the run goes on to 10 m.
+optimisation:
+  horizon_s: 30.0             # paper section 4
+  intervals: 30               # 1 s control intervals (the valves act on ~1 s)
+  transcription: collocation
+  collocation: {scheme: radau, degree: 3}
+  controls: blow+vent
+  valves:                     # paper: "the aperture of blowing and venting valves of each of the tanks"
+    MBT2: {blow: [0, 1], vent: [0, 1]}
+    MBT3: {blow: [0, 1], vent: [0, 1]}
+    MBT4: {blow: [0, 1], vent: [0, 1]}
+    MBT5: {blow: [0, 1], vent: [0, 1]}
+  constraints:
+    pitch_max_deg: 25.0       # paper: pitch "never above 25 degrees"
+  objective:
+    roll: 1.0                 # paper (c): roll as close as possible to zero
+    effort: 0.1               # regularisation: without it blow and vent of one tank trade freely
+    rate: 0.1                 # regularisation of the valve rates
+  after_horizon: simulate     # the paper's rule; 'constrain' puts that phase in the NLP

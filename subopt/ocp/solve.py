@@ -136,6 +136,25 @@ class OptimalResult:
         return EXIT_CODES[self.status]
 
 
+class _Iterate:
+    """The solver's answer, converged or not: values of the last iterate and the stats."""
+
+    def __init__(self, opti: ca.Opti):
+        self.error = ""
+        try:
+            sol = opti.solve_limited()
+            self.value = sol.value
+        except RuntimeError as exc:   # failed solves still leave their last iterate
+            self.value = opti.debug.value
+            self.error = str(exc).strip().splitlines()[-1][:300]
+        try:
+            self.stats = dict(opti.stats())
+        except RuntimeError:
+            self.stats = {}
+        if not self.stats.get("return_status"):
+            self.stats.setdefault("return_status", self.error or "unknown")
+
+
 def _interp_states(res: SimulationResult, n: int, t) -> np.ndarray:
     t = np.atleast_1d(t)
     return np.array([np.interp(t, res.t, res.x[:, i]) for i in range(n)]).T
@@ -263,8 +282,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         opti.set_value(hi, z_sched)
         if not quiet:
             log("-- feasibility pass: controls frozen at the schedule (scenario 1)")
-        sol = opti.solve_limited()
-        st = opti.stats()
+        sol = _Iterate(opti)
+        st = sol.stats
         passes.append({"pass": "feasibility", "status": map_status(st),
                        "solver_status": str(st.get("return_status")), "iterations": int(st.get("iter_count", 0))})
         iters += int(st.get("iter_count", 0))
@@ -273,8 +292,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     opti.set_value(hi, hi_free)
     if not quiet:
         log(f"-- optimisation: {prob.nz} free valves, {opt.transcription}, N = {N}, {opt.solver}")
-    sol = opti.solve_limited()
-    sol_stats = opti.stats()
+    sol = _Iterate(opti)
+    sol_stats = sol.stats
     iters += int(sol_stats.get("iter_count", 0))
     solve_time = time.perf_counter() - t_solve
     status = map_status(sol_stats)

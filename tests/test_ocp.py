@@ -1,0 +1,101 @@
+"""The optimal-control problem: the paper's claims, transcriptions, scaling, statuses.
+
+Solves take tens of seconds each: they are marked slow (run in CI). One blow-only optimum on
+a 1 s grid is shared by several tests.
+"""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from subopt.ocp.solve import EXIT_CODES, STATUSES, map_status, solve
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def blow_only(rise):
+    return solve(rise, dataclasses.replace(rise.optimisation, controls="blow"), quiet=True)
+
+
+@pytest.fixture(scope="module")
+def blow_vent(rise, blow_only):
+    return solve(rise, dataclasses.replace(rise.optimisation, controls="blow+vent"), quiet=True,
+                 warm_start=blow_only, standard=blow_only.standard)
+
+
+def test_status_vocabulary():
+    assert map_status({"return_status": "Solve_Succeeded"}) == "converged"
+    assert map_status({"return_status": "Solved_To_Acceptable_Level"}) == "acceptable"
+    assert map_status({"return_status": "Maximum_Iterations_Exceeded"}) == "limit"
+    assert map_status({"return_status": "Maximum_WallTime_Exceeded"}) == "limit"
+    assert map_status({"return_status": "Infeasible_Problem_Detected"}) == "infeasible"
+    assert map_status({"return_status": "Invalid_Number_Detected"}) == "invalid_number"
+    assert map_status({"return_status": "Error_In_Step_Computation"}) == "error"
+    assert set(EXIT_CODES) == set(STATUSES) and len(set(EXIT_CODES.values())) == len(STATUSES)
+
+
+def test_the_default_converges_and_cuts_the_roll(blow_only):
+    r = blow_only
+    assert r.status == "converged", r.solver_status
+    m, s = r.metrics["optimal"], r.metrics["standard"]
+    # the roll on [5 s, 30 s] falls far below the standard's; the peak is the physical initial one
+    assert m["rms_roll_after_5s_window_deg"] < 0.25 * s["rms_roll_after_5s_window_deg"]
+    assert m["max_abs_roll_window_deg"] < 0.6 * s["max_abs_roll_window_deg"]
+    # the rise is only a little slower (the paper: 'a few seconds')
+    assert m["time_to_stop_depth_s"] < s["time_to_stop_depth_s"] + 3.0
+
+
+def test_pitch_limit_holds_on_the_resimulation(blow_only):
+    r = blow_only
+    limit = np.degrees(r.settings.pitch_max)
+    on_horizon = r.resim.t <= r.settings.horizon
+    assert np.max(r.resim["pitch_deg"][on_horizon]) <= limit + 0.05
+    assert r.metrics["pitch_limit_met_in_window"]
+
+
+def test_resimulation_matches_the_nlp(blow_only):
+    """The tight-tolerance re-simulation (simulation smoothing, full tank model) stays close
+    to the NLP's trajectory (wider smoothing, quasi-static shut tanks)."""
+    g = blow_only.gap
+    assert g["max_scaled"] < 0.05
+    assert g["max_abs"]["roll_deg"] < 0.05 and g["max_abs"]["depth_m"] < 0.1
+
+
+def test_blow_and_vent_is_no_worse_than_blow_only(blow_only, blow_vent):
+    assert blow_vent.status == "converged", blow_vent.solver_status
+    assert blow_vent.objective <= blow_only.objective * (1 + 1e-6)
+    # the paper: port tanks 2 and 4 vented early, before they are blown
+    early = blow_vent.t_grid[:-1] < 5.0
+    z = dict(zip(blow_vent.control_names, blow_vent.Z.T))
+    assert np.max(z["MBT2.vent"][early]) > 0.1 and np.max(z["MBT4.vent"][early]) > 0.1
+
+
+def test_scaled_and_unscaled_give_the_same_optimum(rise, blow_only):
+    opt = dataclasses.replace(rise.optimisation, controls="blow", scaling=False)
+    r = solve(rise, opt, quiet=True, standard=blow_only.standard)
+    assert r.status == "converged", r.solver_status
+    assert r.objective == pytest.approx(blow_only.objective, rel=1e-4)
+    np.testing.assert_allclose(r.Z, blow_only.Z, atol=2e-3)
+
+
+def test_an_impossible_manoeuvre_is_reported_infeasible(rise):
+    """Pitch held within 1 deg while the planes at -20/+20 pitch the boat up: no valve
+    schedule can do it."""
+    opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10,
+                              pitch_max=np.radians(1.0), max_iterations=500)
+    r = solve(rise, opt, quiet=True)
+    assert r.status == "infeasible", r.solver_status
+    assert r.exit_code == EXIT_CODES["infeasible"]
+
+
+def test_collocation_and_multiple_shooting_agree(rise):
+    """Same problem, same 3 s grid: the optima agree within 0.5 % (measured 0.08 %) and
+    their schedules within 0.01 (measured 6e-4)."""
+    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
+    col = solve(rise, base, quiet=True)
+    ms = solve(rise, dataclasses.replace(base, transcription="multiple_shooting", shooting_steps=3),
+               quiet=True, standard=col.standard)
+    assert col.status == ms.status == "converged"
+    assert ms.objective == pytest.approx(col.objective, rel=5e-3)
+    np.testing.assert_allclose(ms.Z, col.Z, atol=1e-2)
