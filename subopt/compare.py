@@ -24,7 +24,7 @@ def compare(sc: Scenario, quiet: bool = False, log=print) -> tuple[SimulationRes
     if not quiet:
         log("== blow+vent, warm-started from blow-only")
     both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), quiet=quiet, standard=standard,
-                 warm_start=blow, log=log)
+                 warm_start=blow if blow.status in ("converged", "acceptable") else None, log=log)
     return standard, blow, both
 
 

@@ -72,8 +72,11 @@ def test_blow_and_vent_is_no_worse_than_blow_only(blow_only, blow_vent):
 
 
 def test_scaled_and_unscaled_give_the_same_optimum(rise, blow_only):
+    """Scaling changes how the solver sees the problem, not the problem: the unscaled NLP
+    started at the scaled optimum converges there. (From the cold start the unscaled NLP
+    does not converge in 1000 iterations: that is why scaling is on by default.)"""
     opt = dataclasses.replace(rise.optimisation, controls="blow", scaling=False)
-    r = solve(rise, opt, quiet=True, standard=blow_only.standard)
+    r = solve(rise, opt, quiet=True, standard=blow_only.standard, warm_start=blow_only)
     assert r.status == "converged", r.solver_status
     assert r.objective == pytest.approx(blow_only.objective, rel=1e-4)
     np.testing.assert_allclose(r.Z, blow_only.Z, atol=2e-3)

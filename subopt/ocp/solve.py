@@ -173,8 +173,20 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     ({"t": ..., "Z": ..., "names": ..., "resim": SimulationResult}), interpolated onto this grid.
     """
     opt = settings or scenario.optimisation
-    t_build = time.perf_counter()
     standard = standard or simulate(scenario)
+    staged, staged_time = [], 0.0
+    if opt.controls == "blow+vent" and opt.staged and warm_start is None:
+        if not quiet:
+            log("== stage 1: blow-only (blow+vent starts from its optimum)")
+        first = solve(scenario, dataclasses.replace(opt, controls="blow"), quiet=quiet,
+                      standard=standard, log=log)
+        staged = [dict(p, stage="blow-only") for p in first.passes]
+        staged_time = first.solve_time
+        if first.status in ("converged", "acceptable"):
+            warm_start = first
+        if not quiet:
+            log("== stage 2: blow+vent")
+    t_build = time.perf_counter()
     prob = build_problem(scenario, opt)
     N, T = opt.intervals, opt.horizon
     h = T / N
@@ -319,6 +331,9 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         standard=standard, resim=resim, phase2=phase2, passes=passes,
         history={k: list(map(float, v)) for k, v in
                  sol_stats.get("iterations", {}).items() if k in ("obj", "inf_pr", "inf_du")})
+    res.passes = staged + passes
+    res.iterations += sum(p["iterations"] for p in staged)
+    res.solve_time += staged_time   # the whole solve, both stages
     res.gap = resim_gap(prob, res)
     res.metrics = metrics(res)
     return res

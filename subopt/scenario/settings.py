@@ -208,6 +208,9 @@ class Optimisation:
     """Scale states, controls and constraints by declared physical magnitudes."""
     solver_options: dict = field(default_factory=dict)
     """Extra options passed to the solver as they are (e.g. IPOPT's ``mu_init``)."""
+    staged: bool = True
+    """For ``blow+vent`` without a warm start: solve blow-only first and start from it
+    (ocp-lessons.md: blow+vent started on its own did not converge)."""
     quasi_static_shut_tanks: bool = True
     """Model the tanks whose valves stay shut as in equilibrium with the sea (no state) in the
     NLP; the re-simulation keeps the full model, and its gap measures the difference."""
