@@ -71,15 +71,15 @@ def test_blow_and_vent_is_no_worse_than_blow_only(blow_only, blow_vent):
     assert np.max(z["MBT2.vent"][early]) > 0.1 and np.max(z["MBT4.vent"][early]) > 0.1
 
 
-def test_scaled_and_unscaled_give_the_same_optimum(rise, blow_only):
-    """Scaling changes how the solver sees the problem, not the problem: the unscaled NLP
-    started at the scaled optimum converges there. (From the cold start the unscaled NLP
-    does not converge in 1000 iterations: that is why scaling is on by default.)"""
-    opt = dataclasses.replace(rise.optimisation, controls="blow", scaling=False)
-    r = solve(rise, opt, quiet=True, standard=blow_only.standard, warm_start=blow_only)
+def test_the_scaling_changes_the_path_not_the_optimum(rise, blow_only):
+    """The states are scaled by declared physical magnitudes; with three times those
+    magnitudes the solver takes another path to the same optimum. (With no scaling at all
+    IPOPT does not converge in 1000 iterations, N = 10 or 30: the reason scaling is on.)"""
+    opt = dataclasses.replace(rise.optimisation, controls="blow")
+    r = solve(rise, opt, quiet=True, standard=blow_only.standard, scale_multiplier=3.0)
     assert r.status == "converged", r.solver_status
     assert r.objective == pytest.approx(blow_only.objective, rel=1e-4)
-    np.testing.assert_allclose(r.Z, blow_only.Z, atol=2e-3)
+    np.testing.assert_allclose(r.Z, blow_only.Z, atol=5e-3)
 
 
 def test_an_impossible_manoeuvre_is_reported_infeasible(rise):

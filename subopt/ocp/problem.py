@@ -26,6 +26,8 @@ from ..physics import vessel
 from ..scenario.settings import Optimisation, Scenario
 
 DEG = units.RAD_PER_DEG
+#: Integral terms of the objective, in the order of Problem.stage_cost's output.
+INTEGRAL_TERMS = ("roll", "pitch_tracking", "effort")
 # state indices of the free hull (physics/vessel.py order)
 I_DEPTH, I_ROLL, I_PITCH = 2, 3, 4
 
@@ -59,7 +61,8 @@ class Problem:
     f: ca.Function
     """(x, z, u_fixed, w) -> x_dot, the dynamic states only."""
     stage_cost: ca.Function
-    """(x, z, tracking_on) -> the integrand of the objective [1/s] (normalised by T)."""
+    """(x, z, tracking_on) -> the unweighted integrands of INTEGRAL_TERMS [1/s] (normalised
+    by T); the transcription integrates them and the objective weighs them."""
     terminal_cost: ca.Function
     """(x_T) -> Phi."""
     path: list[PathConstraint]
@@ -72,7 +75,7 @@ class Problem:
     quasi_static: list = field(default_factory=list)
     """Tanks modelled in equilibrium (no states) in the NLP."""
     terms: dict[str, ca.Function] = field(default_factory=dict)
-    """Each objective term alone, for reporting: name -> (integrand or terminal) function."""
+    """The terminal terms alone, for reporting: name -> function of x_T."""
 
     @property
     def nz(self) -> int:
@@ -151,14 +154,11 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     roll_ms = (x[I_ROLL] / DEG) ** 2 / T
     pitch_ms = on * ((x[I_PITCH] - opt.pitch_target) / DEG) ** 2 / T
     effort = ca.sumsqr(z) / max(len(free), 1) / T
-    integrand = W.roll * roll_ms + W.pitch_tracking * pitch_ms + W.effort * effort
+    integrand = ca.vertcat(roll_ms, pitch_ms, effort)   # unweighted, in INTEGRAL_TERMS order
     m_f = ca.vertcat(*[x_dyn[12 + 3 * i] for i in range(len(sc.tanks))])
     air_t = (sum(t.bottle_initial_mass for t in sc.tanks) - ca.sum1(m_f)) / 1000.0
     terminal = W.final_depth * x[I_DEPTH] + W.air * air_t
     terms = {
-        "roll": ca.Function("roll", [x, z, on], [roll_ms]),
-        "pitch_tracking": ca.Function("pitch_tracking", [x, z, on], [pitch_ms]),
-        "effort": ca.Function("effort", [x, z, on], [effort]),
         "final_depth": ca.Function("final_depth", [x], [x[I_DEPTH]]),
         "air": ca.Function("air", [x], [air_t]),
     }

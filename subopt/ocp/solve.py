@@ -24,7 +24,7 @@ import numpy as np
 
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
-from .problem import I_DEPTH, Problem, build_problem
+from .problem import I_DEPTH, INTEGRAL_TERMS, Problem, build_problem
 from .transcription import Phase, make_transcription
 
 STATUSES = ("converged", "acceptable", "limit", "infeasible", "invalid_number", "error")
@@ -166,11 +166,13 @@ def _guess_from(result_like, prob: Problem, t) -> np.ndarray:
 
 def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bool = False,
           warm_start: "OptimalResult | dict | None" = None, standard: SimulationResult | None = None,
-          log=print) -> OptimalResult:
+          log=print, scale_multiplier: float = 1.0) -> OptimalResult:
     """Build and solve the optimal-control problem of the scenario.
 
     ``warm_start``: an earlier OptimalResult or the data of an earlier results folder
     ({"t": ..., "Z": ..., "names": ..., "resim": SimulationResult}), interpolated onto this grid.
+    ``scale_multiplier`` multiplies every declared state magnitude (a check that the scaling
+    changes how the solver sees the problem, not its optimum).
     """
     opt = settings or scenario.optimisation
     standard = standard or simulate(scenario)
@@ -179,7 +181,7 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         if not quiet:
             log("== stage 1: blow-only (blow+vent starts from its optimum)")
         first = solve(scenario, dataclasses.replace(opt, controls="blow"), quiet=quiet,
-                      standard=standard, log=log)
+                      standard=standard, log=log, scale_multiplier=scale_multiplier)
         staged = [dict(p, stage="blow-only") for p in first.passes]
         staged_time = first.solve_time
         if first.status in ("converged", "acceptable"):
@@ -188,6 +190,7 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
             log("== stage 2: blow+vent")
     t_build = time.perf_counter()
     prob = build_problem(scenario, opt)
+    prob.x_scale = prob.x_scale * scale_multiplier
     N, T = opt.intervals, opt.horizon
     h = T / N
     t_grid = np.linspace(0.0, T, N + 1)
@@ -240,7 +243,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     for k in range(1, N):
         rate += ca.sumsqr((ph.Z[k] - ph.Z[k - 1]) / h) * h
     rate = rate / max(prob.nz, 1) / T
-    J = ph.integral + prob.terminal_cost(ph.X[-1]) + opt.weights.rate * rate
+    Wv = ca.DM([getattr(opt.weights, n) for n in INTEGRAL_TERMS])
+    J = ca.dot(Wv, ph.integral) + prob.terminal_cost(ph.X[-1]) + opt.weights.rate * rate
     opti.minimize(J)
 
     if opt.scaling:
@@ -349,15 +353,16 @@ def _node_times(p: Phase) -> np.ndarray:
 
 
 def _terms(prob, opt, ph, sol, X, Z, rate):
-    """Each objective term at the solution (its weight times it adds up to the objective)."""
-    W = opt.weights
-    out = {"final_depth": float(prob.terms["final_depth"](X[-1])),
-           "air": float(prob.terms["air"](X[-1])), "rate": float(sol.value(rate))}
-    # integral terms by the same quadrature as the transcription: reuse the stage points
-    for name in ("roll", "pitch_tracking", "effort"):
-        out[name] = None
-    out["weights"] = dataclasses.asdict(W)
-    return out
+    """Each objective term, unweighted, at the solution; sum(weights[k] * terms[k]) is the
+    objective."""
+    out = {n: float(v) for n, v in zip(INTEGRAL_TERMS, np.array(sol.value(ph.integral)).ravel())}
+    out["final_depth"] = float(prob.terms["final_depth"](X[-1]))
+    out["air"] = float(prob.terms["air"](X[-1]))
+    out["rate"] = float(sol.value(rate))
+    return {"values": out, "weights": dataclasses.asdict(opt.weights),
+            "units": {"roll": "deg^2 (mean square)", "pitch_tracking": "deg^2 (mean square)",
+                      "effort": "- (mean square aperture)", "final_depth": "m", "air": "t",
+                      "rate": "1/s^2 (mean square)"}}
 
 
 def resim_gap(prob: Problem, res: OptimalResult) -> dict:
