@@ -103,7 +103,12 @@ def _with_options(sc, args):
                                  ("controls", getattr(args, "controls", None))) if v is not None}
     if args.intervals is not None and args.intervals < 2:
         raise ScenarioError(f"-N must be at least 2, got {args.intervals}")
-    return dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, **changes))
+    opt = dataclasses.replace(sc.optimisation, **changes)
+    if opt.solver == "fatrop" and opt.weights.rate > 0:
+        raise ScenarioError("FATROP cannot take the valve-rate term (it couples two stages): "
+                            "set optimisation.objective.rate to 0, or use --solver ipopt",
+                            args.scenario, key="optimisation.objective.rate")
+    return dataclasses.replace(sc, optimisation=opt)
 
 
 def _solve(sc, args) -> int:

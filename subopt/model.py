@@ -108,6 +108,17 @@ def tank_bounds(sc: Scenario, x0: list, scale: list) -> tuple[list, list]:
     return lo, hi
 
 
+def tank_initial_states(sc: Scenario, port_depths) -> tuple[list, list, list]:
+    """(x0, scale, accounting scale) of all tanks, each in equilibrium at its port depth."""
+    x0, scale, acc = [], [], []
+    for t, d in zip(sc.tanks, port_depths):
+        x0 += tk.initial_state(t, sc.environment, float(d))
+        s = tk.state_scale(t, sc.environment, float(d))
+        scale += s
+        acc += [s[1], s[1], t.volume]
+    return x0, scale, acc
+
+
 def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
     """The hull held at a depth (a test rig): tank equations only, depth as an input.
 
@@ -124,14 +135,7 @@ def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> 
     ders, accounts, outputs, _ = add_tanks(sc, x[:3 * n], u, ports, vents, sm)
 
     d0 = sc.motion.depth(0.0)
-    x0, scale = [], []
-    for t in sc.tanks:
-        port0 = d0 + t.port_position[2]
-        x0 += tk.initial_state(t, sc.environment, port0)
-        scale += tk.state_scale(t, sc.environment, port0)
-    acc_scale = []
-    for t, s in zip(sc.tanks, np.reshape(scale, (n, 3))):
-        acc_scale += [s[1], s[1], t.volume]
+    x0, scale, acc_scale = tank_initial_states(sc, [d0 + t.port_position[2] for t in sc.tanks])
     states, acc_names, controls = tank_names(sc)
     outputs["depth_m"] = depth
     return Model(
@@ -166,13 +170,7 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Mod
     eta0 = [0.0, 0.0, mo.depth, mo.roll, mo.pitch, mo.heading]
     nu0 = [mo.speed, 0.0, 0.0, 0.0, 0.0, 0.0]
     port0, _ = vessel.port_and_vent_depths(v, eta0)
-    x0, scale = [], []
-    for t, d in zip(sc.tanks, port0):
-        x0 += tk.initial_state(t, sc.environment, float(d))
-        scale += tk.state_scale(t, sc.environment, float(d))
-    acc_scale = []
-    for t, s in zip(sc.tanks, np.reshape(scale, (n, 3))):
-        acc_scale += [s[1], s[1], t.volume]
+    x0, scale, acc_scale = tank_initial_states(sc, port0)
     eta_scale = [10.0, 10.0, 10.0, 0.1, 0.1, 0.1]
     nu_scale = [1.0, 0.1, 0.1, 0.01, 0.01, 0.01]
 

@@ -102,3 +102,15 @@ def test_collocation_and_multiple_shooting_agree(rise):
     assert col.status == ms.status == "converged"
     assert ms.objective == pytest.approx(col.objective, rel=5e-3)
     np.testing.assert_allclose(ms.Z, col.Z, atol=1e-2)
+
+
+def test_fatrop_and_ipopt_agree(rise):
+    """FATROP's structure detection works on the stage-wise NLP (rate term off: it couples
+    two stages). Measured at N = 30: 0.369621 vs 0.369627, 88 vs 154 iterations."""
+    from subopt.scenario.settings import ObjectiveWeights
+    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10,
+                               weights=ObjectiveWeights(roll=1.0, effort=0.1, rate=0.0))
+    ip = solve(rise, base, quiet=True)
+    fa = solve(rise, dataclasses.replace(base, solver="fatrop"), quiet=True, standard=ip.standard)
+    assert ip.status == fa.status == "converged", (ip.solver_status, fa.solver_status)
+    assert fa.objective == pytest.approx(ip.objective, rel=1e-4)
