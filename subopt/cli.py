@@ -72,6 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, Interrupted):
         print("interrupted: nothing was written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - one line, never a traceback (SUBOPT_DEBUG=1 shows it)
+        import os
+        if os.environ.get("SUBOPT_DEBUG"):
+            raise
+        msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else ""
+        print(f"error: unexpected failure ({type(exc).__name__}): {msg[:300]}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def _run(args) -> int:

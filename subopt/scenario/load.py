@@ -16,7 +16,7 @@ from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, INTERPO
                        TRANSCRIPTIONS, Actuators, CaptiveMotion, FreeMotion, ObjectiveWeights,
                        Optimisation, Scenario, Schedule, SimulationSettings, StopConditions,
                        ValveSchedule)
-from .yamlio import Document, Section, load_document, suggest
+from .yamlio import REQUIRED, Document, Section, load_document, suggest
 
 MOTIONS = ("captive", "free")
 VENT_TARGETS = ("sea", "atmosphere")
@@ -249,7 +249,10 @@ def read_discharge(sec: Section) -> VentDischarge:
 
 def read_schedule(parent: Section, key: str, default: float | None, *, lo: float | None = None,
                   hi: float | None = None, nonnegative: bool = False) -> Schedule:
-    """A constant number, or a table ``{t_s: [...], value: [...], interpolation: linear|hold}``."""
+    """A constant number, or a table ``{t_s: [...], value: [...], interpolation: linear|hold}``.
+    ``default=None`` means the key is required."""
+    if default is None:
+        default = REQUIRED
     raw = parent.raw(key, default)
     if not isinstance(raw, dict):
         return Schedule.constant(parent.number(key, default, lo=lo, hi=hi, nonnegative=nonnegative))
