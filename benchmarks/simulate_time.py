@@ -4,9 +4,13 @@
 
 Reports the median wall time of each simulation over N repeats (after one warm-up), the
 integrator's segment count, and ratios measured side by side in this run: the exact model
-against the smooth one (what the smoothing costs or saves the integrator) and a 10 ms output
-grid against the 100 ms one. A run counts only if the simulation completed or stopped at its
-stop event.
+against the smooth one on the blow test (what the smoothing costs or saves the integrator),
+and a 10 ms output grid against the 100 ms one. A run counts only if the simulation completed
+or stopped at its stop event.
+
+The exact model is not timed on the emergency rise: its shut tanks sit at Delta p = 0, where
+the exact flood-port law has an infinite slope (linearised only below 1e-9 Pa), and CVODES
+crawls (shared/research/default-vessel.md warns of this; it is what the smoothing is for).
 """
 from __future__ import annotations
 
@@ -46,13 +50,15 @@ def main() -> int:
     for name in ("blow_test", "emergency_rise"):
         sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
         runs[f"{name} (smooth)"] = timed(sc, args.repeat)
-        runs[f"{name} (exact)"] = timed(dataclasses.replace(sc, smoothing=Smoothing.exact()), args.repeat)
+        if name == "blow_test":
+            runs[f"{name} (exact)"] = timed(dataclasses.replace(sc, smoothing=Smoothing.exact()),
+                                            args.repeat)
         fine = dataclasses.replace(sc.simulation, output_step=0.01)
         runs[f"{name} (10 ms grid)"] = timed(dataclasses.replace(sc, simulation=fine), args.repeat)
     ratios = {}
     for name in ("blow_test", "emergency_rise"):
-        s, e, f = (runs[f"{name} ({k})"] for k in ("smooth", "exact", "10 ms grid"))
-        if s["ok"] and e["ok"]:
+        s, e, f = (runs.get(f"{name} ({k})") for k in ("smooth", "exact", "10 ms grid"))
+        if e is not None and s["ok"] and e["ok"]:
             ratios[f"{name}: exact / smooth"] = e["median_s"] / s["median_s"]
         if s["ok"] and f["ok"]:
             ratios[f"{name}: 10 ms / 100 ms grid"] = f["median_s"] / s["median_s"]
