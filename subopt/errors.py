@@ -30,7 +30,3 @@ class ScenarioError(SuboptError):
             where = self.file + (f":{self.line}" if self.line else "") + ": "
         key = f"{self.key}: " if self.key else ""
         return f"{where}{key}{self.message}"
-
-
-class SimulationError(SuboptError):
-    """The integrator could not continue (reported with the time it stopped at)."""

@@ -201,7 +201,6 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Mod
         control_names=controls, input_names=list(vessel.ACTUATOR_NAMES),
         inputs=sc.actuators.as_list(), outputs=outputs, n_dynamic=12 + 3 * n, events=events,
         vessel_columns=VESSEL_COLUMNS)
-    return model
 
 
 def build_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:

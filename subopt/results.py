@@ -22,7 +22,6 @@ from typing import Iterator
 import numpy as np
 
 from . import __version__
-from .physics import tanks as tk
 
 #: Per-tank columns of trajectory.csv (a published format: keep these names and this order).
 TANK_COLUMNS = ("blow", "vent", "bottle_pressure_pa", "bottle_air_kg", "tank_pressure_pa",

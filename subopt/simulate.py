@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .errors import SimulationError
 from .model import Model, build_model
 from .scenario.settings import Scenario
 

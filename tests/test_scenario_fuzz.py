@@ -1,6 +1,5 @@
 """Property: whatever a hand edit does to a shipped scenario, the loader either accepts it or
 raises its own one-line ScenarioError, never anything else (issue 6)."""
-import math
 import tempfile
 from pathlib import Path
 
