@@ -81,10 +81,11 @@ class Problem:
     def nz(self) -> int:
         return len(self.free)
 
-    def fixed_controls(self, t: float) -> np.ndarray:
-        """The scheduled apertures at time t (the free entries are overwritten by z)."""
+    def fixed_controls(self, t: float, side: str = "right") -> np.ndarray:
+        """The scheduled apertures at time t (the free entries are overwritten by z); at a jump
+        of a ``hold`` table, ``side`` picks the value just before or from t on."""
         sc = self.scenario
-        return np.array([s(t) for tk in sc.tanks
+        return np.array([s(t, side) for tk in sc.tanks
                          for s in (sc.valves[tk.name].blow, sc.valves[tk.name].vent)])
 
     def scheduled_z(self, t: float) -> np.ndarray:

@@ -77,9 +77,7 @@ class ControlSchedule:
 
     def __call__(self, t: float, side: str = "right") -> np.ndarray:
         p = self.problem
-        u = p.fixed_controls(t) if side == "right" else np.array(
-            [s(t, "left") for tk in p.scenario.tanks
-             for s in (p.scenario.valves[tk.name].blow, p.scenario.valves[tk.name].vent)])
+        u = p.fixed_controls(t, side)
         tg = self.t_grid
         inside = tg[0] <= t < tg[-1] if side == "right" else tg[0] < t <= tg[-1]
         if inside:
