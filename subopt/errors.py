@@ -8,6 +8,16 @@ EXIT_INPUT = 2           # bad scenario file or command line
 EXIT_INTERRUPTED = 130   # SIGINT / SIGTERM
 
 
+# every character str.splitlines() breaks on, shown escaped: an error stays one line even when
+# a (hand-edited or mutated) key contains a line break
+_BREAKS = {c: repr(chr(c))[1:-1] for c in (0x0A, 0x0B, 0x0C, 0x0D, 0x1C, 0x1D, 0x1E, 0x85,
+                                           0x2028, 0x2029)}
+
+
+def one_line(text: str) -> str:
+    return text.translate(_BREAKS)
+
+
 class SuboptError(Exception):
     """Base class of the errors subopt reports as one line, without a traceback."""
 
@@ -29,4 +39,4 @@ class ScenarioError(SuboptError):
         if self.file:
             where = self.file + (f":{self.line}" if self.line else "") + ": "
         key = f"{self.key}: " if self.key else ""
-        return f"{where}{key}{self.message}"
+        return one_line(f"{where}{key}{self.message}")
