@@ -42,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
         o.add_argument("--transcription", choices=("collocation", "multiple_shooting"))
         o.add_argument("-N", "--intervals", type=int, help="control intervals on the horizon")
         o.add_argument("--solver", choices=("ipopt", "fatrop"))
+        o.add_argument("--derivatives", choices=("sx", "mx", "compiled"),
+                       help="how the NLP's functions are evaluated (docs/scenario.md)")
         o.add_argument("--max-iter", type=int, help="solver iteration limit")
         o.add_argument("--after-horizon", choices=("simulate", "constrain"))
         o.add_argument("--quiet", action="store_true", help="no solver progress on the terminal")
@@ -106,15 +108,15 @@ def _with_options(sc, args):
     import dataclasses
     changes = {k: v for k, v in (("transcription", args.transcription), ("intervals", args.intervals),
                                  ("solver", args.solver), ("max_iterations", args.max_iter),
+                                 ("derivatives", args.derivatives),
                                  ("after_horizon", args.after_horizon),
                                  ("controls", getattr(args, "controls", None))) if v is not None}
     if args.intervals is not None and args.intervals < 2:
         raise ScenarioError(f"-N must be at least 2, got {args.intervals}")
     opt = dataclasses.replace(sc.optimisation, **changes)
-    if opt.solver == "fatrop" and opt.weights.rate > 0:
-        raise ScenarioError("FATROP cannot take the valve-rate term (it couples two stages): "
-                            "set optimisation.objective.rate to 0, or use --solver ipopt",
-                            args.scenario, key="optimisation.objective.rate")
+    if opt.derivatives == "compiled" and opt.transcription != "collocation":
+        raise ScenarioError("derivatives 'compiled' needs transcription 'collocation'",
+                            args.scenario, key="optimisation.derivatives")
     return dataclasses.replace(sc, optimisation=opt)
 
 

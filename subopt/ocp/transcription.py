@@ -31,6 +31,9 @@ class Phase:
     tau: np.ndarray = field(default_factory=lambda: np.zeros(0))  # collocation points in [0, 1]
     integral: object = 0          # int of the stage cost
     path_points: list = field(default_factory=list)   # (t_nominal, x MX) where path holds
+    ZP: list = field(default_factory=list)   # previous interval's controls, carried (FATROP)
+    defects: list = field(default_factory=list)
+    """(t, MX, kind): the dynamics residuals per interval, scaled by the state magnitudes."""
 
 
 def collocation_coefficients(degree: int, scheme: str):
@@ -56,74 +59,128 @@ def collocation_coefficients(degree: int, scheme: str):
     return tau[1:], C, D, B
 
 
-class Collocation:
-    """Direct collocation: states at the collocation points are NLP variables."""
+def point_function(prob: Problem) -> ca.Function:
+    """(x, z, u_fixed, w, on) -> (x_dot, integrands): the model at one point, the unit the
+    compiled mode turns into C (``codegen.py``)."""
+    nx, nz = prob.nx, prob.nz
+    x, z = ca.SX.sym("x", nx), ca.SX.sym("z", nz)
+    uf, w = ca.SX.sym("uf", prob.model.u.numel()), ca.SX.sym("w", prob.model.w.numel())
+    on = ca.SX.sym("on")
+    return ca.Function("subopt_point", [x, z, uf, w, on],
+                       [prob.f(x, z, uf, w), prob.stage_cost(x, z, on)])
+
+
+class _Transcription:
+    """The stage loop both transcriptions share; ``_stage`` is what differs."""
+
+    name = ""
+    tau = np.zeros(0)
+
+    def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
+                   nominal_h: list, controls: str, tracking_from: float,
+                   carry_controls: bool = False) -> Phase:
+        """Declare the phase stage by stage. ``carry_controls``: also carry the previous
+        interval's controls as states (``Phase.ZP``), so a rate penalty stays stage-wise (FATROP
+        needs every objective term to couple one stage only)."""
+        F = self.stage_function(prob)
+        X, Z, ZP, XC, points, defects = [x_start], [], [], [], [], []
+        integral, t = 0, t0
+        for k, (h, hn) in enumerate(zip(durations, nominal_h)):
+            free = controls == "free"
+            z = opti.variable(prob.nz) if free else ca.DM(prob.scheduled_z(t))
+            xc = self._collocation_states(opti, prob)
+            xn = opti.variable(prob.nx)
+            zp = opti.variable(prob.nz) if free and carry_controls and k < len(durations) - 1 else None
+            uf, w = prob.fixed_controls(t), prob.inputs(t)
+            on = 1.0 if t >= tracking_from else 0.0
+            res, x_end, q = self._stage(F, X[-1], xc, z, uf, w, h, on)
+            opti.subject_to(xn == x_end, ca.DM(prob.x_scale))   # gap closing first
+            defects.append((t, (xn - x_end) / ca.DM(prob.x_scale), "continuity"))
+            if res is not None:
+                defects.append((t, res, "collocation"))
+            if zp is not None:
+                opti.subject_to(zp == z)
+                ZP.append(zp)
+            if res is not None:
+                opti.subject_to(res == 0)
+            points.append((t, X[-1]))
+            if xc is not None:
+                points.extend((t + self.tau[j] * hn, xc[:, j]) for j in range(xc.shape[1]))
+                XC.append(xc)
+            integral += q
+            X.append(xn)
+            if free:
+                Z.append(z)
+            t += hn
+        points.append((t, X[-1]))
+        return Phase(t0, durations, X, Z, XC, self.tau, integral, points, ZP, defects)
+
+
+class Collocation(_Transcription):
+    """Direct collocation: states at the collocation points are NLP variables.
+
+    ``derivatives``: ``sx`` (the stage function is SX and the NLP is expanded to SX), ``mx``
+    (no expansion: the SX stage function is called from an MX graph) or ``compiled`` (the
+    point function and its derivatives in a cached C library, called from an MX graph)."""
 
     name = "collocation"
 
-    def __init__(self, scheme: str = "radau", degree: int = 3):
-        self.scheme, self.degree = scheme, degree
+    def __init__(self, scheme: str = "radau", degree: int = 3, derivatives: str = "sx", log=None):
+        self.scheme, self.degree, self.derivatives = scheme, degree, derivatives
         self.tau, self.C, self.D, self.B = collocation_coefficients(degree, scheme)
+        self.log, self.compile_info = log, {}
 
-    def interval_function(self, prob: Problem) -> ca.Function:
+    def stage_function(self, prob: Problem) -> ca.Function:
         """(x_k, XC, z, u_fixed, w, h, on) -> (residuals / x_scale, x_end, integral)."""
         nx, nz, d = prob.nx, prob.nz, self.degree
-        xk, XC = ca.SX.sym("xk", nx), ca.SX.sym("XC", nx, d)
-        z, uf = ca.SX.sym("z", nz), ca.SX.sym("uf", prob.model.u.numel())
-        w, h, on = ca.SX.sym("w", prob.model.w.numel()), ca.SX.sym("h"), ca.SX.sym("on")
+        P = point_function(prob)
+        Sym = ca.SX
+        if self.derivatives == "compiled":
+            from .codegen import CompileError, compiled
+            try:
+                P, self.compile_info = compiled(P, self.log)
+                Sym = ca.MX
+            except CompileError as exc:   # no compiler: the interpreted SX graph, said so
+                self.compile_info = {"fallback": f"sx ({exc})"}
+                if self.log:
+                    self.log(f"-- compiled derivatives unavailable: {exc}; using sx")
+        xk, XC = Sym.sym("xk", nx), Sym.sym("XC", nx, d)
+        z, uf = Sym.sym("z", nz), Sym.sym("uf", prob.model.u.numel())
+        w, h, on = Sym.sym("w", prob.model.w.numel()), Sym.sym("h"), Sym.sym("on")
         Xall = ca.horzcat(xk, XC)
         scale = ca.DM(prob.x_scale)
         res, q = [], 0
         for j in range(d):
             xp = ca.mtimes(Xall, ca.DM(self.C[:, j]))
-            fj = prob.f(XC[:, j], z, uf, w)
+            fj, lj = P(XC[:, j], z, uf, w, on)
             res.append((h * fj - xp) / scale)
-            q += self.B[j] * h * prob.stage_cost(XC[:, j], z, on)
+            q += self.B[j] * h * lj
         x_end = ca.mtimes(Xall, ca.DM(self.D))
-        return ca.Function("interval", [xk, XC, z, uf, w, h, on],
-                           [ca.vertcat(*res), x_end, q])
+        return ca.Function("interval", [xk, XC, z, uf, w, h, on], [ca.vertcat(*res), x_end, q])
 
-    def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
-                   nominal_h: list, controls: str, tracking_from: float) -> Phase:
-        F = self.interval_function(prob)
-        nx, d = prob.nx, self.degree
-        X, Z, XC, points = [x_start], [], [], []
-        integral, t = 0, t0
-        for k, (h, hn) in enumerate(zip(durations, nominal_h)):
-            z = opti.variable(prob.nz) if controls == "free" else ca.DM(prob.scheduled_z(t))
-            xc = opti.variable(nx, d)
-            xn = opti.variable(nx)
-            uf = prob.fixed_controls(t)
-            w = prob.inputs(t)
-            on = 1.0 if t >= tracking_from else 0.0
-            res, x_end, q = F(X[-1], xc, z, uf, w, h, on)
-            opti.subject_to(xn == x_end, ca.DM(prob.x_scale))   # gap closing first
-            opti.subject_to(res == 0)
-            points.append((t, X[-1]))
-            for j in range(d):
-                points.append((t + self.tau[j] * hn, xc[:, j]))
-            integral += q
-            X.append(xn)
-            XC.append(xc)
-            if controls == "free":
-                Z.append(z)
-            t += hn
-        points.append((t, X[-1]))
-        return Phase(t0, durations, X, Z, XC, self.tau, integral, points)
+    def _collocation_states(self, opti, prob):
+        return opti.variable(prob.nx, self.degree)
+
+    def _stage(self, F, xk, xc, z, uf, w, h, on):
+        return F(xk, xc, z, uf, w, h, on)
 
 
-class MultipleShooting:
+class MultipleShooting(_Transcription):
     """Direct multiple shooting: the states at the nodes are variables; inside each interval
     an implicit collocation integrator (CasADi's ``collocation`` plugin, Newton solve in each
     step) carries them across."""
 
     name = "multiple_shooting"
 
-    def __init__(self, scheme: str = "radau", degree: int = 3, steps: int = 1):
-        self.scheme, self.degree, self.steps = scheme, degree, steps
-        self.tau = np.zeros(0)
+    def __init__(self, scheme: str = "radau", degree: int = 3, steps: int = 1,
+                 derivatives: str = "sx"):
+        if derivatives == "compiled":
+            raise ValueError("derivatives: compiled needs transcription: collocation "
+                             "(the implicit integrator of multiple shooting is not compiled)")
+        self.scheme, self.degree, self.steps, self.derivatives = scheme, degree, steps, derivatives
+        self.compile_info = {}
 
-    def step_function(self, prob: Problem) -> ca.Function:
+    def stage_function(self, prob: Problem) -> ca.Function:
         nx, nz = prob.nx, prob.nz
         x, z = ca.SX.sym("x", nx), ca.SX.sym("z", nz)
         uf, w = ca.SX.sym("uf", prob.model.u.numel()), ca.SX.sym("w", prob.model.w.numel())
@@ -140,29 +197,16 @@ class MultipleShooting:
         out = I(x0=x / scale, p=ca.vertcat(z, uf, w, h, on))
         return ca.Function("shoot", [x, z, uf, w, h, on], [out["xf"] * scale, out["qf"]])
 
-    def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
-                   nominal_h: list, controls: str, tracking_from: float) -> Phase:
-        F = self.step_function(prob)
-        X, Z, points = [x_start], [], []
-        integral, t = 0, t0
-        for h, hn in zip(durations, nominal_h):
-            z = opti.variable(prob.nz) if controls == "free" else ca.DM(prob.scheduled_z(t))
-            xn = opti.variable(prob.nx)
-            uf, w = prob.fixed_controls(t), prob.inputs(t)
-            on = 1.0 if t >= tracking_from else 0.0
-            x_end, q = F(X[-1], z, uf, w, h, on)
-            opti.subject_to(xn == x_end, ca.DM(prob.x_scale))
-            points.append((t, X[-1]))
-            integral += q
-            X.append(xn)
-            if controls == "free":
-                Z.append(z)
-            t += hn
-        points.append((t, X[-1]))
-        return Phase(t0, durations, X, Z, [], self.tau, integral, points)
+    def _collocation_states(self, opti, prob):
+        return None
+
+    def _stage(self, F, xk, xc, z, uf, w, h, on):
+        x_end, q = F(xk, z, uf, w, h, on)
+        return None, x_end, q
 
 
-def make_transcription(settings) -> Collocation | MultipleShooting:
+def make_transcription(settings, log=None) -> Collocation | MultipleShooting:
     if settings.transcription == "collocation":
-        return Collocation(settings.scheme, settings.degree)
-    return MultipleShooting(settings.scheme, settings.degree, settings.shooting_steps)
+        return Collocation(settings.scheme, settings.degree, settings.derivatives, log)
+    return MultipleShooting(settings.scheme, settings.degree, settings.shooting_steps,
+                            settings.derivatives)

@@ -12,10 +12,10 @@ from .. import units
 from ..physics import hydrodynamics, kinematics, propulsion
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge, initial_state
 from ..physics.vessel import VesselParams
-from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, INTERPOLATIONS, SOLVERS,
-                       TRANSCRIPTIONS, Actuators, CaptiveMotion, FreeMotion, ObjectiveWeights,
-                       Optimisation, Scenario, Schedule, SimulationSettings, StopConditions,
-                       ValveSchedule)
+from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, DERIVATIVES,
+                       INTERPOLATIONS, SOLVERS, TRANSCRIPTIONS, Actuators, CaptiveMotion,
+                       FreeMotion, ObjectiveWeights, Optimisation, Scenario, Schedule,
+                       SimulationSettings, StopConditions, ValveSchedule)
 from .yamlio import REQUIRED, Document, Section, load_document, suggest
 
 MOTIONS = ("captive", "free")
@@ -442,11 +442,16 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         weights=weights,
         after_horizon=sec.string("after_horizon", d.after_horizon, AFTER_HORIZON),
         after_intervals=int(sec.number("after_intervals", d.after_intervals, lo=1, hi=2000)),
-        smoothing=nlp_smoothing, solver=solver, max_iterations=max_iter, tolerance=tol,
+        smoothing=nlp_smoothing, solver=solver,
+        derivatives=sec.string("derivatives", d.derivatives, DERIVATIVES),
+        max_iterations=max_iter, tolerance=tol,
         max_wall_time=wall, solver_options=extra,
         scaling=sec.boolean("scaling", True),
         quasi_static_shut_tanks=sec.boolean("quasi_static_shut_tanks", True),
         feasibility_pass=sec.boolean("feasibility_pass", True))
+    if out.derivatives == "compiled" and out.transcription != "collocation":
+        raise sec.error("derivatives", "'compiled' needs transcription: collocation (the "
+                        "implicit integrator of multiple shooting is not compiled)")
     sec.finish()
     return out
 

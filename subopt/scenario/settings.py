@@ -128,6 +128,7 @@ TRANSCRIPTIONS = ("collocation", "multiple_shooting")
 COLLOCATION_SCHEMES = ("radau", "legendre")
 CONTROL_SETS = ("blow", "blow+vent")
 SOLVERS = ("ipopt", "fatrop")
+DERIVATIVES = ("sx", "mx", "compiled")
 AFTER_HORIZON = ("simulate", "constrain")
 
 
@@ -199,6 +200,11 @@ class Optimisation:
     500 Pa flood-port width and 154 at 2000 Pa, to the same optimum (re-simulation gap 0.016)."""
     solver: str = "ipopt"
     """``ipopt`` (MUMPS) or ``fatrop``."""
+    derivatives: str = "sx"
+    """How the NLP's functions are evaluated: ``sx`` (expanded to CasADi's scalar graph),
+    ``mx`` (stage functions called from a matrix graph, no expansion) or ``compiled`` (the
+    model's point function and its derivatives compiled to C once and cached,
+    ``ocp/codegen.py``; collocation only, needs a C compiler)."""
     max_iterations: int = 1000
     tolerance: float = 1e-6
     """Solver tolerance on the scaled KKT conditions."""

@@ -1,0 +1,103 @@
+"""Compiled stage functions: C code of one stage function and of the derivatives the NLP needs,
+built once into a shared library and cached.
+
+Why the stage and not the NLP: compiling the whole NLP wrote a 29 MB C file that took gcc
+5.4 min at -O1 (../shared/research/performance.md, B3). One stage function with its
+derivatives is a few MB and compiles in seconds; every interval of every grid calls the same
+library.
+
+What goes in the library: CasADi's external-function convention looks up derivatives by name.
+For a function ``F`` the library holds ``F``, ``jac_F`` (Jacobian of all outputs: the
+constraint Jacobian), ``adj1_F`` (one reverse sweep: the Lagrangian gradient) and
+``jac_adj1_F`` (its Jacobian: the Lagrangian Hessian). Measured: without ``jac_adj1_F`` the
+MX Hessian cannot be built.
+
+The cache key is the SHA-256 of the generated C source, the compiler command and the CasADi
+version: the source is a function of the model (vessel, tanks, smoothing widths), so an edited
+scenario gets a new library and an unchanged one reuses the old, whatever its file name.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+#: gcc -O1: at -O0 the stage library compiled in 2.8 s but ran 2.9x slower; -O2 took twice as
+#: long to compile as -O1 for 0-5 % (measured on the default boat's point function).
+FLAGS = ("-O1", "-fPIC", "-shared")
+
+
+class CompileError(RuntimeError):
+    """No C compiler, or the compiler failed."""
+
+
+def cache_dir() -> Path:
+    """``$SUBOPT_CACHE_DIR``, else ``$XDG_CACHE_HOME/subopt``, else ``~/.cache/subopt``."""
+    env = os.environ.get("SUBOPT_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "subopt"
+
+
+def compiler() -> str:
+    """The C compiler: ``$CC``, else gcc, else cc."""
+    for c in (os.environ.get("CC"), "gcc", "cc"):
+        if c and shutil.which(c):
+            return c
+    raise CompileError("no C compiler found (set CC, or use derivatives: sx)")
+
+
+def source(fun: ca.Function) -> str:
+    """C code of fun and the derivatives the NLP asks of it."""
+    adj = fun.reverse(1)
+    with tempfile.TemporaryDirectory() as d:
+        name = f"{fun.name()}_lib.c"
+        cg = ca.CodeGenerator(name, {"with_header": False})
+        for f in (fun, fun.jacobian(), adj, adj.jacobian()):
+            cg.add(f)
+        cwd = os.getcwd()
+        try:
+            os.chdir(d)   # CodeGenerator writes into the working directory
+            cg.generate()
+        finally:
+            os.chdir(cwd)
+        return Path(d, name).read_text()
+
+
+def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
+    """fun as an external function from a cached, compiled library; and what it cost.
+
+    Returns (function, info) with info = {"library", "cached", "codegen_s", "compile_s"}.
+    """
+    import time
+    t0 = time.perf_counter()
+    src = source(fun)
+    cc = compiler()
+    key = hashlib.sha256("\0".join([src, cc, *FLAGS, ca.__version__]).encode()).hexdigest()[:20]
+    d = cache_dir()
+    lib = d / f"{fun.name()}_{key}.so"
+    codegen_s = time.perf_counter() - t0
+    info = {"library": str(lib), "cached": lib.exists(), "codegen_s": codegen_s, "compile_s": 0.0}
+    if not lib.exists():
+        d.mkdir(parents=True, exist_ok=True)
+        if log:
+            log(f"-- compiling {fun.name()} ({len(src) / 1e6:.1f} MB of C) into {d}")
+        t1 = time.perf_counter()
+        with tempfile.TemporaryDirectory(dir=d) as tmp:
+            c_file, so_tmp = Path(tmp, "stage.c"), Path(tmp, "stage.so")
+            c_file.write_text(src)
+            run = subprocess.run([cc, *FLAGS, str(c_file), "-o", str(so_tmp), "-lm"],
+                                 capture_output=True, text=True)
+            if run.returncode != 0:
+                msg = (run.stderr.strip().splitlines() or ["(no message)"])[-1]
+                raise CompileError(f"{cc} failed on {fun.name()}: {msg}")
+            os.replace(so_tmp, lib)   # atomic: a concurrent run sees all of it or nothing
+        info["compile_s"] = time.perf_counter() - t1
+    ext = ca.external(fun.name(), str(lib), {"enable_fd": False})
+    return ext, info

@@ -1,0 +1,249 @@
+"""The NLP of one scenario, assembled once and solvable many times.
+
+``Nlp`` turns a ``Problem`` and a transcription into an Opti problem: variables stage by stage,
+the physical state bounds, the path constraints, the objective (eq. 15 with the weights of
+``ObjectiveWeights``), the scaling and the initial guess. The initial state and the control
+bounds are parameters, so a re-plan from a new state (``Nlp.resolve``) or the feasibility pass
+(the controls frozen at their schedule) re-uses the built solver. ``solve.py`` drives it.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..scenario.settings import Optimisation, Scenario
+from ..simulate import SimulationResult
+from .problem import I_DEPTH, INTEGRAL_TERMS, Problem, build_problem
+from .status import map_status
+from .transcription import Phase, make_transcription
+
+
+class Iterate:
+    """The solver's answer, converged or not: values of the last iterate, the stats and the
+    wall time of the call."""
+
+    def __init__(self, opti: ca.Opti, max_iterations: int | None = None):
+        self.error = ""
+        t = time.perf_counter()
+        try:
+            sol = opti.solve_limited()
+            self.value = sol.value
+        except RuntimeError as exc:   # failed solves still leave their last iterate
+            self.value = opti.debug.value
+            self.error = str(exc).strip().splitlines()[-1][:300]
+        self.wall_s = time.perf_counter() - t
+        try:
+            self.stats = dict(opti.stats())
+        except RuntimeError:
+            self.stats = {}
+        if not self.stats.get("return_status"):
+            self.stats.setdefault("return_status", self.error or "unknown")
+        self.iterations = int(self.stats.get("iter_count", 0))
+        self.status = map_status(self.stats, max_iterations)
+
+    @property
+    def derivative_s(self) -> float:
+        """Wall time spent evaluating the NLP's functions and derivatives [s]."""
+        return float(sum(v for k, v in self.stats.items() if k.startswith("t_wall_nlp_")))
+
+    def record(self, name: str) -> dict:
+        return {"pass": name, "status": self.status,
+                "solver_status": str(self.stats.get("return_status")),
+                "iterations": self.iterations, "wall_s": self.wall_s,
+                "derivative_s": self.derivative_s}
+
+
+def interp_states(res: SimulationResult, n: int, t) -> np.ndarray:
+    t = np.atleast_1d(t)
+    return np.array([np.interp(t, res.t, res.x[:, i]) for i in range(n)]).T
+
+
+def _node_times(p: Phase) -> np.ndarray:
+    h = [float(x) if not isinstance(x, ca.MX) else None for x in p.durations]
+    if any(v is None for v in h):
+        # free duration: the nominal step is the guess
+        n = len(h)
+        return np.array([p.t0 + k * (p.path_points[-1][0] - p.t0) / n for k in range(n + 1)])
+    return p.t0 + np.concatenate([[0.0], np.cumsum(h)])
+
+
+class Nlp:
+    """The transcribed problem, with the handles the solver layer needs."""
+
+    def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
+                 quiet: bool = False, log=print, scale_multiplier: float = 1.0):
+        t0 = time.perf_counter()
+        self.scenario, self.opt, self.standard = scenario, opt, standard
+        self.quiet = quiet
+        prob = self.prob = build_problem(scenario, opt)
+        prob.x_scale = prob.x_scale * scale_multiplier
+        N, T = opt.intervals, opt.horizon
+        h = T / N
+        self.t_grid = np.linspace(0.0, T, N + 1)
+        tr = self.transcription = make_transcription(opt, None if quiet else log)
+        # FATROP needs every objective term to couple one stage: carry z_k-1 for the rate term
+        carry = opt.solver == "fatrop" and opt.weights.rate > 0
+
+        opti = self.opti = ca.Opti()
+        self.p_x0 = opti.parameter(prob.nx)
+        x0 = opti.variable(prob.nx)
+        opti.subject_to(x0 == self.p_x0, ca.DM(prob.x_scale))
+        ph = self.phase = tr.transcribe(opti, prob, x0, 0.0, [h] * N, [h] * N, "free",
+                                        opt.pitch_tracking_from, carry_controls=carry)
+        phases = self.phases = [ph]
+        self.T2 = None
+        if opt.after_horizon == "constrain":
+            if scenario.stop.depth is None:
+                raise ValueError("after_horizon: constrain needs a stop depth")
+            N2 = opt.after_intervals
+            self.T2 = opti.variable()
+            h2n = max(standard.t[-1] - T, 1.0) / N2
+            ph2 = tr.transcribe(opti, prob, ph.X[-1], T, [self.T2 / N2] * N2, [h2n] * N2,
+                                "fixed", 0.0)
+            opti.subject_to(opti.bounded(1.0, self.T2, 600.0))
+            opti.subject_to(ph2.X[-1][I_DEPTH] == scenario.stop.depth)
+            phases.append(ph2)
+
+        # physical state bounds (simple bounds: the solver keeps its iterates inside them)
+        lo_x, hi_x = ca.DM(prob.x_lower), ca.DM(prob.x_upper)
+        for p_ in phases:
+            for xk in p_.X[1:]:
+                opti.subject_to(opti.bounded(lo_x, xk, hi_x))
+            for xc in p_.XC:
+                for j in range(xc.shape[1]):
+                    opti.subject_to(opti.bounded(lo_x, xc[:, j], hi_x))
+
+        # path constraints at every node and collocation point of every phase
+        self.path_rows = []   # (name, nominal time, MX value, lower, upper, display factor)
+        for p_ in phases:
+            for tp, xk in p_.path_points:
+                vals = prob.path_fn(xk)
+                for i, pc in enumerate(prob.path):
+                    self.path_rows.append((pc.name, tp, vals[i], pc.lower, pc.upper, pc.scale))
+                    if np.isfinite(pc.upper):
+                        opti.subject_to(vals[i] <= pc.upper, pc.scale)
+                    if np.isfinite(pc.lower):
+                        opti.subject_to(vals[i] >= pc.lower, pc.scale)
+        if opt.final_depth_max is not None:
+            opti.subject_to(ph.X[-1][I_DEPTH] <= opt.final_depth_max)
+
+        # control bounds as parameters: the feasibility pass freezes them at the schedule
+        self.lo, self.hi = opti.parameter(prob.nz, N), opti.parameter(prob.nz, N)
+        opti.subject_to(opti.bounded(self.lo, ca.horzcat(*ph.Z), self.hi))
+        rate = 0
+        for k in range(1, N):
+            prev = ph.ZP[k - 1] if carry else ph.Z[k - 1]
+            rate += ca.sumsqr((ph.Z[k] - prev) / h) * h
+        self.rate = rate / max(prob.nz, 1) / T
+        Wv = ca.DM([getattr(opt.weights, n) for n in INTEGRAL_TERMS])
+        self.J = (ca.dot(Wv, ph.integral) + prob.terminal_cost(ph.X[-1])
+                  + opt.weights.rate * self.rate)
+        opti.minimize(self.J)
+
+        if opt.scaling:
+            sx = ca.DM(prob.x_scale)
+            for p_ in phases:
+                for xk in p_.X[1:] if p_ is not ph else p_.X:
+                    opti.set_linear_scale(xk, sx)
+                for xc in p_.XC:
+                    opti.set_linear_scale(xc, ca.repmat(sx, 1, xc.shape[1]))
+            if self.T2 is not None:
+                opti.set_linear_scale(self.T2, 10.0)
+
+        self.lo_free = np.array([[c.lower] * N for c in prob.free]).reshape(prob.nz, N)
+        self.hi_free = np.array([[c.upper] * N for c in prob.free]).reshape(prob.nz, N)
+        self.z_sched = np.array([prob.scheduled_z(t) for t in self.t_grid[:-1]]).T.reshape(prob.nz, N)
+        opti.set_value(self.p_x0, prob.x0)
+        self.free_controls(True)
+        self.compile_info = dict(tr.compile_info)
+        self.expand = opt.derivatives == "sx" or "fallback" in self.compile_info
+        opti.solver(*solver_options(opt, quiet, expand=self.expand))
+        self.build_s = time.perf_counter() - t0
+
+    # -- inputs --------------------------------------------------------------------------
+    def free_controls(self, free: bool) -> None:
+        """Free the controls within their bounds, or freeze them at the schedule."""
+        self.opti.set_value(self.lo, self.lo_free if free else self.z_sched)
+        self.opti.set_value(self.hi, self.hi_free if free else self.z_sched)
+
+    def set_initial_state(self, x0: np.ndarray) -> None:
+        """The NLP's initial state (dynamic states of the NLP, SI units)."""
+        self.opti.set_value(self.p_x0, x0)
+
+    def set_guess(self, src: SimulationResult, z_guess: np.ndarray) -> None:
+        """States from a simulation interpolated onto every node and collocation point;
+        controls per interval (rows)."""
+        prob, opti, ph = self.prob, self.opti, self.phase
+        n = prob.model.n_dynamic
+        for p_ in self.phases:
+            tlist = _node_times(p_)
+            xs = interp_states(src, n, tlist)[:, prob.state_index]
+            for k, xk in enumerate(p_.X):
+                if not (p_ is not ph and k == 0):
+                    opti.set_initial(xk, xs[k])
+            for k, xc in enumerate(p_.XC):
+                tc = tlist[k] + p_.tau * (tlist[k + 1] - tlist[k])
+                opti.set_initial(xc, interp_states(src, n, tc)[:, prob.state_index].T)
+        if self.T2 is not None:
+            opti.set_initial(self.T2, max(self.standard.t[-1] - self.opt.horizon, 1.0))
+        for k, z in enumerate(ph.Z):
+            opti.set_initial(z, z_guess[k])
+        for k, zp in enumerate(ph.ZP):
+            opti.set_initial(zp, z_guess[k])
+
+    def scheduled_guess(self) -> np.ndarray:
+        return self.z_sched.T.copy()
+
+    # -- solving -------------------------------------------------------------------------
+    def run(self) -> Iterate:
+        return Iterate(self.opti, self.opt.max_iterations)
+
+    def start_from(self, it: Iterate) -> None:
+        """Primal start of the next run at the iterate's values."""
+        self.opti.set_initial(self.opti.x, it.value(self.opti.x))
+
+    def warm_solver(self) -> float:
+        """Switch to warm-start options (primal and dual start, small barrier parameter);
+        returns the time the re-build took [s]."""
+        t = time.perf_counter()
+        self.opti.solver(*solver_options(self.opt, self.quiet, self.expand, warm=True))
+        return time.perf_counter() - t
+
+    def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
+        """Re-plan from a new initial state, starting from the previous answer (primal and
+        dual): what an on-board re-plan does."""
+        self.set_initial_state(x0)
+        self.opti.set_initial(self.opti.x, previous.value(self.opti.x))
+        self.opti.set_initial(self.opti.lam_g, previous.value(self.opti.lam_g))
+        return self.run()
+
+    # -- reading the answer --------------------------------------------------------------
+    def states(self, it: Iterate) -> np.ndarray:
+        return np.array([np.array(it.value(xk)).ravel() for xk in self.phase.X])
+
+    def controls(self, it: Iterate) -> np.ndarray:
+        N, nz = self.opt.intervals, self.prob.nz
+        return np.array([np.array(it.value(z)).ravel() for z in self.phase.Z]).reshape(N, nz)
+
+
+def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False):
+    """nlpsol options. ``warm``: start from given primal and dual values with a small barrier
+    parameter (IPOPT's warm-start options; FATROP's ``warm_start_init_point``)."""
+    common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
+    if opt.solver == "fatrop":
+        fat = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
+               "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
+        if warm:
+            fat["warm_start_init_point"] = True
+        return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
+                           "fatrop": fat})
+    ipopt = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
+             "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
+             "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps"}
+    if warm:
+        ipopt.update({"warm_start_init_point": "yes", "mu_init": 1e-4,
+                      "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6})
+    ipopt.update(opt.solver_options)
+    return ("ipopt", common, ipopt)

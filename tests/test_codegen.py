@@ -1,0 +1,55 @@
+"""Compiled stage functions: the same numbers and derivatives as CasADi's own, and a cache
+keyed by the generated code."""
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from subopt.ocp import codegen
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
+                                reason="no C compiler")
+
+
+def _fun(a: float = 2.0) -> ca.Function:
+    x, z = ca.SX.sym("x", 3), ca.SX.sym("z", 2)
+    return ca.Function("tiny", [x, z], [ca.vertcat(ca.sin(x[0]) * x[1] ** 2 + a * z[0],
+                                                    x[2] * ca.exp(z[1]) - x[0]),
+                                        ca.sumsqr(x) * z[1]])
+
+
+def test_compiled_function_and_its_derivatives_match(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUBOPT_CACHE_DIR", str(tmp_path))
+    F = _fun()
+    E, info = codegen.compiled(F)
+    assert not info["cached"] and info["compile_s"] > 0
+    x, z = ca.MX.sym("x", 3), ca.MX.sym("z", 2)
+    lam = ca.MX.sym("lam", 2)
+    pt = [np.array([0.3, -0.7, 1.2]), np.array([0.4, -0.2]), np.array([0.9, -1.1])]
+    outs = []
+    for fun in (F, E):
+        r, q = fun(x, z)
+        L = ca.dot(lam, r) + q
+        v = ca.vertcat(x, z)
+        H, g = ca.hessian(L, v)
+        outs.append(ca.Function("t", [x, z, lam], [r, q, ca.jacobian(r, v), g, H])(*pt))
+    for a, b in zip(*outs):
+        np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
+
+
+def test_the_cache_is_keyed_by_the_code(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUBOPT_CACHE_DIR", str(tmp_path))
+    _, first = codegen.compiled(_fun())
+    _, again = codegen.compiled(_fun())
+    assert again["cached"] and again["library"] == first["library"]
+    _, other = codegen.compiled(_fun(a=3.0))   # another model, another library
+    assert not other["cached"] and other["library"] != first["library"]
+    assert len(list(tmp_path.glob("*.so"))) == 2
+
+
+def test_no_compiler_is_a_clear_error(monkeypatch):
+    monkeypatch.setenv("CC", "")
+    monkeypatch.setattr(codegen.shutil, "which", lambda name: None)
+    with pytest.raises(codegen.CompileError, match="no C compiler"):
+        codegen.compiler()
