@@ -50,13 +50,16 @@ SCENARIO = ROOT / "scenarios" / "emergency_rise.yaml"
 FULL = {
     "intervals": (50, 100, 200),
     "matrix_at": 100,
-    "matrix": [("collocation", s, d) for s in ("fatrop", "ipopt") for d in ("compiled", "sx", "mx")]
-    + [("multiple_shooting", s, "mx") for s in ("fatrop", "ipopt")],
-    "cap_s": 900.0,
+    "matrix": [("collocation", "fatrop", "compiled"), ("collocation", "ipopt", "sx"),
+               ("collocation", "fatrop", "sx"), ("collocation", "ipopt", "mx")],
+    # multiple shooting differentiates through a Newton solve in every interval: 255 s at
+    # N = 10 (issue 4), so it is measured on a coarse grid only
+    "small": [("multiple_shooting", "ipopt", "mx")], "small_at": 10,
+    "cap_s": 600.0,
 }
 QUICK = {"intervals": (10,), "matrix_at": 10,
-         "matrix": [("collocation", "fatrop", "compiled"), ("collocation", "ipopt", "sx")],
-         "cap_s": 60.0}
+         "matrix": [("collocation", "fatrop", "compiled")], "small": [], "small_at": 10,
+         "cap_s": 30.0}
 PERTURB = {"roll_deg": 1.0, "depth_m": 3.0}
 
 
@@ -159,6 +162,8 @@ def main(argv=None) -> int:
     for cfg in plan["matrix"]:
         if (*cfg, plan["matrix_at"]) not in seen:
             rows.append(run_config(sc, standard, *cfg, plan["matrix_at"], log))
+    for cfg in plan["small"]:
+        rows.append(run_config(sc, standard, *cfg, plan["small_at"], log))
     ref = next(r for r in rows if r["config"].startswith("/".join(dflt) + "/")
                and r["N"] == plan["matrix_at"])
     out = {"machine": machine(), "quick": args.quick, "default": "/".join(dflt),

@@ -6,13 +6,12 @@ Exit codes: 0 success; 1 a run that failed; 2 bad input (scenario file or comman
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
-from . import __version__
 import numpy as np
 
+from . import __version__, interrupt
 from .errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError, SuboptError
 
 
@@ -55,24 +54,17 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-class Interrupted(Exception):
-    pass
-
-
-def _on_signal(signum, frame):
-    raise Interrupted(signal.Signals(signum).name)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, _on_signal)
     try:
-        return _run(args)
+        with interrupt.handle_signals(raising=True):
+            return _run(args)
     except SuboptError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except (KeyboardInterrupt, Interrupted):
-        print("interrupted: nothing was written", file=sys.stderr)
+    except KeyboardInterrupt:   # interrupt.Interrupted included
+        print("interrupted: nothing was written (any earlier results are as they were)",
+              file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - one line, never a traceback (SUBOPT_DEBUG=1 shows it)
         import os
@@ -131,15 +123,19 @@ def _solve(sc, args) -> int:
     with results.results_dir(out) as tmp:
         results.write_solve(r, tmp, args.format, plots=not args.no_plots)
     _report(r)
-    print(f"results in {out}/")
+    print(f"results in {out}/" + (" (interrupted: the last iterate)" if r.status == "interrupted" else ""))
     return r.exit_code
 
 
 def _report(r) -> None:
     m, s = r.metrics["optimal"], r.metrics["standard"]
+    from .ocp.diagnose import summary_lines
     word = "optimal" if r.status == "converged" else f"NOT OPTIMAL ({r.status}: {r.solver_status})"
+    obj = "not a number" if r.objective is None else f"{r.objective:.4g}"
     print(f"{r.scenario.name} [{r.settings.controls}]: {word} after {r.iterations} iterations, "
-          f"{r.solve_time:.1f} s (build {r.build_time:.1f} s); objective {r.objective:.4g}")
+          f"{r.solve_time:.1f} s (build {r.build_time:.1f} s); objective {obj}")
+    for line in summary_lines(r.diagnosis):
+        print(line)
     print(f"  max |roll| on [0, {r.settings.horizon:g}] s: {m['max_abs_roll_window_deg']:.2f} deg "
           f"(standard {s['max_abs_roll_window_deg']:.2f}); RMS after 5 s: "
           f"{m['rms_roll_after_5s_window_deg']:.3f} (standard {s['rms_roll_after_5s_window_deg']:.3f})")
@@ -182,18 +178,21 @@ def _compare(sc, args) -> int:
     with results.results_dir(out) as tmp:
         results.write_atomic(tmp / "comparison.md", f"# {sc.name}: standard vs blow-only vs blow+vent\n\n" + table)
         for name, r in (("blow", blow), ("blow+vent", both)):
+            if r is None:
+                continue
             sub = tmp / name.replace("+", "_")
             sub.mkdir()
             results.write_solve(r, sub, args.format, plots=not args.no_plots, command="compare")
         if not args.no_plots:
-            status = "converged" if blow.ok and both.ok else "not all converged"
-            runs = [("standard", standard, "--"), (_label("blow-only", blow), blow.resim, "-."),
-                    (_label("blow+vent", both), both.resim, "-")]
+            status = "converged" if blow.ok and both is not None and both.ok else "not all converged"
+            runs = [("standard", standard, "--"), (_label("blow-only", blow), blow.resim, "-.")]
+            if both is not None:
+                runs.append((_label("blow+vent", both), both.resim, "-"))
             plots.save(plots.motion_figure(runs, f"{sc.name}: comparison", status),
                        tmp / "figure1_comparison", args.format)
     print(table)
     print(f"results in {out}/")
-    return max(blow.exit_code, both.exit_code)
+    return max(r.exit_code for r in (blow, both) if r is not None)
 
 
 def _label(name: str, r) -> str:
@@ -226,6 +225,8 @@ def _simulate(sc, args) -> int:
     if res.message:
         print(res.message)
     print(f"results in {out}/")
+    if res.status == "interrupted":
+        return EXIT_INTERRUPTED
     return EXIT_OK if res.status in ("completed", "stopped") else EXIT_FAILED
 
 

@@ -15,12 +15,16 @@ COLUMNS = ("objective", "max |roll| 0-T [deg]", "RMS roll 5 s-T [deg]", "max pit
            "time to stop depth [s]", "air used [kg]", "iterations", "solve time [s]", "status")
 
 
-def compare(sc: Scenario, quiet: bool = False, log=print) -> tuple[SimulationResult, OptimalResult, OptimalResult]:
+def compare(sc: Scenario, quiet: bool = False,
+            log=print) -> tuple[SimulationResult, OptimalResult, OptimalResult | None]:
+    """The three runs; blow+vent is None when blow-only was interrupted (not run)."""
     standard = simulate(sc)
     opt = sc.optimisation
     if not quiet:
         log("== blow-only")
     blow = solve(sc, dataclasses.replace(opt, controls="blow"), quiet=quiet, standard=standard, log=log)
+    if blow.status == "interrupted":
+        return standard, blow, None
     if not quiet:
         log("== blow+vent, warm-started from blow-only")
     both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), quiet=quiet, standard=standard,
@@ -28,15 +32,18 @@ def compare(sc: Scenario, quiet: bool = False, log=print) -> tuple[SimulationRes
     return standard, blow, both
 
 
-def table_rows(standard: SimulationResult, blow: OptimalResult, both: OptimalResult) -> list[list]:
+def table_rows(standard: SimulationResult, blow: OptimalResult,
+               both: OptimalResult | None) -> list[list]:
     def row(name, m, r):
+        if m is None:
+            return [name] + [None] * (len(COLUMNS) - 1) + ["not run (interrupted)"]
         return [name, None if r is None else r.objective, m["max_abs_roll_window_deg"],
                 m["rms_roll_after_5s_window_deg"], m["max_pitch_deg"], m["time_to_stop_depth_s"],
                 m["air_used_kg"], None if r is None else r.iterations,
                 None if r is None else r.solve_time, "-" if r is None else r.status]
     return [row("standard", blow.metrics["standard"], None),
             row("blow-only", blow.metrics["optimal"], blow),
-            row("blow+vent", both.metrics["optimal"], both)]
+            row("blow+vent", None if both is None else both.metrics["optimal"], both)]
 
 
 def markdown_table(rows: list[list]) -> str:

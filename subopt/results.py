@@ -97,9 +97,28 @@ def software_versions() -> dict[str, str]:
     import casadi
     import matplotlib
     import yaml
-    return {"subopt": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
-            "matplotlib": matplotlib.__version__, "pyyaml": yaml.__version__,
-            "python": platform.python_version()}
+    out = {"subopt": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
+           "matplotlib": matplotlib.__version__, "pyyaml": yaml.__version__,
+           "python": platform.python_version()}
+    out.update(bundled_solver_versions())
+    return out
+
+
+def bundled_solver_versions() -> dict[str, str]:
+    """IPOPT's, FATROP's and MUMPS's versions, read off the versioned library files CasADi's
+    wheel ships (libipopt.so.3.14.19, ...): CasADi has no API for them."""
+    import re
+
+    import casadi
+    folder = Path(casadi.__file__).parent
+    out = {}
+    for name, lib in (("ipopt", "libipopt"), ("fatrop", "libfatrop"),
+                      ("coinmumps_library", "libcoinmumps")):
+        versions = sorted((m.group(1) for f in folder.glob(f"{lib}.so.*")
+                           if (m := re.fullmatch(rf"{lib}\.so\.(\d+\.\d+\.\d+)", f.name))),
+                          key=lambda v: tuple(map(int, v.split("."))))
+        out[name] = versions[-1] if versions else "unknown (not a versioned file in casadi's folder)"
+    return out
 
 
 def jsonable(obj):
@@ -218,7 +237,10 @@ def solve_summary(r, command: str = "solve") -> dict:
         "command": command,
         "status": r.status,
         "optimal": r.status == "converged",
+        "exit_code": r.exit_code,
+        "diagnosis": r.diagnosis or None,
         "solver": {"name": st.solver, "status": r.solver_status, "iterations": r.iterations,
+                   "derivatives": st.derivatives, "compiled_library": r.compile_info or None,
                    "passes": r.passes, "build_time_s": r.build_time, "solve_time_s": r.solve_time},
         "problem": {"transcription": st.transcription, "scheme": st.scheme, "degree": st.degree,
                     "intervals": st.intervals, "horizon_s": st.horizon, "controls": st.controls,

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from . import interrupt
 from .model import Model, build_model
 from .scenario.settings import Scenario
 
@@ -106,12 +107,24 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None) -> S
 
     xs = model.x0 / scale
     T, X, U, W = [grid[0]], [xs * scale], [controls(grid[0])], [inputs(grid[0])]
-    status, message = "completed", ""
     t0 = time.perf_counter()
-    n_steps = 0
+    with interrupt.handle_signals():   # a signal stops the loop between two segments
+        T, X, U, W, status, message, n_steps = _march(
+            integ, events, grid, controls, inputs, scale, xs, T, X, U, W)
+    wall = time.perf_counter() - t0
+    return _result(scenario, model, set_, T, X, U, W, status, message, n_steps, wall)
+
+
+def _march(integ, events, grid, controls, inputs, scale, xs, T, X, U, W):
+    """Integrate segment by segment until the end of the grid, a stop event, a failure or an
+    interruption."""
+    status, message, n_steps = "completed", "", 0
     for a, b in zip(grid[:-1], grid[1:]):
         ua, ub = controls(a, "right"), controls(b, "left")
         wa, wb = inputs(a, "right"), inputs(b, "left")
+        if interrupt.requested():
+            status, message = "interrupted", f"interrupted ({interrupt.requested()}) at t = {a:.3f} s"
+            break
         try:
             xb = _step(integ, xs, ua, ub, wa, wb, b - a)
         except RuntimeError as exc:
@@ -133,8 +146,10 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None) -> S
         T.append(b), X.append(xs * scale), U.append(ub), W.append(wb)
         if hit is not None:
             break
-    wall = time.perf_counter() - t0
+    return T, X, U, W, status, message, n_steps
 
+
+def _result(scenario, model, set_, T, X, U, W, status, message, n_steps, wall):
     t_arr, x_arr, u_arr, w_arr = map(np.array, (T, X, U, W))
     yf = model.output_function().map(len(t_arr))
     y_all = np.array(yf(x_arr.T, u_arr.T, w_arr.T)).reshape(len(model.outputs), len(t_arr))

@@ -36,7 +36,7 @@ def _violations(nlp, value, top: int) -> list[dict]:
     for name, t, expr, lo, hi, scale in nlp.path_rows:
         v = float(value(expr))
         amount = max(lo - v, v - hi, 0.0) if np.isfinite(v) else np.inf
-        if amount > 0:
+        if amount / scale > nlp.opt.tolerance:
             unit, f = ("deg", units.rad_to_deg(1.0)) if scale != 1.0 else ("m", 1.0)
             rows.append({"constraint": f"{name} {'<=' if v > hi else '>='} "
                                        f"{(hi if v > hi else lo) * f:g} {unit}",
@@ -52,11 +52,27 @@ def _violations(nlp, value, top: int) -> list[dict]:
             i = int(np.argmax(r))
             if r[i] > nlp.opt.tolerance:
                 # collocation residuals are stacked point by point: state = i mod nx
-                st = names[i % len(names)]
+                j = i % len(names)
+                st, unit = names[j], _unit(names[j])
+                # scaled residual x the state's magnitude: the defect in the state's unit
+                # (for collocation, per interval length)
                 rows.append({"constraint": f"{kind} of {st}", "time_s": float(t),
-                             "amount": float(r[i]), "unit": "scaled", "scaled": float(r[i])})
+                             "amount": float(r[i] * nlp.prob.x_scale[j]), "unit": unit,
+                             "scaled": float(r[i])})
     rows.sort(key=lambda r: -r["scaled"])
     return rows[:top]
+
+
+_HULL_UNITS = {"eta.x_n": "m", "eta.y_n": "m", "eta.z_n": "m", "eta.phi": "rad",
+               "eta.theta": "rad", "eta.psi": "rad", "nu.u": "m/s", "nu.v": "m/s", "nu.w": "m/s",
+               "nu.p": "rad/s", "nu.q": "rad/s", "nu.r": "rad/s"}
+
+
+def _unit(state: str) -> str:
+    """The unit of a state, from the hull table or the tank state's name suffix."""
+    if state in _HULL_UNITS:
+        return _HULL_UNITS[state]
+    return {"kg": "kg", "pa": "Pa"}.get(state.rsplit("_", 1)[-1], "-")
 
 
 def _first_invalid(nlp, value) -> dict | None:

@@ -13,6 +13,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from .. import interrupt
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult
 from .problem import I_DEPTH, INTEGRAL_TERMS, Problem, build_problem
@@ -28,11 +29,12 @@ class Iterate:
         self.error = ""
         t = time.perf_counter()
         try:
-            sol = opti.solve_limited()
+            with interrupt.handle_signals(raising=True):   # how IPOPT hears of a Ctrl-C
+                sol = opti.solve_limited()
             self.value = sol.value
-        except RuntimeError as exc:   # failed solves still leave their last iterate
-            self.value = opti.debug.value
-            self.error = str(exc).strip().splitlines()[-1][:300]
+        except (RuntimeError, interrupt.Interrupted) as exc:   # the last iterate is still there
+            self.value = _last_iterate(opti)
+            self.error = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:300]
         self.wall_s = time.perf_counter() - t
         try:
             self.stats = dict(opti.stats())
@@ -41,7 +43,7 @@ class Iterate:
         if not self.stats.get("return_status"):
             self.stats.setdefault("return_status", self.error or "unknown")
         self.iterations = int(self.stats.get("iter_count", 0))
-        self.status = map_status(self.stats, max_iterations)
+        self.status = "interrupted" if interrupt.requested() else map_status(self.stats, max_iterations)
 
     @property
     def derivative_s(self) -> float:
@@ -53,6 +55,17 @@ class Iterate:
                 "solver_status": str(self.stats.get("return_status")),
                 "iterations": self.iterations, "wall_s": self.wall_s,
                 "derivative_s": self.derivative_s}
+
+
+def _last_iterate(opti: ca.Opti):
+    """opti.debug.value, or the initial guess when the solver never started (an interruption
+    while it was being built)."""
+    def value(expr):
+        try:
+            return opti.debug.value(expr)
+        except RuntimeError:
+            return opti.debug.value(expr, opti.initial())
+    return value
 
 
 def interp_states(res: SimulationResult, n: int, t) -> np.ndarray:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import interrupt
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
 from .diagnose import diagnose
@@ -112,13 +113,26 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     changes how the solver sees the problem, not its optimum).
     """
     opt = settings or scenario.optimisation
+    with interrupt.handle_signals():   # a signal stops the run between passes (and IPOPT in one)
+        return _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier)
+
+
+def _stop_if_asked(where: str) -> None:
+    if interrupt.requested():   # nothing to keep yet
+        raise interrupt.Interrupted(f"{interrupt.requested()} {where}")
+
+
+def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) -> OptimalResult:
     standard = standard or simulate(scenario)
+    _stop_if_asked("during the standard simulation")
     staged, staged_time, staged_build = [], 0.0, 0.0
     if opt.controls == "blow+vent" and opt.staged and warm_start is None:
         if not quiet:
             log("== stage 1: blow-only (blow+vent starts from its optimum)")
-        first = solve(scenario, dataclasses.replace(opt, controls="blow"), quiet=quiet,
-                      standard=standard, log=log, scale_multiplier=scale_multiplier)
+        first = _solve(scenario, dataclasses.replace(opt, controls="blow"), quiet, None,
+                       standard, log, scale_multiplier)
+        if first.status == "interrupted":
+            return first
         staged = [dict(p, stage="blow-only") for p in first.passes]
         staged_time, staged_build = first.solve_time, first.build_time
         if first.status in ("converged", "acceptable"):
@@ -126,6 +140,7 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         if not quiet:
             log("== stage 2: blow+vent")
     nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier)
+    _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 
     # initial guess: the simulated standard manoeuvre, or a warm start
@@ -153,12 +168,14 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         passes.append(it.record("feasibility"))
         nlp.start_from(it)
         nlp.free_controls(True)
-    if not quiet:
+    sol = it if interrupt.requested() else None
+    if sol is None and not quiet:
         log(f"-- optimisation: {prob.nz} free valves, {opt.transcription}, N = {N}, "
             f"{opt.solver}, derivatives {opt.derivatives}")
-    sol = nlp.run()
+    if sol is None:
+        sol = nlp.run()
+        passes.append(sol.record("optimisation"))
     solve_time = time.perf_counter() - t_solve
-    passes.append(sol.record("optimisation"))
     sol_stats, status = sol.stats, sol.status
 
     X, Z = nlp.states(sol), nlp.controls(sol)
@@ -169,8 +186,13 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         d2 = float(sol.value(nlp.T2))
         phase2 = {"duration_s": d2, "final_time_s": T + d2}
 
+    if status == "interrupted":
+        interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
+    Z = np.where(np.isfinite(Z), Z, nlp.scheduled_guess())   # a NaN iterate: the schedule
     sched = ControlSchedule(prob, t_grid, Z)
     resim = simulate(scenario, controls=sched)
+    if status == "interrupted":
+        interrupt.reset()
     res = OptimalResult(
         scenario=scenario, settings=opt, status=status,
         solver_status=str(sol_stats.get("return_status")),

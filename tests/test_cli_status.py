@@ -1,0 +1,173 @@
+"""Every status and exit code of `subopt solve` and `subopt simulate`, end to end through the
+CLI: the labelled result, the diagnosis in summary.json and on the terminal, the plot titles,
+and what an interruption leaves on disk."""
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import importlib
+
+from subopt import cli
+from subopt.ocp import problem as problem_module
+
+from .conftest import SCENARIOS
+
+sim = importlib.import_module("subopt.simulate")
+RISE = SCENARIOS / "emergency_rise.yaml"
+VESSEL = SCENARIOS / "vessels" / "generic_70m.yaml"
+
+
+def scenario(tmp_path, replace=(), append=""):
+    text = RISE.read_text().replace("vessel: vessels/generic_70m.yaml", f"vessel: {VESSEL}")
+    for a, b in replace:
+        assert a in text, a
+        text = text.replace(a, b)
+    p = tmp_path / "s.yaml"
+    p.write_text(text + append)
+    return p
+
+
+def cli_run(capsys, *args):
+    code = cli.main([str(a) for a in args])
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err
+    return code, out.out, out.err
+
+
+@pytest.mark.slow
+def test_iteration_limit_is_labelled_with_a_diagnosis(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, stdout, _ = cli_run(capsys, "solve", RISE, "-N", 10, "--controls", "blow", "--max-iter", 3,
+                              "--quiet", "-o", out)
+    assert code == 4
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "limit" and s["exit_code"] == 4 and s["optimal"] is False
+    assert "NOT OPTIMAL (limit" in stdout
+    v = s["diagnosis"]["violations"]
+    assert v and all({"constraint", "time_s", "amount", "unit"} <= set(x) for x in v)
+    assert "violated:" in stdout
+    assert (out / "figure1_depth_pitch_roll.png").exists()
+
+
+@pytest.mark.slow
+def test_acceptable_is_its_own_status(tmp_path, capsys):
+    sc = scenario(tmp_path, append=(
+        "    solver:\n      name: ipopt\n      tolerance: 1.0e-14\n"
+        "      options: {acceptable_tol: 1.0, acceptable_iter: 1, acceptable_constr_viol_tol: 1.0,"
+        " acceptable_dual_inf_tol: 1.0e10, acceptable_compl_inf_tol: 1.0}\n"))
+    out = tmp_path / "o"
+    code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
+                              "--no-plots", "-o", out)
+    s = json.loads((out / "summary.json").read_text())
+    assert (code, s["status"]) == (3, "acceptable"), stdout
+
+
+@pytest.mark.slow
+def test_a_solver_error_exits_7(tmp_path, capsys):
+    """HSL's MA27 is not in CasADi's wheel: IPOPT cannot start (Invalid_Option)."""
+    sc = scenario(tmp_path, append="    solver:\n      name: ipopt\n      options: {linear_solver: ma27}\n")
+    out = tmp_path / "o"
+    code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
+                              "--no-plots", "-o", out)
+    s = json.loads((out / "summary.json").read_text())
+    assert (code, s["status"]) == (7, "error"), stdout
+
+
+@pytest.mark.slow
+def test_invalid_number_names_the_function_and_time(tmp_path, capsys, monkeypatch):
+    """A model that gives NaN beyond 10 deg of pitch (the standard rise, the initial guess,
+    passes 10 deg after about 9 s): the diagnosis names the right-hand side and that time."""
+    real = problem_module.build_problem
+
+    def poisoned(sc, opt=None):
+        p = real(sc, opt)
+        x, z = ca.SX.sym("x", p.nx), ca.SX.sym("z", p.nz)
+        uf, w = ca.SX.sym("uf", p.model.u.numel()), ca.SX.sym("w", p.model.w.numel())
+        nan = ca.if_else(x[problem_module.I_PITCH] > np.radians(10.0), np.nan, 0.0)
+        p.f = ca.Function("f", [x, z, uf, w], [p.f(x, z, uf, w) + nan])
+        return p
+
+    monkeypatch.setattr("subopt.ocp.nlp.build_problem", poisoned)
+    out = tmp_path / "o"
+    code, stdout, _ = cli_run(capsys, "solve", RISE, "-N", 10, "--controls", "blow", "--quiet",
+                              "--no-plots", "--solver", "ipopt", "--derivatives", "sx", "-o", out)
+    s = json.loads((out / "summary.json").read_text())
+    assert (code, s["status"]) == (6, "invalid_number"), stdout
+    fi = s["diagnosis"]["first_invalid"]
+    assert fi["function"].startswith("model right-hand side")
+    assert 3.0 < fi["time_s"] < 20.0
+    assert "first invalid number" in stdout
+
+
+def _signal_at(monkeypatch, t_signal: float):
+    """Send this process SIGTERM once a simulation passes t_signal (between two segments)."""
+    real = sim._step
+
+    def stepping(integ, xs, ua, ub, wa, wb, length):
+        stepping.t += length
+        if stepping.t >= t_signal and not stepping.sent:
+            stepping.sent = True
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real(integ, xs, ua, ub, wa, wb, length)
+    stepping.t, stepping.sent = 0.0, False
+    monkeypatch.setattr(sim, "_step", stepping)
+
+
+def test_an_interrupted_simulation_keeps_what_there_is(tmp_path, capsys, monkeypatch):
+    """SIGTERM at t = 10 s: the trajectory up to there is saved, labelled, exit 130."""
+    _signal_at(monkeypatch, 10.0)
+    out = tmp_path / "sim"
+    code, stdout, _ = cli_run(capsys, "simulate", RISE, "--no-plots", "-o", out)
+    assert code == 130
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted"
+    t = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)[:, 0]
+    assert 9.0 < t[-1] < 11.0
+
+
+@pytest.mark.slow
+def test_sigterm_during_a_solve_saves_the_last_iterate(tmp_path):
+    """A real process, a real signal: once the optimisation pass has begun, SIGTERM stops
+    IPOPT; the last iterate is saved, labelled 'interrupted', exit 130, and the results folder
+    holds that run only (it replaced the earlier one whole)."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "stale.txt").write_text("an earlier run")
+    p = subprocess.Popen([sys.executable, "-u", "-m", "subopt", "solve", str(RISE), "-N", "30",
+                          "--controls", "blow", "--solver", "ipopt", "--derivatives", "sx",
+                          "--no-plots", "-o", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in p.stdout:
+        if line.startswith("-- optimisation"):
+            break
+    # a few iterations in
+    for _, line in zip(range(25), p.stdout):
+        pass
+    p.send_signal(signal.SIGTERM)
+    rest, err = p.communicate(timeout=600)
+    assert p.returncode == 130, rest[-2000:] + err[-2000:]
+    assert "Traceback" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and s["exit_code"] == 130
+    assert not (out / "stale.txt").exists()
+    assert (out / "controls.csv").exists() and (out / "trajectory.csv").exists()
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]   # no temporary left
+
+
+def test_sigterm_before_any_result_leaves_the_old_results(tmp_path, capsys, monkeypatch):
+    """Interrupted while the standard rise is simulated, before the solve: nothing to save,
+    the earlier results are as they were, exit 130."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "summary.json").write_text('{"status": "converged"}')
+    _signal_at(monkeypatch, 5.0)
+    code, _, err = cli_run(capsys, "solve", RISE, "--quiet", "-o", out)
+    assert code == 130 and "interrupted" in err and "nothing was written" in err
+    assert json.loads((out / "summary.json").read_text()) == {"status": "converged"}
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]
