@@ -30,16 +30,19 @@ Wall times are printed, never checked.
 """
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import json
 import os
-import platform
-import sys
-import time
-from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")   # as subopt sets it, before anything loads casadi
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -48,19 +51,22 @@ SCENARIO = ROOT / "scenarios" / "emergency_rise.yaml"
 
 # the default configuration is whatever the scenario and Optimisation say; the others vary it
 FULL = {
-    "intervals": (50, 100, 200),
+    "intervals": (50, 100),
     "matrix_at": 100,
     "matrix": [("collocation", "fatrop", "compiled"), ("collocation", "ipopt", "sx"),
-               ("collocation", "fatrop", "sx"), ("collocation", "ipopt", "mx")],
-    # multiple shooting differentiates through a Newton solve in every interval: 255 s at
-    # N = 10 (issue 4), so it is measured on a coarse grid only
-    "small": [("multiple_shooting", "ipopt", "mx")], "small_at": 10,
-    "cap_s": 600.0,
+               ("collocation", "fatrop", "sx")],
+    # plain MX, and multiple shooting (it differentiates through a Newton solve in every
+    # interval: 255 s at N = 10), are measured on a coarse grid only, without the re-solve
+    "small": [("collocation", "ipopt", "mx"), ("collocation", "fatrop", "mx"),
+              ("multiple_shooting", "ipopt", "mx")], "small_at": 10,
+    "cap_s": 300.0,
 }
 QUICK = {"intervals": (10,), "matrix_at": 10,
          "matrix": [("collocation", "fatrop", "compiled")], "small": [], "small_at": 10,
          "cap_s": 30.0}
 PERTURB = {"roll_deg": 1.0, "depth_m": 3.0}
+"""The re-plan starts this far from the nominal initial state (and, for the untimed warm-up that
+builds the warm-start solver, as far the other way)."""
 
 
 def machine() -> dict:
@@ -78,15 +84,16 @@ def machine() -> dict:
             "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}}
 
 
-def perturbed(prob, x0: np.ndarray) -> np.ndarray:
+def perturbed(x0: np.ndarray, sign: float = 1.0) -> np.ndarray:
     from subopt.ocp.problem import I_DEPTH, I_ROLL
     x = np.array(x0, dtype=float)
-    x[I_ROLL] += np.radians(PERTURB["roll_deg"])
-    x[I_DEPTH] += PERTURB["depth_m"]
+    x[I_ROLL] += sign * np.radians(PERTURB["roll_deg"])
+    x[I_DEPTH] += sign * PERTURB["depth_m"]
     return x
 
 
-def run_config(sc, standard, transcription, solver, derivatives, N, log) -> dict:
+def run_config(sc, standard, transcription, solver, derivatives, N, log,
+               resolve: bool = True) -> dict:
     from subopt.ocp.solve import solve
     opt = dataclasses.replace(sc.optimisation, transcription=transcription, solver=solver,
                               derivatives=derivatives, intervals=N)
@@ -100,18 +107,26 @@ def run_config(sc, standard, transcription, solver, derivatives, N, log) -> dict
     except Exception as exc:   # a configuration that cannot run is a row, not a crash
         row.update(converged=False, error=f"{type(exc).__name__}: {str(exc)[:200]}")
         return row
+    if r.status == "interrupted":   # Ctrl-C or SIGTERM ends the benchmark, not one row
+        raise KeyboardInterrupt
     der = sum(p.get("derivative_s", 0.0) for p in r.passes)
     row.update(converged=r.status == "converged", status=r.status, build_s=r.build_time,
                solve_s=r.solve_time, iterations=r.iterations, objective=r.objective,
                per_iteration_s=r.solve_time / max(r.iterations, 1), derivative_s=der,
                other_s=r.solve_time - der, compile=r.compile_info,
                wall_s=time.perf_counter() - t0)
-    # warm re-solve from a perturbed state, on the built NLP
+    if not resolve:
+        return row
+    # warm re-solve from a perturbed state, on the built NLP, from the nominal answer; a first
+    # (untimed) re-solve the other way builds the warm-start solver
     nlp = r.nlp
-    row["warm_build_s"] = nlp.warm_solver()
-    it = nlp.resolve(perturbed(nlp.prob, nlp.prob.x0), r.iterate)
+    nlp.warm_solver()
+    warmup = nlp.resolve(perturbed(nlp.prob.x0, -1.0), r.iterate)
+    it = nlp.resolve(perturbed(nlp.prob.x0), r.iterate)
+    if "interrupted" in (warmup.status, it.status):
+        raise KeyboardInterrupt
     row.update(resolve_s=it.wall_s, resolve_iterations=it.iterations,
-               resolve_converged=it.status == "converged")
+               resolve_converged=it.status == "converged", warmup_resolve_s=warmup.wall_s)
     return row
 
 
@@ -123,8 +138,9 @@ def table(rows: list[dict]) -> str:
         if "error" in r:
             out.append(f"| {r['config']} | error: {r['error'][:60]} | | | | | | | |")
             continue
-        rs = (f"{r['resolve_s']:.2f} ({r['resolve_iterations']}"
-              f"{'' if r['resolve_converged'] else ', not converged'})")
+        rs = "-" if "resolve_s" not in r else (
+            f"{r['resolve_s']:.2f} ({r['resolve_iterations']}"
+            f"{'' if r['resolve_converged'] else ', not converged'})")
         out.append(f"| {r['config']} | {'yes' if r['converged'] else 'NO: ' + r['status']} "
                    f"| {r['build_s']:.2f} | {r['solve_s']:.2f} | {r['iterations']} "
                    f"| {r['per_iteration_s']:.3f} | {r['derivative_s']:.2f} | {r['other_s']:.2f} "
@@ -156,14 +172,23 @@ def main(argv=None) -> int:
     standard = simulate(sc)
     rows, seen = [], set()
     dflt = (default.transcription, default.solver, default.derivatives)
+
+    def add(row):   # each row is kept as it comes: a long run that is stopped keeps its rows
+        rows.append(row)
+        log("  " + json.dumps({k: row.get(k) for k in ("converged", "build_s", "solve_s",
+                                                      "iterations", "resolve_s")}, default=float))
+        if args.json:
+            Path(args.json).write_text(json.dumps({"partial": True, "runs": rows}, indent=2,
+                                                  default=float))
+
     for N in plan["intervals"]:
-        rows.append(run_config(sc, standard, *dflt, N, log))
+        add(run_config(sc, standard, *dflt, N, log))
         seen.add((*dflt, N))
     for cfg in plan["matrix"]:
         if (*cfg, plan["matrix_at"]) not in seen:
-            rows.append(run_config(sc, standard, *cfg, plan["matrix_at"], log))
+            add(run_config(sc, standard, *cfg, plan["matrix_at"], log))
     for cfg in plan["small"]:
-        rows.append(run_config(sc, standard, *cfg, plan["small_at"], log))
+        add(run_config(sc, standard, *cfg, plan["small_at"], log, resolve=False))
     ref = next(r for r in rows if r["config"].startswith("/".join(dflt) + "/")
                and r["N"] == plan["matrix_at"])
     out = {"machine": machine(), "quick": args.quick, "default": "/".join(dflt),
@@ -233,4 +258,8 @@ def check(out: dict, reference: dict) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("benchmark interrupted", file=sys.stderr)
+        sys.exit(130)

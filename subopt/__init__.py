@@ -9,6 +9,14 @@ The Python API follows a scenario from its file to results::
 """
 __version__ = "0.1.0"
 
+import os as _os
+
+# One OpenMP thread for MUMPS unless the user says otherwise, set before CasADi loads its
+# solvers. Measured (N = 10 blow-only, another job on the second core): IPOPT's linear algebra
+# took 16.9 s of wall time for 4.1 s of CPU with the default threads, 4.7 s for 4.5 s with one.
+# It also makes the iteration path independent of the machine's load (determinism).
+_os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 from .scenario import load_scenario  # noqa: E402
 from .simulate import simulate  # noqa: E402
 

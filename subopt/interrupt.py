@@ -9,13 +9,16 @@ is how a solver written in C hears of it. The result is then labelled ``interrup
 * the simulation loop stops after the segment it is in and returns the trajectory so far;
 * IPOPT checks for signals every iteration: CasADi stops it (return status
   ``NonIpopt_Exception_Thrown``) and the solve keeps its last iterate;
-* FATROP does not poll for signals: it finishes its pass (seconds), then the solve stops there.
+* FATROP does not poll for signals: it finishes its pass, then the solve stops there. A second
+  signal before the first was acted on ends the process at once (exit 130, nothing more saved;
+  results already swapped in stay whole).
 
 The results are written to a temporary folder that replaces the old one only when complete
 (``results.results_dir``), so an interrupted write leaves the previous results as they were.
 """
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from contextlib import contextmanager
@@ -28,6 +31,10 @@ class Interrupted(KeyboardInterrupt):
 
 
 def _record(signum, frame):
+    if _state["signal"] is not None:
+        # a second signal before the first was acted on (FATROP does not poll): stop now
+        os.write(2, b"interrupted again: stopping at once, nothing more is saved\n")
+        os._exit(130)
     _state["signal"] = signal.Signals(signum).name
 
 

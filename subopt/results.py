@@ -99,7 +99,8 @@ def software_versions() -> dict[str, str]:
     import yaml
     out = {"subopt": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
            "matplotlib": matplotlib.__version__, "pyyaml": yaml.__version__,
-           "python": platform.python_version()}
+           "python": platform.python_version(),
+           "omp_num_threads": os.environ.get("OMP_NUM_THREADS")}
     out.update(bundled_solver_versions())
     return out
 

@@ -105,12 +105,56 @@ def test_collocation_and_multiple_shooting_agree(rise):
 
 
 def test_fatrop_and_ipopt_agree(rise):
-    """FATROP's structure detection works on the stage-wise NLP (rate term off: it couples
-    two stages). Measured at N = 30: 0.369621 vs 0.369627, 88 vs 154 iterations."""
-    from subopt.scenario.settings import ObjectiveWeights
-    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10,
-                               weights=ObjectiveWeights(roll=1.0, effort=0.1, rate=0.0))
+    """FATROP's structure detection works on the stage-wise NLP, the valve-rate term included
+    (the previous interval's controls are carried as states). Measured at N = 30, blow-only:
+    0.370589 vs 0.370596."""
+    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
     ip = solve(rise, base, quiet=True)
     fa = solve(rise, dataclasses.replace(base, solver="fatrop"), quiet=True, standard=ip.standard)
     assert ip.status == fa.status == "converged", (ip.solver_status, fa.solver_status)
     assert fa.objective == pytest.approx(ip.objective, rel=1e-4)
+    np.testing.assert_allclose(fa.Z, ip.Z, atol=5e-3)
+
+
+def test_compiled_and_interpreted_derivatives_give_the_same_solve(rise):
+    """The compiled point function (C, cached) and CasADi's SX graph are the same functions:
+    IPOPT takes the same path to the same optimum."""
+    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
+    sx = solve(rise, dataclasses.replace(base, derivatives="sx"), quiet=True)
+    cc = solve(rise, dataclasses.replace(base, derivatives="compiled"), quiet=True,
+               standard=sx.standard)
+    assert sx.status == cc.status == "converged"
+    assert "fallback" not in cc.compile_info
+    assert cc.objective == pytest.approx(sx.objective, rel=1e-8)
+    np.testing.assert_allclose(cc.Z, sx.Z, atol=1e-6)
+
+
+def test_a_warm_replan_from_a_perturbed_state(blow_only):
+    """On board: the boat is 1 deg more heeled and 3 m deeper than planned. The built NLP
+    re-solves from there, starting from the plan, in a fraction of the cold iterations, and
+    the new plan differs from the old."""
+    r = blow_only
+    nlp = r.nlp
+    x0 = np.array(nlp.prob.x0, dtype=float)
+    x0[3] += np.radians(1.0)
+    x0[2] += 3.0
+    nlp.warm_solver()
+    it = nlp.resolve(x0, r.iterate)
+    assert it.status == "converged", it.stats.get("return_status")
+    cold = [p for p in r.passes if p["pass"] == "optimisation"][0]["iterations"]
+    assert it.iterations < 0.5 * cold
+    assert np.max(np.abs(nlp.controls(it) - r.Z)) > 1e-3
+
+
+def test_the_paper_method_baseline_has_the_adjoint_gradient(rise):
+    """The benchmark's single-shooting baseline (RK45 + adjoint): its gradient equals central
+    differences of its objective (measured: 3e-9 relative)."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from paper_method import check_gradient
+
+    from subopt.ocp.problem import build_problem
+    prob = build_problem(rise, dataclasses.replace(rise.optimisation, controls="blow", intervals=5))
+    z = np.tile([0.6, 0.3, 0.8, 0.2], 5)
+    assert max(check_gradient(prob, z, idx=(0, 3, 9))) < 1e-5

@@ -217,16 +217,19 @@ class Nlp:
         """Primal start of the next run at the iterate's values."""
         self.opti.set_initial(self.opti.x, it.value(self.opti.x))
 
-    def warm_solver(self) -> float:
-        """Switch to warm-start options (primal and dual start, small barrier parameter);
-        returns the time the re-build took [s]."""
-        t = time.perf_counter()
-        self.opti.solver(*solver_options(self.opt, self.quiet, self.expand, warm=True))
-        return time.perf_counter() - t
+    def warm_solver(self) -> None:
+        """Switch to warm-start options for re-plans (FATROP: a small barrier parameter; the
+        solver is re-built at the next run). IPOPT keeps its options: measured on the default
+        rise (blow-only, N = 30, 1 deg and 3 m off), its warm-start options made the re-plan
+        slower than a cold start (mu_init 1e-2: 235 iterations; 1e-3: the limit; cold: 98),
+        so a re-plan is a primal start from the previous answer."""
+        if self.opt.solver == "fatrop":
+            self.opti.solver(*solver_options(self.opt, self.quiet, self.expand, warm=True))
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
-        """Re-plan from a new initial state, starting from the previous answer (primal and
-        dual): what an on-board re-plan does."""
+        """Re-plan from a new initial state, starting from the previous answer: what an
+        on-board re-plan does. Measured (blow-only, N = 30, 1 deg and 3 m off, after
+        ``warm_solver``): FATROP 68 iterations and 3.7 s against 216 and 12.0 s cold."""
         self.set_initial_state(x0)
         self.opti.set_initial(self.opti.x, previous.value(self.opti.x))
         self.opti.set_initial(self.opti.lam_g, previous.value(self.opti.lam_g))
@@ -242,21 +245,18 @@ class Nlp:
 
 
 def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False):
-    """nlpsol options. ``warm``: start from given primal and dual values with a small barrier
-    parameter (IPOPT's warm-start options; FATROP's ``warm_start_init_point``)."""
+    """nlpsol options. ``warm`` (FATROP): a small barrier parameter for a start near the
+    answer."""
     common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
     if opt.solver == "fatrop":
+        # FATROP 1.1.8 has no warm_start_init_point: a warm start is a primal start with a
+        # small barrier parameter
         fat = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
                "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
-        if warm:
-            fat["warm_start_init_point"] = True
         return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
                            "fatrop": fat})
     ipopt = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
              "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps"}
-    if warm:
-        ipopt.update({"warm_start_init_point": "yes", "mu_init": 1e-4,
-                      "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6})
     ipopt.update(opt.solver_options)
     return ("ipopt", common, ipopt)
