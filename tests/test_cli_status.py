@@ -58,8 +58,8 @@ def test_iteration_limit_is_labelled_with_a_diagnosis(tmp_path, capsys):
 @pytest.mark.slow
 def test_acceptable_is_its_own_status(tmp_path, capsys):
     sc = scenario(tmp_path, append=(
-        "    solver:\n      name: ipopt\n      tolerance: 1.0e-14\n"
-        "      options: {acceptable_tol: 1.0, acceptable_iter: 1, acceptable_constr_viol_tol: 1.0,"
+        "  solver:\n    name: ipopt\n    tolerance: 1.0e-14\n"
+        "    options: {acceptable_tol: 1.0, acceptable_iter: 1, acceptable_constr_viol_tol: 1.0,"
         " acceptable_dual_inf_tol: 1.0e10, acceptable_compl_inf_tol: 1.0}\n"))
     out = tmp_path / "o"
     code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
@@ -71,7 +71,7 @@ def test_acceptable_is_its_own_status(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_solver_error_exits_7(tmp_path, capsys):
     """HSL's MA27 is not in CasADi's wheel: IPOPT cannot start (Invalid_Option)."""
-    sc = scenario(tmp_path, append="    solver:\n      name: ipopt\n      options: {linear_solver: ma27}\n")
+    sc = scenario(tmp_path, append="  solver:\n    name: ipopt\n    options: {linear_solver: ma27}\n")
     out = tmp_path / "o"
     code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
                               "--no-plots", "-o", out)

@@ -135,3 +135,16 @@ def test_cli_check_ok_and_bad_file_exit_code(tmp_path):
     assert r.returncode == 2 and "no such file" in r.stderr and "Traceback" not in r.stderr
     r = run_cli("simulate")
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_solver_options_must_be_a_mapping_and_numbers_are_read(tmp_path):
+    from subopt.errors import ScenarioError
+    from subopt.scenario import load_scenario
+    base = (SCENARIOS / "emergency_rise.yaml").read_text().replace(
+        "vessel: vessels/generic_70m.yaml", f"vessel: {SCENARIOS / 'vessels' / 'generic_70m.yaml'}")
+    p = tmp_path / "s.yaml"
+    p.write_text(base + "  solver:\n    options: [1, 2]\n")
+    with pytest.raises(ScenarioError, match="options: expected a mapping"):
+        load_scenario(p)
+    p.write_text(base + "  solver:\n    options: {acceptable_dual_inf_tol: 1.0e10, sb: 'yes'}\n")
+    assert load_scenario(p).optimisation.solver_options == {"acceptable_dual_inf_tol": 1e10, "sb": "yes"}

@@ -47,7 +47,7 @@ def map_status(stats: dict, max_iterations: int | None = None) -> str:
         return "limit"
     if "infeas" in low:
         return "infeasible"
-    if "nan" in low or "invalid" in low:
+    if "nan" in low or "invalid_number" in low:
         return "invalid_number"
     if max_iterations is not None and int(stats.get("iter_count", 0)) >= max_iterations:
         return "limit"

@@ -364,6 +364,16 @@ def read_smoothing(sec: Section | None) -> Smoothing:
     return Smoothing.exact() if mode == "exact" else out
 
 
+def _number_if_numeric(v):
+    """YAML 1.1 reads 1.0e10 (no exponent sign) as text; solver options want the number."""
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
 def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
     """The optimal-control problem (docs/scenario.md, ``optimisation``)."""
     d = Optimisation()
@@ -428,7 +438,10 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         max_iter = int(sol.number("max_iterations", d.max_iterations, lo=1, hi=1e6))
         tol = sol.number("tolerance", d.tolerance, positive=True, hi=1.0)
         wall = sol.number("max_wall_time_s", d.max_wall_time, positive=True)
-        extra = dict(sol.raw("options", {}) or {})
+        raw_opts = sol.raw("options", {}) or {}
+        if not isinstance(raw_opts, dict):
+            raise sol.error("options", f"expected a mapping of solver options, got {raw_opts!r}")
+        extra = {str(k): _number_if_numeric(v) for k, v in raw_opts.items()}
         sol.finish()
     out = Optimisation(
         horizon=sec.number("horizon_s", d.horizon, positive=True),
