@@ -106,9 +106,6 @@ def _with_options(sc, args):
     if args.intervals is not None and args.intervals < 2:
         raise ScenarioError(f"-N must be at least 2, got {args.intervals}")
     opt = dataclasses.replace(sc.optimisation, **changes)
-    if opt.derivatives == "compiled" and opt.transcription != "collocation":
-        raise ScenarioError("derivatives 'compiled' needs transcription 'collocation'",
-                            args.scenario, key="optimisation.derivatives")
     return dataclasses.replace(sc, optimisation=opt)
 
 

@@ -42,7 +42,10 @@ class Iterate:
             self.stats = {}
         if not self.stats.get("return_status"):
             self.stats.setdefault("return_status", self.error or "unknown")
-        self.iterations = int(self.stats.get("iter_count", 0))
+        n = int(self.stats.get("iter_count", 0) or 0)
+        # a solver that never started (IPOPT's Invalid_Option) leaves iter_count unset
+        self.iterations = n if 0 <= n <= (max_iterations or n) + 1 else 0
+        self.stats["iter_count"] = self.iterations
         self.status = "interrupted" if interrupt.requested() else map_status(self.stats, max_iterations)
 
     @property
@@ -171,7 +174,8 @@ class Nlp:
         opti.set_value(self.p_x0, prob.x0)
         self.free_controls(True)
         self.compile_info = dict(tr.compile_info)
-        self.expand = opt.derivatives == "sx" or "fallback" in self.compile_info
+        self.expand = (opt.derivatives == "sx"
+                       or self.compile_info.get("fallback", "").startswith("sx"))
         opti.solver(*solver_options(opt, quiet, expand=self.expand))
         self.build_s = time.perf_counter() - t0
 

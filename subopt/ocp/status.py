@@ -49,6 +49,7 @@ def map_status(stats: dict, max_iterations: int | None = None) -> str:
         return "infeasible"
     if "nan" in low or "invalid_number" in low:
         return "invalid_number"
-    if max_iterations is not None and int(stats.get("iter_count", 0)) >= max_iterations:
+    if (rs.lstrip("-").isdigit() and max_iterations is not None
+            and int(stats.get("iter_count", 0)) >= max_iterations):   # FATROP: a bare number
         return "limit"
     return _UNIFIED.get(str(stats.get("unified_return_status", "")), "error")

@@ -174,11 +174,11 @@ class MultipleShooting(_Transcription):
 
     def __init__(self, scheme: str = "radau", degree: int = 3, steps: int = 1,
                  derivatives: str = "sx"):
-        if derivatives == "compiled":
-            raise ValueError("derivatives: compiled needs transcription: collocation "
-                             "(the implicit integrator of multiple shooting is not compiled)")
-        self.scheme, self.degree, self.steps, self.derivatives = scheme, degree, steps, derivatives
         self.compile_info = {}
+        if derivatives == "compiled":   # the implicit integrator is not compiled: plain MX
+            derivatives = "mx"
+            self.compile_info = {"fallback": "mx (multiple shooting's integrator is not compiled)"}
+        self.scheme, self.degree, self.steps, self.derivatives = scheme, degree, steps, derivatives
 
     def stage_function(self, prob: Problem) -> ca.Function:
         nx, nz = prob.nx, prob.nz

@@ -462,9 +462,6 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         scaling=sec.boolean("scaling", True),
         quasi_static_shut_tanks=sec.boolean("quasi_static_shut_tanks", True),
         feasibility_pass=sec.boolean("feasibility_pass", True))
-    if out.derivatives == "compiled" and out.transcription != "collocation":
-        raise sec.error("derivatives", "'compiled' needs transcription: collocation (the "
-                        "implicit integrator of multiple shooting is not compiled)")
     sec.finish()
     return out
 

@@ -204,8 +204,8 @@ class Optimisation:
     an answer, IPOPT says ``infeasible`` in 43 s), and it does not poll for Ctrl-C."""
     derivatives: str = "compiled"
     """How the NLP's functions are evaluated: ``compiled`` (the model's point function and
-    its derivatives compiled to C once and cached, ``ocp/codegen.py``; collocation only; without
-    a C compiler it falls back to ``sx`` and says so), ``sx`` (expanded to CasADi's scalar
+    its derivatives compiled to C once and cached, ``ocp/codegen.py``; with multiple shooting, whose
+    implicit integrator is not compiled, ``mx``; without a C compiler ``sx``, and it says so), ``sx`` (expanded to CasADi's scalar
     graph) or ``mx`` (SX stage functions called from a matrix graph, no expansion). Measured
     (blow-only, N = 30, IPOPT): compiled 20.0 s, sx 36.6 s, same optimum to 1e-6."""
     max_iterations: int = 1000
