@@ -16,7 +16,7 @@ import numpy as np
 from .. import interrupt
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult
-from .problem import I_DEPTH, INTEGRAL_TERMS, Problem, build_problem
+from .problem import I_DEPTH, INTEGRAL_TERMS, build_problem
 from .status import map_status
 from .transcription import Phase, make_transcription
 
