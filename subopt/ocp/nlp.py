@@ -259,8 +259,12 @@ def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = Fa
                "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
         return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
                            "fatrop": fat})
+    # MUMPS ordering: AMD. Measured (blow-only, no feasibility pass, compiled): at N = 50 the
+    # automatic choice spent 14.9 s in the linear solves over 93 iterations, METIS 6.5 s over
+    # 91, AMD 4.5 s over 69; at N = 100, AMD 8.6 s (79 iterations), METIS 9.0 s (83).
     ipopt = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
-             "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps"}
+             "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",
+             "mumps_pivot_order": 0}
     ipopt.update(opt.solver_options)
     return ("ipopt", common, ipopt)
