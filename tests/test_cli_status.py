@@ -40,6 +40,14 @@ def cli_run(capsys, *args):
     return code, out.out, out.err
 
 
+def solve_small(capsys, out, sc=RISE, *extra):
+    """`subopt solve` on a 10-interval blow-only grid, quietly, without plots: exit code,
+    terminal output and summary.json."""
+    code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
+                              "--no-plots", *extra, "-o", out)
+    return code, stdout, json.loads((out / "summary.json").read_text())
+
+
 @pytest.mark.slow
 def test_iteration_limit_is_labelled_with_a_diagnosis(tmp_path, capsys):
     out = tmp_path / "o"
@@ -61,10 +69,7 @@ def test_acceptable_is_its_own_status(tmp_path, capsys):
         "  solver:\n    name: ipopt\n    tolerance: 1.0e-14\n"
         "    options: {acceptable_tol: 1.0, acceptable_iter: 1, acceptable_constr_viol_tol: 1.0,"
         " acceptable_dual_inf_tol: 1.0e10, acceptable_compl_inf_tol: 1.0}\n"))
-    out = tmp_path / "o"
-    code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
-                              "--no-plots", "-o", out)
-    s = json.loads((out / "summary.json").read_text())
+    code, stdout, s = solve_small(capsys, tmp_path / "o", sc)
     assert (code, s["status"]) == (3, "acceptable"), stdout
 
 
@@ -72,10 +77,7 @@ def test_acceptable_is_its_own_status(tmp_path, capsys):
 def test_a_solver_error_exits_7(tmp_path, capsys):
     """HSL's MA27 is not in CasADi's wheel: IPOPT cannot start (Invalid_Option)."""
     sc = scenario(tmp_path, append="  solver:\n    name: ipopt\n    options: {linear_solver: ma27}\n")
-    out = tmp_path / "o"
-    code, stdout, _ = cli_run(capsys, "solve", sc, "-N", 10, "--controls", "blow", "--quiet",
-                              "--no-plots", "-o", out)
-    s = json.loads((out / "summary.json").read_text())
+    code, stdout, s = solve_small(capsys, tmp_path / "o", sc)
     assert (code, s["status"]) == (7, "error"), stdout
 
 
@@ -94,10 +96,8 @@ def test_invalid_number_names_the_function_and_time(tmp_path, capsys, monkeypatc
         return p
 
     monkeypatch.setattr("subopt.ocp.nlp.build_problem", poisoned)
-    out = tmp_path / "o"
-    code, stdout, _ = cli_run(capsys, "solve", RISE, "-N", 10, "--controls", "blow", "--quiet",
-                              "--no-plots", "--solver", "ipopt", "--derivatives", "sx", "-o", out)
-    s = json.loads((out / "summary.json").read_text())
+    code, stdout, s = solve_small(capsys, tmp_path / "o", RISE, "--solver", "ipopt",
+                                  "--derivatives", "sx")
     assert (code, s["status"]) == (6, "invalid_number"), stdout
     fi = s["diagnosis"]["first_invalid"]
     assert fi["function"].startswith("model right-hand side")

@@ -23,6 +23,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -75,7 +76,6 @@ def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
 
     Returns (function, info) with info = {"library", "cached", "codegen_s", "compile_s"}.
     """
-    import time
     t0 = time.perf_counter()
     src = source(fun)
     cc = compiler()

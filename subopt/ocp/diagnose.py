@@ -13,6 +13,7 @@ Two questions a user asks of a failed solve, answered in summary.json and on the
 """
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 from .. import units
@@ -31,10 +32,21 @@ def diagnose(nlp, it, top: int = TOP) -> dict:
     return out
 
 
+def _evaluate(value, exprs: list) -> list[np.ndarray]:
+    """Each expression's value at the iterate, from one evaluation of all of them (each
+    value() call builds a CasADi function)."""
+    if not exprs:
+        return []
+    flat = np.array(value(ca.vertcat(*[ca.vec(e) for e in exprs])), dtype=float).ravel()
+    sizes = np.cumsum([e.numel() for e in exprs])[:-1]
+    return np.split(flat, sizes)
+
+
 def _violations(nlp, value, top: int) -> list[dict]:
     rows = []
-    for name, t, expr, lo, hi, scale in nlp.path_rows:
-        v = float(value(expr))
+    path_values = _evaluate(value, [row[2] for row in nlp.path_rows])
+    for (name, t, _, lo, hi, scale), v in zip(nlp.path_rows, path_values):
+        v = float(v[0])
         amount = max(lo - v, v - hi, 0.0) if np.isfinite(v) else np.inf
         if amount / scale > nlp.opt.tolerance:
             unit, f = ("deg", units.rad_to_deg(1.0)) if scale != 1.0 else ("m", 1.0)
@@ -42,23 +54,23 @@ def _violations(nlp, value, top: int) -> list[dict]:
                                        f"{(hi if v > hi else lo) * f:g} {unit}",
                          "time_s": float(t), "amount": float(amount * f), "unit": unit,
                          "scaled": float(amount / scale)})
-    names = [nlp.prob.model.state_names[j] for j in nlp.prob.state_index]
-    for ph in nlp.phases:
-        for t, expr, kind in ph.defects:
-            r = np.abs(np.array(value(expr), dtype=float).ravel())
-            if not r.size:
-                continue
-            r = np.where(np.isfinite(r), r, np.inf)
-            i = int(np.argmax(r))
-            if r[i] > nlp.opt.tolerance:
-                # collocation residuals are stacked point by point: state = i mod nx
-                j = i % len(names)
-                st, unit = names[j], _unit(names[j])
-                # scaled residual x the state's magnitude: the defect in the state's unit
-                # (for collocation, per interval length)
-                rows.append({"constraint": f"{kind} of {st}", "time_s": float(t),
-                             "amount": float(r[i] * nlp.prob.x_scale[j]), "unit": unit,
-                             "scaled": float(r[i])})
+    names = nlp.prob.state_names
+    defects = [d for ph in nlp.phases for d in ph.defects]
+    for (t, _, kind), r in zip(defects, _evaluate(value, [d[1] for d in defects])):
+        r = np.abs(r)
+        if not r.size:
+            continue
+        r = np.where(np.isfinite(r), r, np.inf)
+        i = int(np.argmax(r))
+        if r[i] > nlp.opt.tolerance:
+            # collocation residuals are stacked point by point: state = i mod nx
+            j = i % len(names)
+            st, unit = names[j], _unit(names[j])
+            # scaled residual x the state's magnitude: the defect in the state's unit
+            # (for collocation, per interval length)
+            rows.append({"constraint": f"{kind} of {st}", "time_s": float(t),
+                         "amount": float(r[i] * nlp.prob.x_scale[j]), "unit": unit,
+                         "scaled": float(r[i])})
     rows.sort(key=lambda r: -r["scaled"])
     return rows[:top]
 
@@ -77,7 +89,7 @@ def _unit(state: str) -> str:
 
 def _first_invalid(nlp, value) -> dict | None:
     prob = nlp.prob
-    names = [prob.model.state_names[j] for j in prob.state_index]
+    names = prob.state_names
     pts = sorted(((t, x) for ph in nlp.phases for t, x in ph.path_points), key=lambda p: p[0])
     Z = np.array([np.array(value(z), dtype=float).ravel() for z in nlp.phase.Z])
     tg = nlp.t_grid

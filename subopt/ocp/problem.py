@@ -81,6 +81,11 @@ class Problem:
     def nz(self) -> int:
         return len(self.free)
 
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the NLP's states (the model's dynamic states kept in the NLP)."""
+        return [self.model.state_names[j] for j in self.state_index]
+
     def fixed_controls(self, t: float, side: str = "right") -> np.ndarray:
         """The scheduled apertures at time t (the free entries are overwritten by z); at a jump
         of a ``hold`` table, ``side`` picks the value just before or from t on."""

@@ -237,7 +237,7 @@ def resim_gap(prob: Problem, res: OptimalResult) -> dict:
     xs = interp_states(res.resim, prob.model.n_dynamic, res.t_grid)[:, prob.state_index]
     d = np.abs(xs - res.X) / prob.x_scale
     i, k = np.unravel_index(np.argmax(d), d.shape)
-    names = [prob.model.state_names[j] for j in prob.state_index]
+    names = prob.state_names
     phys = {}
     for nm, idx, f in (("depth_m", 2, 1.0), ("roll_deg", 3, 180 / np.pi), ("pitch_deg", 4, 180 / np.pi)):
         phys[nm] = float(np.max(np.abs(xs[:, idx] - res.X[:, idx])) * f)

@@ -84,6 +84,7 @@ class _Transcription:
         needs every objective term to couple one stage only)."""
         F = self.stage_function(prob)
         X, Z, ZP, XC, points, defects = [x_start], [], [], [], [], []
+        scale = ca.DM(prob.x_scale)
         integral, t = 0, t0
         for k, (h, hn) in enumerate(zip(durations, nominal_h)):
             free = controls == "free"
@@ -94,15 +95,14 @@ class _Transcription:
             uf, w = prob.fixed_controls(t), prob.inputs(t)
             on = 1.0 if t >= tracking_from else 0.0
             res, x_end, q = self._stage(F, X[-1], xc, z, uf, w, h, on)
-            opti.subject_to(xn == x_end, ca.DM(prob.x_scale))   # gap closing first
-            defects.append((t, (xn - x_end) / ca.DM(prob.x_scale), "continuity"))
-            if res is not None:
-                defects.append((t, res, "collocation"))
+            opti.subject_to(xn == x_end, scale)   # gap closing first
+            defects.append((t, (xn - x_end) / scale, "continuity"))
             if zp is not None:
                 opti.subject_to(zp == z)
                 ZP.append(zp)
             if res is not None:
                 opti.subject_to(res == 0)
+                defects.append((t, res, "collocation"))
             points.append((t, X[-1]))
             if xc is not None:
                 points.extend((t + self.tau[j] * hn, xc[:, j]) for j in range(xc.shape[1]))
