@@ -259,12 +259,14 @@ def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = Fa
                "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
         return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
                            "fatrop": fat})
-    # MUMPS ordering: AMD. Measured (blow-only, no feasibility pass, compiled): at N = 50 the
-    # automatic choice spent 14.9 s in the linear solves over 93 iterations, METIS 6.5 s over
-    # 91, AMD 4.5 s over 69; at N = 100, AMD 8.6 s (79 iterations), METIS 9.0 s (83).
+    # MUMPS ordering: METIS. Measured at N = 100 (compiled): the feasibility pass (controls
+    # frozen, a square system) took 27.7 s for 7 iterations with AMD (20 s of it in the linear
+    # solves, QAMD alike) and 1.9 s with METIS (PORD, SCOTCH alike; the automatic choice 2.7 s);
+    # the default staged solve 26.9 s and 139 iterations with METIS against 56.3 s and 142 with
+    # AMD. AMD was ahead only on the optimisation passes at N = 50 (4.5 s against 6.5 s).
     ipopt = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
              "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",
-             "mumps_pivot_order": 0}
+             "mumps_pivot_order": 5}
     ipopt.update(opt.solver_options)
     return ("ipopt", common, ipopt)
