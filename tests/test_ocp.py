@@ -172,3 +172,18 @@ def test_the_paper_method_baseline_has_the_adjoint_gradient(rise):
     prob = build_problem(rise, dataclasses.replace(rise.optimisation, controls="blow", intervals=5))
     z = np.tile([0.6, 0.3, 0.8, 0.2], 5)
     assert max(check_gradient(prob, z, idx=(0, 3, 9))) < 1e-5
+
+
+def test_blow_vent_directly_and_staged_reach_the_same_optimum(rise):
+    """The default begins blow+vent directly (``staged: fallback``); blow-only first was what
+    a prototype needed (ocp-lessons.md). Both must give the same answer."""
+    opt = dataclasses.replace(rise.optimisation, intervals=10)
+    direct = solve(rise, dataclasses.replace(opt, staged="never"), quiet=True)
+    staged = solve(rise, dataclasses.replace(opt, staged="always"), quiet=True,
+                   standard=direct.standard)
+    assert direct.status == staged.status == "converged"
+    assert direct.objective == pytest.approx(staged.objective, rel=1e-6)
+    assert np.max(np.abs(direct.Z - staged.Z)) < 1e-3
+    assert [p.get("stage") for p in staged.passes] == ["blow-only", "blow-only", None]
+    assert [p["pass"] for p in direct.passes] == ["feasibility", "optimisation"]
+    assert staged.iterations == sum(p["iterations"] for p in staged.passes)

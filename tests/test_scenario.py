@@ -19,6 +19,12 @@ def write(tmp_path, text, name="s.yaml"):
     return p
 
 
+def rise_yaml() -> str:
+    """The default scenario's text, its vessel path made absolute (to write it elsewhere)."""
+    return (SCENARIOS / "emergency_rise.yaml").read_text().replace(
+        "vessel: vessels/generic_70m.yaml", f"vessel: {SCENARIOS / 'vessels' / 'generic_70m.yaml'}")
+
+
 def error_of(path) -> ScenarioError:
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
@@ -140,11 +146,24 @@ def test_cli_check_ok_and_bad_file_exit_code(tmp_path):
 def test_solver_options_must_be_a_mapping_and_numbers_are_read(tmp_path):
     from subopt.errors import ScenarioError
     from subopt.scenario import load_scenario
-    base = (SCENARIOS / "emergency_rise.yaml").read_text().replace(
-        "vessel: vessels/generic_70m.yaml", f"vessel: {SCENARIOS / 'vessels' / 'generic_70m.yaml'}")
+    base = rise_yaml()
     p = tmp_path / "s.yaml"
     p.write_text(base + "  solver:\n    options: [1, 2]\n")
     with pytest.raises(ScenarioError, match="options: expected a mapping"):
         load_scenario(p)
     p.write_text(base + "  solver:\n    options: {acceptable_dual_inf_tol: 1.0e10, sb: 'yes'}\n")
     assert load_scenario(p).optimisation.solver_options == {"acceptable_dual_inf_tol": 1e10, "sb": "yes"}
+
+
+@pytest.mark.parametrize("value, expected", [("true", "always"), ("false", "never"),
+                                             ("fallback", "fallback"), ("always", "always")])
+def test_staged_reads_a_choice_or_a_boolean(tmp_path, value, expected):
+    base = rise_yaml()
+    p = write(tmp_path, base + f"  staged: {value}\n")
+    assert load_scenario(p).optimisation.staged == expected
+
+
+def test_staged_refuses_other_values(tmp_path):
+    base = rise_yaml()
+    e = error_of(write(tmp_path, base + "  staged: sometimes\n"))
+    assert "optimisation.staged" in str(e) and "'fallback'" in str(e) and "\n" not in str(e)

@@ -123,22 +123,52 @@ def _stop_if_asked(where: str) -> None:
 
 
 def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) -> OptimalResult:
+    """blow+vent without a warm start: directly, or staged from blow-only (``opt.staged``)."""
     standard = standard or simulate(scenario)
     _stop_if_asked("during the standard simulation")
-    staged, staged_time, staged_build = [], 0.0, 0.0
-    if opt.controls == "blow+vent" and opt.staged and warm_start is None:
+    args = (quiet, standard, log, scale_multiplier)
+    begins = opt.controls == "blow+vent" and warm_start is None
+    if begins and opt.staged == "always":
+        return _staged(scenario, opt, *args)
+    res = _solve_once(scenario, opt, warm_start, *args)
+    if begins and opt.staged == "fallback" and res.status not in (
+            "converged", "acceptable", "interrupted"):
         if not quiet:
-            log("== stage 1: blow-only (blow+vent starts from its optimum)")
-        first = _solve(scenario, dataclasses.replace(opt, controls="blow"), quiet, None,
-                       standard, log, scale_multiplier)
-        if first.status == "interrupted":
-            return first
-        staged = [dict(p, stage="blow-only") for p in first.passes]
-        staged_time, staged_build = first.solve_time, first.build_time
-        if first.status in ("converged", "acceptable"):
-            warm_start = first
-        if not quiet:
-            log("== stage 2: blow+vent")
+            log(f"== blow+vent directly ended {res.status}: again, from the blow-only optimum")
+        again = _staged(scenario, opt, *args)
+        _account(again, res, "blow+vent directly")
+        return again
+    return res
+
+
+def _staged(scenario, opt, quiet, standard, log, scale_multiplier) -> OptimalResult:
+    """Blow-only first, then blow+vent from its optimum (ocp-lessons.md)."""
+    if not quiet:
+        log("== stage 1: blow-only (blow+vent starts from its optimum)")
+    first = _solve_once(scenario, dataclasses.replace(opt, controls="blow"), None, quiet,
+                        standard, log, scale_multiplier)
+    if first.status == "interrupted":
+        return first
+    if not quiet:
+        log("== stage 2: blow+vent")
+    ok = first.status in ("converged", "acceptable")
+    res = _solve_once(scenario, opt, first if ok else None, quiet, standard, log,
+                      scale_multiplier)
+    _account(res, first, "blow-only")
+    return res
+
+
+def _account(res: OptimalResult, before: OptimalResult, stage: str) -> None:
+    """Count an earlier solve's passes, iterations and time in res: the whole solve."""
+    res.passes = [dict(p, stage=stage) for p in before.passes] + res.passes
+    res.iterations += before.iterations
+    res.solve_time += before.solve_time
+    res.build_time += before.build_time
+
+
+def _solve_once(scenario, opt, warm_start, quiet, standard, log,
+                scale_multiplier) -> OptimalResult:
+    """One NLP: built, started (feasibility pass or warm start), solved, re-simulated."""
     nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier)
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
@@ -202,10 +232,6 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
         standard=standard, resim=resim, phase2=phase2, passes=passes,
         history={k: list(map(float, v)) for k, v in
                  sol_stats.get("iterations", {}).items() if k in ("obj", "inf_pr", "inf_du")})
-    res.passes = staged + passes
-    res.iterations += sum(p["iterations"] for p in staged)
-    res.solve_time += staged_time   # the whole solve, both stages
-    res.build_time += staged_build
     res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
     if status != "converged":
         res.diagnosis = diagnose(nlp, sol)

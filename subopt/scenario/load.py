@@ -12,7 +12,7 @@ from .. import units
 from ..physics import hydrodynamics, kinematics, propulsion
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge, initial_state
 from ..physics.vessel import VesselParams
-from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, DERIVATIVES,
+from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, DERIVATIVES, STAGING,
                        INTERPOLATIONS, SOLVERS, TRANSCRIPTIONS, Actuators, CaptiveMotion,
                        FreeMotion, ObjectiveWeights, Optimisation, Scenario, Schedule,
                        SimulationSettings, StopConditions, ValveSchedule)
@@ -374,6 +374,14 @@ def _number_if_numeric(v):
     return v
 
 
+def read_staged(sec: Section, default: str) -> str:
+    """``staged``: one of STAGING; true and false read as ``always`` and ``never``."""
+    raw = sec.raw("staged", default)
+    if isinstance(raw, bool):
+        return "always" if raw else "never"
+    return sec.string("staged", default, STAGING)
+
+
 def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
     """The optimal-control problem (docs/scenario.md, ``optimisation``)."""
     d = Optimisation()
@@ -461,6 +469,7 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         max_wall_time=wall, solver_options=extra,
         scaling=sec.boolean("scaling", True),
         quasi_static_shut_tanks=sec.boolean("quasi_static_shut_tanks", True),
+        staged=read_staged(sec, d.staged),
         feasibility_pass=sec.boolean("feasibility_pass", True))
     sec.finish()
     return out

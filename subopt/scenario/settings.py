@@ -129,6 +129,7 @@ COLLOCATION_SCHEMES = ("radau", "legendre")
 CONTROL_SETS = ("blow", "blow+vent")
 SOLVERS = ("ipopt", "fatrop")
 DERIVATIVES = ("sx", "mx", "compiled")
+STAGING = ("fallback", "always", "never")
 AFTER_HORIZON = ("simulate", "constrain")
 
 
@@ -218,9 +219,14 @@ class Optimisation:
     """Scale states, controls and constraints by declared physical magnitudes."""
     solver_options: dict = field(default_factory=dict)
     """Extra options passed to the solver as they are (e.g. IPOPT's ``mu_init``)."""
-    staged: bool = True
-    """For ``blow+vent`` without a warm start: solve blow-only first and start from it
-    (ocp-lessons.md: blow+vent started on its own did not converge)."""
+    staged: str = "fallback"
+    """How ``blow+vent`` without a warm start begins. ``fallback``: blow+vent directly from the
+    feasibility point; only if that does not converge, blow-only first and blow+vent from its
+    optimum. ``always``: blow-only first. ``never``: directly, nothing else. Measured (IPOPT,
+    compiled): the direct solve reached the staged optimum at N = 10, 30, 50 and 100 in about
+    half the iterations (N = 100: 14.5 s and 77 iterations against 26.9 s and 139). A
+    prototype's direct blow+vent did not converge (ocp-lessons.md): that is what the fallback
+    is for."""
     quasi_static_shut_tanks: bool = True
     """Model the tanks whose valves stay shut as in equilibrium with the sea (no state) in the
     NLP; the re-simulation keeps the full model, and its gap measures the difference."""
