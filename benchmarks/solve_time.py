@@ -126,7 +126,8 @@ def run_config(sc, standard, transcription, solver, derivatives, N, log,
     if "interrupted" in (warmup.status, it.status):
         raise KeyboardInterrupt
     row.update(resolve_s=it.wall_s, resolve_iterations=it.iterations,
-               resolve_converged=it.status == "converged", warmup_resolve_s=warmup.wall_s)
+               resolve_converged=it.status == "converged", warmup_resolve_s=warmup.wall_s,
+               resolve_retried_cold=it.retried)
     return row
 
 

@@ -139,12 +139,31 @@ def _perturbed(x0):
 
 def test_a_replan_from_a_perturbed_state(blow_only):
     """On board: the boat is 1 deg more heeled and 3 m deeper than planned. The built NLP
-    re-solves from there, starting from the plan (IPOPT: as many iterations as cold, measured;
-    the point is that it needs no rebuild and gives a new plan)."""
+    re-plans from there, from the plan, with the warm-start options; the usual options from the
+    same start reach the same new optimum in more iterations."""
+    r, x0 = blow_only, _perturbed(blow_only.nlp.prob.x0)
+    nlp = r.nlp
+    warm = nlp.resolve(x0, r.iterate)
+    assert warm.status == "converged" and warm.retried is None, warm.stats.get("return_status")
+    assert np.max(np.abs(nlp.controls(warm) - r.Z)) > 1e-3   # a new plan
+    nlp.warm_solver(False)
+    nlp.set_initial_state(x0)
+    nlp.start_from(r.iterate)
+    usual = nlp.run()
+    assert usual.status == "converged"
+    assert float(warm.value(nlp.J)) == pytest.approx(float(usual.value(nlp.J)), rel=1e-6)
+    assert warm.iterations < usual.iterations
+
+
+def test_a_failed_warm_replan_runs_again_with_the_usual_options(blow_only, monkeypatch):
+    import subopt.ocp.nlp as nlp_module
+    monkeypatch.setattr(nlp_module, "WARM_MAX_ITER", 2)   # the warm attempt cannot converge
     r = blow_only
+    r.nlp.warm_solver(False)
     it = r.nlp.resolve(_perturbed(r.nlp.prob.x0), r.iterate)
-    assert it.status == "converged", it.stats.get("return_status")
-    assert np.max(np.abs(r.nlp.controls(it) - r.Z)) > 1e-3
+    assert it.retried == "limit" and it.status == "converged"
+    assert it.iterations > 2 and not r.nlp.warm
+    r.nlp.warm_solver(False)
 
 
 def test_fatrop_replans_warm_in_fewer_iterations(rise):

@@ -27,6 +27,7 @@ class Iterate:
 
     def __init__(self, opti: ca.Opti, max_iterations: int | None = None):
         self.error = ""
+        self.retried = None   # a re-plan run again cold: the warm attempt's status
         t = time.perf_counter()
         try:
             with interrupt.handle_signals(raising=True):   # how IPOPT hears of a Ctrl-C
@@ -176,6 +177,7 @@ class Nlp:
         self.compile_info = dict(tr.compile_info)
         self.expand = (opt.derivatives == "sx"
                        or self.compile_info.get("fallback", "").startswith("sx"))
+        self.warm = False
         opti.solver(*solver_options(opt, quiet, expand=self.expand))
         self.build_s = time.perf_counter() - t0
 
@@ -215,25 +217,38 @@ class Nlp:
 
     # -- solving -------------------------------------------------------------------------
     def run(self) -> Iterate:
-        return Iterate(self.opti, self.opt.max_iterations)
+        return Iterate(self.opti, WARM_MAX_ITER if self.warm else self.opt.max_iterations)
 
     def start_from(self, it: Iterate) -> None:
         """Primal start of the next run at the iterate's values."""
         self.opti.set_initial(self.opti.x, it.value(self.opti.x))
 
-    def warm_solver(self) -> None:
-        """Switch to warm-start options for re-plans (FATROP: a small barrier parameter; the
-        solver is re-built at the next run). IPOPT keeps its options: measured on the default
-        rise (blow-only, N = 30, 1 deg and 3 m off), its warm-start options made the re-plan
-        slower than a cold start (mu_init 1e-2: 235 iterations; 1e-3: the limit; cold: 98),
-        so a re-plan is a primal start from the previous answer."""
-        if self.opt.solver == "fatrop":
-            self.opti.solver(*solver_options(self.opt, self.quiet, self.expand, warm=True))
+    def warm_solver(self, warm: bool = True) -> None:
+        """Switch to the warm-start options for re-plans, or back (the solver is re-built at
+        the next run): a barrier parameter near the answer's and, for IPOPT, a start pushed
+        barely inside its bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and
+        3 m off): FATROP 68 iterations and 3.7 s against 216 and 12.0 s cold."""
+        self.warm = warm
+        self.opti.solver(*solver_options(self.opt, self.quiet, self.expand, warm=warm))
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
-        """Re-plan from a new initial state, starting from the previous answer: what an
-        on-board re-plan does. Measured (blow-only, N = 30, 1 deg and 3 m off, after
-        ``warm_solver``): FATROP 68 iterations and 3.7 s against 216 and 12.0 s cold."""
+        """Re-plan from a new initial state, starting from the previous answer, with the
+        warm-start options: what an on-board re-plan does. If the warm start fails, the
+        re-plan runs again with the usual options from the same start; the answer counts the
+        iterations and time of both (``retried`` names the first one's status)."""
+        if not self.warm:
+            self.warm_solver()
+        first = self._resolve_from(x0, previous)
+        if first.status in ("converged", "acceptable", "interrupted"):
+            return first
+        self.warm_solver(False)
+        it = self._resolve_from(x0, previous)
+        it.wall_s += first.wall_s
+        it.iterations += first.iterations
+        it.retried = first.status
+        return it
+
+    def _resolve_from(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         self.set_initial_state(x0)
         self.opti.set_initial(self.opti.x, previous.value(self.opti.x))
         self.opti.set_initial(self.opti.lam_g, previous.value(self.opti.lam_g))
@@ -248,14 +263,27 @@ class Nlp:
         return np.array([np.array(it.value(z)).ravel() for z in self.phase.Z]).reshape(N, nz)
 
 
+WARM_MAX_ITER = 200
+"""Iteration cap of a warm re-plan before it is run again cold (measured warm re-plans of the
+default rise: 9-50 iterations at N = 30 and 100)."""
+
+#: IPOPT's warm-start options. Measured on the default rise (N = 30, cold 92 iterations), from
+#: the answer, re-planned 1 deg and 3 m off times -1, 0.3, 3, -3 and 0: the usual options 63,
+#: 51, 51, 117, 77 iterations; these 30, 16, 50, 45, 9 (at N = 100, +1: 24 against 70).
+#: IPOPT's own warm_start_init_point (the multipliers too) was faster on small offsets but
+#: took 515 iterations, or the limit, at -3.
+IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9}
+
+
 def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False):
-    """nlpsol options. ``warm`` (FATROP): a small barrier parameter for a start near the
-    answer."""
+    """nlpsol options. ``warm``: for a start near the answer (a small barrier parameter; IPOPT:
+    ``IPOPT_WARM``), with at most WARM_MAX_ITER iterations."""
     common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
+    max_iter = min(opt.max_iterations, WARM_MAX_ITER) if warm else opt.max_iterations
     if opt.solver == "fatrop":
         # FATROP 1.1.8 has no warm_start_init_point: a warm start is a primal start with a
         # small barrier parameter
-        fat = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
+        fat = {"max_iter": max_iter, "tol": opt.tolerance,
                "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
         return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
                            "fatrop": fat})
@@ -264,9 +292,9 @@ def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = Fa
     # solves, QAMD alike) and 1.9 s with METIS (PORD, SCOTCH alike; the automatic choice 2.7 s);
     # the default staged solve 26.9 s and 139 iterations with METIS against 56.3 s and 142 with
     # AMD. AMD was ahead only on the optimisation passes at N = 50 (4.5 s against 6.5 s).
-    ipopt = {"max_iter": opt.max_iterations, "tol": opt.tolerance,
+    ipopt = {"max_iter": max_iter, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
              "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",
-             "mumps_pivot_order": 5}
+             "mumps_pivot_order": 5, **(IPOPT_WARM if warm else {})}
     ipopt.update(opt.solver_options)
     return ("ipopt", common, ipopt)
