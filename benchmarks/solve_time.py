@@ -2,13 +2,14 @@
 
     python benchmarks/solve_time.py [--quick] [--json FILE] [--check REFERENCE]
 
-Every configuration solves ``scenarios/emergency_rise.yaml`` (the default problem: blow+vent,
-staged from blow-only, with the feasibility pass) and reports:
+Every configuration solves ``scenarios/emergency_rise.yaml`` (the default problem: blow+vent from
+the feasibility pass, blow-only first only if that fails) and reports:
 
 * ``build_s``: building the NLPs (and compiling the stage library if it is not cached);
 * ``solve_s``: the first solve, every pass of every stage, from the simulated standard rise;
 * ``resolve_s``: a warm re-solve from a perturbed initial state (roll +1 deg, 3 m deeper),
-  starting from the first answer: what an on-board re-plan does;
+  starting from the first answer with the warm-start options: what an on-board re-plan does
+  (``resolve_retried_cold``: the warm attempt failed and it ran again with the usual options);
 * iterations, time per iteration, and the split into function/derivative evaluation (CasADi's
   ``t_wall_nlp_*``) and everything else (the linear algebra and the solver's own work).
 
@@ -51,7 +52,7 @@ SCENARIO = ROOT / "scenarios" / "emergency_rise.yaml"
 
 # the default configuration is whatever the scenario and Optimisation say; the others vary it
 FULL = {
-    "intervals": (50, 100),
+    "intervals": (50, 100, 200),
     "matrix_at": 100,
     "matrix": [("collocation", "fatrop", "compiled"), ("collocation", "ipopt", "sx"),
                ("collocation", "fatrop", "sx")],

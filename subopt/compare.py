@@ -1,7 +1,7 @@
 """``subopt compare``: the standard manoeuvre, the blow-only and the blow+vent optima.
 
 Both optima are solved on the same grid, scaling and transcription; blow+vent is warm-started
-from the blow-only optimum (ocp-lessons.md: started on its own it did not converge).
+from the blow-only optimum, so the two differ only by the vents.
 """
 from __future__ import annotations
 
@@ -53,6 +53,9 @@ def markdown_table(rows: list[list]) -> str:
         if isinstance(v, float):
             return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
         return str(v)
-    head = "| run | " + " | ".join(COLUMNS) + " |"
+
+    def line(cells):   # a '|' inside a cell (|roll|) would split it: escape it
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
     sep = "|---" * (len(COLUMNS) + 1) + "|"
-    return "\n".join([head, sep] + ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]) + "\n"
+    return "\n".join([line(["run", *COLUMNS]), sep]
+                     + [line([fmt(v) for v in r]) for r in rows]) + "\n"

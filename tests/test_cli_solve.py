@@ -1,6 +1,7 @@
 """`subopt solve` and `subopt compare` end to end: files, statuses, exit codes, warm start."""
 import csv
 import json
+import re
 import subprocess
 import sys
 
@@ -68,6 +69,9 @@ def test_compare_writes_the_table(tmp_path):
     table = (out / "comparison.md").read_text()
     for row in ("| standard |", "| blow-only |", "| blow+vent |"):
         assert row in table
+    # a markdown table: every line has as many cells as the header (|roll| is escaped)
+    cells = [len(re.split(r"(?<!\\)\|", ln)) for ln in table.splitlines() if ln.startswith("|")]
+    assert len(cells) == 5 and len(set(cells)) == 1, table
     blow = json.loads((out / "blow" / "summary.json").read_text())
     both = json.loads((out / "blow_vent" / "summary.json").read_text())
     assert both["objective"] <= blow["objective"] * (1 + 1e-6)

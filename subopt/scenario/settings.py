@@ -200,16 +200,18 @@ class Optimisation:
     (tanks 2-5 go dry inside the horizon); with 2 m^3 it converged in 268 iterations at a
     500 Pa flood-port width and 154 at 2000 Pa, to the same optimum (re-simulation gap 0.016)."""
     solver: str = "ipopt"
-    """``ipopt`` (MUMPS) or ``fatrop``. FATROP is about 2x faster on the default problem
-    (N = 100: 29.7 s against 56.3 s, README, Performance) but not the default: it does not detect infeasibility (the impossible manoeuvre ran over 8 min without
-    an answer, IPOPT says ``infeasible`` in 43 s), and it does not poll for Ctrl-C."""
+    """``ipopt`` (MUMPS, METIS ordering) or ``fatrop``. On the default problem at N = 100,
+    IPOPT 14.1 s and FATROP 19.3 s (README, Performance): with collocation FATROP's stages
+    hold every collocation state. FATROP also does not detect infeasibility (the impossible
+    manoeuvre ran over 30 min without an answer; IPOPT says ``infeasible``) and does not poll
+    for Ctrl-C."""
     derivatives: str = "compiled"
-    """How the NLP's functions are evaluated: ``compiled`` (the model's point function and
-    its derivatives compiled to C once and cached, ``ocp/codegen.py``; with multiple shooting, whose
-    implicit integrator is not compiled, ``mx``; without a C compiler ``sx``, and it says so), ``sx`` (expanded to CasADi's scalar
-    graph) or ``mx`` (SX stage functions called from a matrix graph, no expansion). Measured
-    on the default problem at N = 100: FATROP 29.7 s compiled against 106.7 s with sx; IPOPT
-    1.3x (README, Performance)."""
+    """How the NLP's functions are evaluated: ``compiled`` (the model's point function and its
+    derivatives compiled to C once and cached, ``ocp/codegen.py``; with multiple shooting,
+    whose implicit integrator is not compiled, ``mx``; without a C compiler ``sx``, and it says
+    so), ``sx`` (expanded to CasADi's scalar graph) or ``mx`` (SX stage functions called from a
+    matrix graph, no expansion). Measured on the default problem at N = 100: IPOPT 14.1 s
+    compiled against 52.3 s with sx; FATROP 19.3 s against 59.0 s (README, Performance)."""
     max_iterations: int = 1000
     tolerance: float = 1e-6
     """Solver tolerance on the scaled KKT conditions."""
