@@ -10,9 +10,10 @@ import subopt.ocp.solve as S
 
 
 class _Calls(list):
-    """The calls; ``first``: the status the first one ends with."""
+    """The calls; ``first``: the status the first one ends with (``second``: the second)."""
 
     first = "converged"
+    second = "converged"
 
 
 @pytest.fixture
@@ -22,7 +23,7 @@ def calls(monkeypatch):
 
     def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier):
         seen.append((opt.controls, warm_start is not None))
-        status = seen.first if len(seen) == 1 else "converged"
+        status = {1: seen.first, 2: seen.second}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
                                passes=[{"pass": "optimisation", "iterations": 5}])
 
@@ -49,6 +50,15 @@ def test_a_failed_direct_solve_falls_back_to_staged_and_counts_both(rise, calls,
     # the whole solve: the failed attempt, blow-only and blow+vent
     assert r.iterations == 15 and r.solve_time == 3.0 and r.build_time == 1.5
     assert [p.get("stage") for p in r.passes] == ["blow+vent directly", "blow-only", None]
+
+
+def test_when_blow_only_fails_too_the_direct_answer_stands(rise, calls):
+    """blow+vent without a warm start again would repeat the direct attempt: not run."""
+    calls.first, calls.second = "limit", "error"
+    r = run(rise, "fallback")
+    assert calls == [("blow+vent", False), ("blow", False)]
+    assert r.status == "limit" and r.iterations == 10 and r.solve_time == 2.0
+    assert [p.get("stage") for p in r.passes] == ["blow+vent directly", "blow-only"]
 
 
 @pytest.mark.parametrize("first", ["interrupted", "acceptable"])

@@ -135,35 +135,45 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
             "converged", "acceptable", "interrupted"):
         if not quiet:
             log(f"== blow+vent directly ended {res.status}: again, from the blow-only optimum")
-        again = _staged(scenario, opt, *args)
-        _account(again, res, "blow+vent directly")
-        return again
+        return _staged(scenario, opt, *args, direct=res)
     return res
 
 
-def _staged(scenario, opt, quiet, standard, log, scale_multiplier) -> OptimalResult:
-    """Blow-only first, then blow+vent from its optimum (ocp-lessons.md)."""
+def _staged(scenario, opt, quiet, standard, log, scale_multiplier,
+            direct: OptimalResult | None = None) -> OptimalResult:
+    """Blow-only first, then blow+vent from its optimum (ocp-lessons.md). ``direct``: the
+    failed direct attempt, counted in the answer."""
+    before = [(direct, "blow+vent directly")] if direct is not None else []
     if not quiet:
         log("== stage 1: blow-only (blow+vent starts from its optimum)")
     first = _solve_once(scenario, dataclasses.replace(opt, controls="blow"), None, quiet,
                         standard, log, scale_multiplier)
     if first.status == "interrupted":
-        return first
+        return _combined(first, before + [(first, "blow-only")])
+    ok = first.status in ("converged", "acceptable")
+    if direct is not None and not ok:
+        # blow+vent without a warm start would repeat the direct attempt: its answer stands
+        return _combined(direct, before + [(first, "blow-only")])
     if not quiet:
         log("== stage 2: blow+vent")
-    ok = first.status in ("converged", "acceptable")
     res = _solve_once(scenario, opt, first if ok else None, quiet, standard, log,
                       scale_multiplier)
-    _account(res, first, "blow-only")
-    return res
+    return _combined(res, before + [(first, "blow-only"), (res, None)])
 
 
-def _account(res: OptimalResult, before: OptimalResult, stage: str) -> None:
-    """Count an earlier solve's passes, iterations and time in res: the whole solve."""
-    res.passes = [dict(p, stage=stage) for p in before.passes] + res.passes
-    res.iterations += before.iterations
-    res.solve_time += before.solve_time
-    res.build_time += before.build_time
+def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
+    """The answer, with the passes of every run in the order they ran (labelled with their
+    stage) and their iterations and time counted: the whole solve. ``runs``: (result, stage
+    label or None), the answer among them."""
+    passes = []
+    for r, stage in runs:
+        passes += [dict(p, stage=stage) if stage else p for p in r.passes]
+        if r is not answer:
+            answer.iterations += r.iterations
+            answer.solve_time += r.solve_time
+            answer.build_time += r.build_time
+    answer.passes = passes
+    return answer
 
 
 def _solve_once(scenario, opt, warm_start, quiet, standard, log,
