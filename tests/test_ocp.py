@@ -84,9 +84,9 @@ def test_the_scaling_changes_the_path_not_the_optimum(rise, blow_only):
 
 def test_an_impossible_manoeuvre_is_reported_infeasible(rise):
     """Pitch held within 1 deg while the planes at -20/+20 pitch the boat up: no valve
-    schedule can do it."""
+    schedule can do it. IPOPT needs 449 iterations to say so (the default limit is 1000)."""
     opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10,
-                              pitch_max=np.radians(1.0), max_iterations=500)
+                              pitch_max=np.radians(1.0))
     r = solve(rise, opt, quiet=True)
     assert r.status == "infeasible", r.solver_status
     assert r.exit_code == EXIT_CODES["infeasible"]
