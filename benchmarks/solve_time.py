@@ -57,7 +57,7 @@ FULL = {
     "matrix": [("collocation", "fatrop", "compiled"), ("collocation", "ipopt", "sx"),
                ("collocation", "fatrop", "sx")],
     # plain MX, and multiple shooting (it differentiates through a Newton solve in every
-    # interval: 255 s at N = 10), are measured on a coarse grid only, without the re-solve
+    # interval: 100 s at N = 10), are measured on a coarse grid only, without the re-solve
     "small": [("collocation", "ipopt", "mx"), ("collocation", "fatrop", "mx"),
               ("multiple_shooting", "ipopt", "mx")], "small_at": 10,
     "cap_s": 300.0,
@@ -121,7 +121,6 @@ def run_config(sc, standard, transcription, solver, derivatives, N, log,
     # warm re-solve from a perturbed state, on the built NLP, from the nominal answer; a first
     # (untimed) re-solve the other way builds the warm-start solver
     nlp = r.nlp
-    nlp.warm_solver()
     warmup = nlp.resolve(perturbed(nlp.prob.x0, -1.0), r.iterate)
     it = nlp.resolve(perturbed(nlp.prob.x0), r.iterate)
     if "interrupted" in (warmup.status, it.status):

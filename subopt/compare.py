@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 
 from .ocp.solve import OptimalResult, solve
+from .ocp.status import USABLE
 from .scenario.settings import Scenario
 from .simulate import SimulationResult, simulate
 
@@ -28,7 +29,7 @@ def compare(sc: Scenario, quiet: bool = False,
     if not quiet:
         log("== blow+vent, warm-started from blow-only")
     both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), quiet=quiet, standard=standard,
-                 warm_start=blow if blow.status in ("converged", "acceptable") else None, log=log)
+                 warm_start=blow if blow.status in USABLE else None, log=log)
     return standard, blow, both
 
 

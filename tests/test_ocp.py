@@ -172,8 +172,7 @@ def test_fatrop_replans_warm_in_fewer_iterations(rise):
     opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10, solver="fatrop")
     r = solve(rise, opt, quiet=True)
     assert r.status == "converged"
-    r.nlp.warm_solver()
-    it = r.nlp.resolve(_perturbed(r.nlp.prob.x0), r.iterate)
+    it = r.nlp.resolve(_perturbed(r.nlp.prob.x0), r.iterate)   # with the warm-start options
     assert it.status == "converged"
     cold = [p for p in r.passes if p["pass"] == "optimisation"][0]["iterations"]
     assert it.iterations < cold

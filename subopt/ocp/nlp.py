@@ -17,7 +17,7 @@ from .. import interrupt
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult
 from .problem import I_DEPTH, INTEGRAL_TERMS, build_problem
-from .status import map_status
+from .status import USABLE, map_status
 from .transcription import Phase, make_transcription
 
 
@@ -239,7 +239,7 @@ class Nlp:
         if not self.warm:
             self.warm_solver()
         first = self._resolve_from(x0, previous)
-        if first.status in ("converged", "acceptable", "interrupted"):
+        if first.status in (*USABLE, "interrupted"):
             return first
         self.warm_solver(False)
         it = self._resolve_from(x0, previous)

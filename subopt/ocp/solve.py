@@ -19,7 +19,7 @@ from ..simulate import SimulationResult, simulate
 from .diagnose import diagnose
 from .nlp import Iterate, Nlp, interp_states
 from .problem import INTEGRAL_TERMS, Problem
-from .status import EXIT_CODES, STATUSES, map_status
+from .status import EXIT_CODES, STATUSES, USABLE, map_status
 
 __all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "OptimalResult", "ControlSchedule"]
 
@@ -131,8 +131,7 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
     if begins and opt.staged == "always":
         return _staged(scenario, opt, *args)
     res = _solve_once(scenario, opt, warm_start, *args)
-    if begins and opt.staged == "fallback" and res.status not in (
-            "converged", "acceptable", "interrupted"):
+    if begins and opt.staged == "fallback" and res.status not in (*USABLE, "interrupted"):
         if not quiet:
             log(f"== blow+vent directly ended {res.status}: again, from the blow-only optimum")
         return _staged(scenario, opt, *args, direct=res)
@@ -150,7 +149,7 @@ def _staged(scenario, opt, quiet, standard, log, scale_multiplier,
                         standard, log, scale_multiplier)
     if first.status == "interrupted":
         return _combined(first, before + [(first, "blow-only")])
-    ok = first.status in ("converged", "acceptable")
+    ok = first.status in USABLE
     if direct is not None and not ok:
         # blow+vent without a warm start would repeat the direct attempt: its answer stands
         return _combined(direct, before + [(first, "blow-only")])
@@ -199,7 +198,7 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log,
                 z_guess[:, i] = zs[k]
     nlp.set_guess(guess_src, z_guess)
 
-    passes, t_solve = [], time.perf_counter()
+    passes, t_solve, sol = [], time.perf_counter(), None
     if opt.feasibility_pass and warm_start is None:
         nlp.free_controls(False)
         if not quiet:
@@ -208,11 +207,12 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log,
         passes.append(it.record("feasibility"))
         nlp.start_from(it)
         nlp.free_controls(True)
-    sol = it if interrupt.requested() else None
-    if sol is None and not quiet:
-        log(f"-- optimisation: {prob.nz} free valves, {opt.transcription}, N = {N}, "
-            f"{opt.solver}, derivatives {opt.derivatives}")
+        if interrupt.requested():   # stopped in the feasibility pass: that is the answer
+            sol = it
     if sol is None:
+        if not quiet:
+            log(f"-- optimisation: {prob.nz} free valves, {opt.transcription}, N = {N}, "
+                f"{opt.solver}, derivatives {opt.derivatives}")
         sol = nlp.run()
         passes.append(sol.record("optimisation"))
     solve_time = time.perf_counter() - t_solve

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 STATUSES = ("converged", "acceptable", "limit", "infeasible", "invalid_number", "error",
             "interrupted")
+USABLE = ("converged", "acceptable")
+"""Statuses whose answer a next step may start from (a staged solve, a re-plan, compare)."""
 EXIT_CODES = {"converged": 0, "acceptable": 3, "limit": 4, "infeasible": 5,
               "invalid_number": 6, "error": 7, "interrupted": 130}
 
