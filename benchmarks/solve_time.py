@@ -85,12 +85,9 @@ def machine() -> dict:
             "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}}
 
 
-def perturbed(x0: np.ndarray, sign: float = 1.0) -> np.ndarray:
-    from subopt.ocp.problem import I_DEPTH, I_ROLL
-    x = np.array(x0, dtype=float)
-    x[I_ROLL] += sign * np.radians(PERTURB["roll_deg"])
-    x[I_DEPTH] += sign * PERTURB["depth_m"]
-    return x
+def perturbed(prob, sign: float = 1.0) -> np.ndarray:
+    """The problem's initial state (NLP states), rolled and deepened by sign x PERTURB."""
+    return prob.offset_x0(sign * np.radians(PERTURB["roll_deg"]), sign * PERTURB["depth_m"])
 
 
 def run_config(sc, standard, transcription, solver, derivatives, N, log,
@@ -121,8 +118,8 @@ def run_config(sc, standard, transcription, solver, derivatives, N, log,
     # warm re-solve from a perturbed state, on the built NLP, from the nominal answer; a first
     # (untimed) re-solve the other way builds the warm-start solver
     nlp = r.nlp
-    warmup = nlp.resolve(perturbed(nlp.prob.x0, -1.0), r.iterate)
-    it = nlp.resolve(perturbed(nlp.prob.x0), r.iterate)
+    warmup = nlp.resolve(perturbed(nlp.prob, -1.0), r.iterate)
+    it = nlp.resolve(perturbed(nlp.prob), r.iterate)
     if "interrupted" in (warmup.status, it.status):
         raise KeyboardInterrupt
     row.update(resolve_s=it.wall_s, resolve_iterations=it.iterations,

@@ -130,18 +130,15 @@ def test_compiled_and_interpreted_derivatives_give_the_same_solve(rise):
     np.testing.assert_allclose(cc.Z, sx.Z, atol=1e-3)
 
 
-def _perturbed(x0):
-    x = np.array(x0, dtype=float)
-    x[3] += np.radians(1.0)   # 1 deg more roll
-    x[2] += 3.0               # 3 m deeper
-    return x
+def _perturbed(prob):
+    return prob.offset_x0(roll=np.radians(1.0), depth=3.0)   # 1 deg more roll, 3 m deeper
 
 
 def test_a_replan_from_a_perturbed_state(blow_only):
     """On board: the boat is 1 deg more heeled and 3 m deeper than planned. The built NLP
     re-plans from there, from the plan, with the warm-start options; the usual options from the
     same start reach the same new optimum in more iterations."""
-    r, x0 = blow_only, _perturbed(blow_only.nlp.prob.x0)
+    r, x0 = blow_only, _perturbed(blow_only.nlp.prob)
     nlp = r.nlp
     warm = nlp.resolve(x0, r.iterate)
     assert warm.status == "converged" and warm.retried is None, warm.stats.get("return_status")
@@ -160,7 +157,7 @@ def test_a_failed_warm_replan_runs_again_with_the_usual_options(blow_only, monke
     monkeypatch.setattr(nlp_module, "WARM_MAX_ITER", 2)   # the warm attempt cannot converge
     r = blow_only
     r.nlp.warm_solver(False)
-    it = r.nlp.resolve(_perturbed(r.nlp.prob.x0), r.iterate)
+    it = r.nlp.resolve(_perturbed(r.nlp.prob), r.iterate)
     assert it.retried == "limit" and it.status == "converged"
     assert it.iterations > 2 and not r.nlp.warm
     r.nlp.warm_solver(False)
@@ -172,7 +169,7 @@ def test_fatrop_replans_warm_in_fewer_iterations(rise):
     opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10, solver="fatrop")
     r = solve(rise, opt, quiet=True)
     assert r.status == "converged"
-    it = r.nlp.resolve(_perturbed(r.nlp.prob.x0), r.iterate)   # with the warm-start options
+    it = r.nlp.resolve(_perturbed(r.nlp.prob), r.iterate)   # with the warm-start options
     assert it.status == "converged"
     cold = [p for p in r.passes if p["pass"] == "optimisation"][0]["iterations"]
     assert it.iterations < cold

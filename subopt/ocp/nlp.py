@@ -120,7 +120,7 @@ class Nlp:
             ph2 = tr.transcribe(opti, prob, ph.X[-1], T, [self.T2 / N2] * N2, [h2n] * N2,
                                 "fixed", 0.0)
             opti.subject_to(opti.bounded(1.0, self.T2, 600.0))
-            opti.subject_to(ph2.X[-1][I_DEPTH] == scenario.stop.depth)
+            opti.subject_to(ph2.X[-1][prob.at(I_DEPTH)] == scenario.stop.depth)
             phases.append(ph2)
 
         # physical state bounds (simple bounds: the solver keeps its iterates inside them)
@@ -144,7 +144,7 @@ class Nlp:
                     if np.isfinite(pc.lower):
                         opti.subject_to(vals[i] >= pc.lower, pc.scale)
         if opt.final_depth_max is not None:
-            opti.subject_to(ph.X[-1][I_DEPTH] <= opt.final_depth_max)
+            opti.subject_to(ph.X[-1][prob.at(I_DEPTH)] <= opt.final_depth_max)
 
         # control bounds as parameters: the feasibility pass freezes them at the schedule
         self.lo, self.hi = opti.parameter(prob.nz, N), opti.parameter(prob.nz, N)

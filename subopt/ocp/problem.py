@@ -28,7 +28,8 @@ from ..scenario.settings import Optimisation, Scenario
 DEG = units.RAD_PER_DEG
 #: Integral terms of the objective, in the order of Problem.stage_cost's output.
 INTEGRAL_TERMS = ("roll", "pitch_tracking", "effort")
-# state indices of the free hull (physics/vessel.py order)
+# indices of the free hull's states in the model's dynamic states (physics/vessel.py order);
+# ``Problem.at`` gives their positions in the NLP's states
 I_DEPTH, I_ROLL, I_PITCH = 2, 3, 4
 
 
@@ -98,6 +99,18 @@ class Problem:
         u = self.fixed_controls(t)
         return np.array([u[c.index] for c in self.free])
 
+    def at(self, i_model: int) -> int:
+        """Position in the NLP's states of the model's dynamic state ``i_model`` (I_DEPTH...)."""
+        return int(np.flatnonzero(self.state_index == i_model)[0])
+
+    def offset_x0(self, roll: float = 0.0, depth: float = 0.0) -> np.ndarray:
+        """The initial state (NLP states) with roll [rad] and depth [m] added: the start of a
+        re-plan when the boat is not where the plan began."""
+        x = np.array(self.x0, dtype=float)
+        x[self.at(I_ROLL)] += roll
+        x[self.at(I_DEPTH)] += depth
+        return x
+
     def inputs(self, t: float) -> np.ndarray:
         return np.array([s(t) for s in self.model.inputs])
 
@@ -153,28 +166,45 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     f_full = ca.Function("f_full", [model.x, model.u, model.w], [model.ode])
     xfull = ca.vertcat(x_dyn, ca.DM.zeros(model.x.numel() - n))
     xdot = f_full(xfull, u, model.w)[keep]
-    f = ca.Function("f", [x, z, uf, model.w], [xdot], ["x", "z", "u_fixed", "w"], ["xdot"])
 
     T, W = opt.horizon, opt.weights
     on = ca.SX.sym("tracking_on")
-    roll_ms = (x[I_ROLL] / DEG) ** 2 / T
-    pitch_ms = on * ((x[I_PITCH] - opt.pitch_target) / DEG) ** 2 / T
+    roll_ms = (x_dyn[I_ROLL] / DEG) ** 2 / T
+    pitch_ms = on * ((x_dyn[I_PITCH] - opt.pitch_target) / DEG) ** 2 / T
     effort = ca.sumsqr(z) / max(len(free), 1) / T
     integrand = ca.vertcat(roll_ms, pitch_ms, effort)   # unweighted, in INTEGRAL_TERMS order
     m_f = ca.vertcat(*[x_dyn[12 + 3 * i] for i in range(len(sc.tanks))])
     air_t = (sum(t.bottle_initial_mass for t in sc.tanks) - ca.sum1(m_f)) / 1000.0
-    terminal = W.final_depth * x[I_DEPTH] + W.air * air_t
-    terms = {
-        "final_depth": ca.Function("final_depth", [x], [x[I_DEPTH]]),
-        "air": ca.Function("air", [x], [air_t]),
-    }
+    terminal = W.final_depth * x_dyn[I_DEPTH] + W.air * air_t
     path = []
     if opt.pitch_max is not None:
-        path.append(PathConstraint("pitch", x[I_PITCH], -np.inf, opt.pitch_max, DEG))
+        path.append(PathConstraint("pitch", x_dyn[I_PITCH], -np.inf, opt.pitch_max, DEG))
     if opt.roll_max is not None:
-        path.append(PathConstraint("roll", x[I_ROLL], -opt.roll_max, opt.roll_max, DEG))
+        path.append(PathConstraint("roll", x_dyn[I_ROLL], -opt.roll_max, opt.roll_max, DEG))
     if opt.depth_min is not None:
-        path.append(PathConstraint("depth", x[I_DEPTH], opt.depth_min, np.inf, 1.0))
+        path.append(PathConstraint("depth", x_dyn[I_DEPTH], opt.depth_min, np.inf, 1.0))
+
+    # only the states the objective and the constraints see, directly or through the others'
+    # dynamics, enter the NLP (the default rise: all but x_n, y_n and psi, which no force
+    # depends on). The others are held at their initial values, exact since nothing depends on
+    # them; the re-simulation computes them.
+    outputs = [integrand, terminal, x_dyn[I_DEPTH], air_t, *[pc.expr for pc in path]]
+    need = observed_states(xdot, ca.vertcat(*outputs), x)
+    xr = ca.SX.sym("x", len(need))
+    x_at = [ca.SX(float(model.x0[i])) for i in keep]
+    for r, j in enumerate(need):
+        x_at[j] = xr[r]
+    restrict = ca.Function("restrict", [x, z, uf, model.w, on], [xdot[need], *outputs])
+    xdot, integrand, terminal, depth, air_t, *pexpr = restrict(ca.vertcat(*x_at), z, uf,
+                                                                model.w, on)
+    for pc, e in zip(path, pexpr):
+        pc.expr = e
+    x, keep = xr, [keep[j] for j in need]
+    f = ca.Function("f", [x, z, uf, model.w], [xdot], ["x", "z", "u_fixed", "w"], ["xdot"])
+    terms = {
+        "final_depth": ca.Function("final_depth", [x], [depth]),
+        "air": ca.Function("air", [x], [air_t]),
+    }
     prob = Problem(
         scenario=sc, settings=opt, model=model, nx=len(keep), free=free, f=f,
         stage_cost=ca.Function("l", [x, z, on], [integrand]),
@@ -184,3 +214,15 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
         quasi_static=[sc.tanks[i].name for i in qs],
         path_fn=ca.Function("path", [x], [ca.vertcat(*[p.expr for p in path])]))
     return prob
+
+
+def observed_states(xdot: ca.SX, outputs: ca.SX, x: ca.SX) -> list[int]:
+    """Positions in x of the states the outputs depend on, directly or through the dynamics
+    of states they depend on (the closure over the structural Jacobian of xdot), in order."""
+    A = np.array(ca.DM(ca.jacobian(xdot, x).sparsity(), 1)) != 0
+    need = set(np.flatnonzero(np.array(ca.DM(ca.jacobian(outputs, x).sparsity(), 1)).any(0)))
+    new = need
+    while new:
+        new = set(np.flatnonzero(A[sorted(new)].any(0))) - need
+        need |= new
+    return sorted(int(j) for j in need)

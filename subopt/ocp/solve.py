@@ -13,12 +13,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import interrupt
+from .. import interrupt, units
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
 from .diagnose import diagnose
 from .nlp import Iterate, Nlp, interp_states
-from .problem import INTEGRAL_TERMS, Problem
+from .problem import I_DEPTH, I_PITCH, I_ROLL, INTEGRAL_TERMS, Problem
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 
 __all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "OptimalResult", "ControlSchedule"]
@@ -275,8 +275,10 @@ def resim_gap(prob: Problem, res: OptimalResult) -> dict:
     i, k = np.unravel_index(np.argmax(d), d.shape)
     names = prob.state_names
     phys = {}
-    for nm, idx, f in (("depth_m", 2, 1.0), ("roll_deg", 3, 180 / np.pi), ("pitch_deg", 4, 180 / np.pi)):
-        phys[nm] = float(np.max(np.abs(xs[:, idx] - res.X[:, idx])) * f)
+    for nm, i_model, f in (("depth_m", I_DEPTH, 1.0), ("roll_deg", I_ROLL, 1 / units.RAD_PER_DEG),
+                           ("pitch_deg", I_PITCH, 1 / units.RAD_PER_DEG)):
+        j = prob.at(i_model)
+        phys[nm] = float(np.max(np.abs(xs[:, j] - res.X[:, j])) * f)
     return {"max_scaled": float(d.max()), "state": names[k], "time_s": float(res.t_grid[i]),
             "max_abs": phys}
 
