@@ -37,7 +37,7 @@ optimisation:
   horizon_s: 30.0             # paper section 4
   intervals: 30               # 1 s control intervals (the valves act on ~1 s)
   transcription: collocation
-  collocation: {scheme: radau, degree: 3}
+  collocation: {scheme: radau, degree: 2}   # as accurate as 3 here (settings.py, degree)
   controls: blow+vent
   valves:                     # paper: "the aperture of blowing and venting valves of each of the tanks"
     MBT2: {blow: [0, 1], vent: [0, 1]}

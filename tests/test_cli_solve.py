@@ -23,7 +23,8 @@ def run(*args):
 
 def test_solve_writes_results_and_warm_starts_onto_another_grid(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    r = run("solve", RISE, "-N", 10, "--controls", "blow", "--quiet", "-o", a)
+    # 1.5 s intervals: at 3 s (N = 10) degree-2 collocation is 0.18 off the re-simulation
+    r = run("solve", RISE, "-N", 20, "--controls", "blow", "--quiet", "-o", a)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "optimal" in r.stdout and "Traceback" not in r.stderr
     files = {p.name for p in a.iterdir()}
@@ -38,7 +39,7 @@ def test_solve_writes_results_and_warm_starts_onto_another_grid(tmp_path):
     assert header[1:1 + len(VESSEL_COLUMNS)] == list(VESSEL_COLUMNS)   # the columns of simulate
     ctl = list(csv.reader((a / "controls.csv").open()))
     assert ctl[0] == ["t_start_s", "t_end_s", "MBT2.blow", "MBT3.blow", "MBT4.blow", "MBT5.blow"]
-    assert len(ctl) == 11
+    assert len(ctl) == 21
     r = run("solve", RISE, "-N", 15, "--controls", "blow", "--quiet", "--no-plots",
             "--warm-start", a, "-o", b)
     assert r.returncode == 0, r.stdout + r.stderr

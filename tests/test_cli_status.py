@@ -84,7 +84,7 @@ def test_a_solver_error_exits_7(tmp_path, capsys):
 @pytest.mark.slow
 def test_invalid_number_names_the_function_and_time(tmp_path, capsys, monkeypatch):
     """A model that gives NaN beyond 10 deg of pitch (the standard rise, the initial guess,
-    passes 10 deg after about 9 s): the diagnosis names the right-hand side and that time."""
+    passes 10 deg at 19.2 s): the diagnosis names the right-hand side and that time."""
     real = problem_module.build_problem
 
     def poisoned(sc, opt=None):
@@ -101,7 +101,7 @@ def test_invalid_number_names_the_function_and_time(tmp_path, capsys, monkeypatc
     assert (code, s["status"]) == (6, "invalid_number"), stdout
     fi = s["diagnosis"]["first_invalid"]
     assert fi["function"].startswith("model right-hand side")
-    assert 3.0 < fi["time_s"] < 20.0
+    assert 19.2 <= fi["time_s"] <= 19.2 + 3.0   # the first NLP point past it, 3 s intervals
     assert "first invalid number" in stdout
 
 

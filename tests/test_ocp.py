@@ -94,8 +94,9 @@ def test_an_impossible_manoeuvre_is_reported_infeasible(rise):
 
 def test_collocation_and_multiple_shooting_agree(rise):
     """Same problem, same 3 s grid: the optima agree within 0.5 % (measured 0.08 %) and
-    their schedules within 0.01 (measured 6e-4)."""
-    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
+    their schedules within 0.01 (measured 6e-4). Degree 3: on 3 s intervals degree-2
+    collocation is 2.7 % off (the default degree is for the default 1 s grid)."""
+    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10, degree=3)
     col = solve(rise, base, quiet=True)
     ms = solve(rise, dataclasses.replace(base, transcription="multiple_shooting", shooting_steps=3),
                quiet=True, standard=col.standard)

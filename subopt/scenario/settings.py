@@ -166,8 +166,15 @@ class Optimisation:
     """``collocation`` or ``multiple_shooting``."""
     scheme: str = "radau"
     """Collocation points: ``radau`` or ``legendre`` (also the implicit step of multiple shooting)."""
-    degree: int = 3
-    """Collocation degree (points per interval, or per shooting step)."""
+    degree: int = 2
+    """Collocation degree (points per interval, or per shooting step). Radau degree 2 (order 3)
+    is as accurate here as degree 3, at two thirds of the variables: on the default rise the
+    objective differs by at most 0.03 % at N = 30, 50, 100 and 200, the re-simulated RMS roll by
+    less than 1e-5 deg and the re-simulation gap not at all (it comes from the smoothing), and
+    N = 100 solves in 7.5 s against 12.0 s. On coarse grids it is not: at N = 10 (3 s
+    intervals, blow-only) its objective is 2.7 % below degree 3's and its re-simulation gap
+    0.18 against 0.05; take 3 there. Degree 1 (implicit Euler) is off everywhere: at N = 100
+    its objective is 0.155 against 0.360 and its depth 1 m off the re-simulation."""
     shooting_steps: int = 1
     """Implicit collocation steps inside each multiple-shooting interval."""
     controls: str = "blow+vent"
