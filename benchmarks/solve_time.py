@@ -2,11 +2,13 @@
 
     python benchmarks/solve_time.py [--quick] [--json FILE] [--check REFERENCE]
 
-Every configuration solves ``scenarios/emergency_rise.yaml`` (the default problem: blow+vent from
-the feasibility pass, blow-only first only if that fails) and reports:
+Every configuration solves ``scenarios/emergency_rise.yaml`` (the default problem: the coarse
+grid first, then blow+vent from its optimum; blow-only first only if blow+vent fails) and
+reports:
 
 * ``build_s``: building the NLPs (and compiling the stage library if it is not cached);
-* ``solve_s``: the first solve, every pass of every stage, from the simulated standard rise;
+* ``solve_s``: the first solve, every pass of every stage and grid, from the simulated standard
+  rise;
 * ``resolve_s``: a warm re-solve from a perturbed initial state (roll +1 deg, 3 m deeper),
   starting from the first answer with the warm-start options: what an on-board re-plan does
   (``resolve_retried_cold``: the warm attempt failed and it ran again with the usual options);

@@ -203,3 +203,19 @@ def test_blow_vent_directly_and_staged_reach_the_same_optimum(rise):
     assert [p.get("stage") for p in staged.passes] == ["blow-only", "blow-only", None]
     assert [p["pass"] for p in direct.passes] == ["feasibility", "optimisation"]
     assert staged.iterations == sum(p["iterations"] for p in staged.passes)
+
+
+def test_the_coarse_grid_start_reaches_the_cold_optimum(rise):
+    """Grid continuation (``coarse_intervals``): N = 20 from the N = 10 optimum, with the
+    warm-start options, is the N = 20 optimum solved cold, in fewer iterations on N = 20."""
+    opt = dataclasses.replace(rise.optimisation, intervals=20)
+    cold = solve(rise, dataclasses.replace(opt, coarse_intervals=0), quiet=True)
+    cont = solve(rise, dataclasses.replace(opt, coarse_intervals=10), quiet=True,
+                 standard=cold.standard)
+    assert cold.status == cont.status == "converged"
+    assert cont.objective == pytest.approx(cold.objective, rel=1e-6)
+    assert np.max(np.abs(cont.Z - cold.Z)) < 1e-3
+    assert [p.get("stage") for p in cont.passes] == ["coarse grid, N = 10"] * 2 + [None]
+    assert cont.passes[-1]["iterations"] < sum(p["iterations"] for p in cold.passes)
+    assert cont.iterations == sum(p["iterations"] for p in cont.passes)
+    assert cont.nlp.opt.intervals == 20 and len(cont.Z) == 20

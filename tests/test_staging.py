@@ -1,6 +1,7 @@
-"""How blow+vent begins (``optimisation.staged``): directly, and blow-only first only when the
-direct solve fails. The solves are stand-ins here (the logic, in milliseconds); test_ocp.py
-checks on real solves that both ways reach the same optimum."""
+"""How a solve begins: blow+vent directly, and blow-only first only when the direct solve fails
+(``optimisation.staged``); a coarse grid first (``optimisation.coarse_intervals``). The solves
+are stand-ins here (the logic, in milliseconds); test_ocp.py checks on real solves that each
+way reaches the same optimum."""
 import dataclasses
 from types import SimpleNamespace
 
@@ -18,11 +19,14 @@ class _Calls(list):
 
 @pytest.fixture
 def calls(monkeypatch):
-    """Each _solve_once call as (controls, warm-started?); the first one ends ``first``."""
+    """Each _solve_once call as (controls, warm-started?); the first one ends ``first``.
+    ``grids``: each call's (intervals, warm-start options?)."""
     seen = _Calls()
+    seen.grids = []
 
-    def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier):
+    def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier, warm=False):
         seen.append((opt.controls, warm_start is not None))
+        seen.grids.append((opt.intervals, warm))
         status = {1: seen.first, 2: seen.second}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
                                passes=[{"pass": "optimisation", "iterations": 5}])
@@ -31,8 +35,9 @@ def calls(monkeypatch):
     return seen
 
 
-def run(rise, staged, controls="blow+vent", warm_start=None):
-    opt = dataclasses.replace(rise.optimisation, staged=staged, controls=controls)
+def run(rise, staged, controls="blow+vent", warm_start=None, coarse=0, intervals=30):
+    opt = dataclasses.replace(rise.optimisation, staged=staged, controls=controls,
+                              coarse_intervals=coarse, intervals=intervals)
     return S.solve(rise, opt, quiet=True, standard=SimpleNamespace(), warm_start=warm_start)
 
 
@@ -81,3 +86,53 @@ def test_blow_only_and_warm_starts_are_never_staged(rise, calls):
     assert run(rise, "always", controls="blow").status == "limit"
     assert run(rise, "fallback", warm_start={"any": "start"}).status == "converged"
     assert calls == [("blow", False), ("blow+vent", True)]
+
+
+def test_a_fine_grid_starts_from_the_coarse_optimum_with_the_warm_options(rise, calls):
+    r = run(rise, "fallback", coarse=10, intervals=30)
+    assert calls.grids == [(10, False), (30, True)]
+    assert calls == [("blow+vent", False), ("blow+vent", True)]
+    assert r.status == "converged" and r.iterations == 10 and r.solve_time == 2.0
+    assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", None]
+
+
+@pytest.mark.parametrize("coarse, intervals", [(0, 30), (10, 19), (10, 10)])
+def test_no_coarse_grid_when_off_or_not_twice_as_coarse(rise, calls, coarse, intervals):
+    run(rise, "fallback", coarse=coarse, intervals=intervals)
+    assert calls.grids == [(intervals, False)]
+
+
+def test_no_coarse_grid_for_a_warm_start(rise, calls):
+    run(rise, "fallback", warm_start={"any": "start"}, coarse=10)
+    assert calls.grids == [(30, False)]
+
+
+def test_a_failed_coarse_grid_leaves_the_fine_grid_cold(rise, calls):
+    calls.first = "limit"
+    r = run(rise, "never", coarse=10)
+    assert calls.grids == [(10, False), (30, False)] and calls[1] == ("blow+vent", False)
+    assert r.status == "converged" and r.iterations == 10
+    assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", None]
+
+
+def test_a_failed_warm_fine_grid_runs_again_cold_and_counts_all(rise, calls):
+    calls.second = "limit"
+    r = run(rise, "never", coarse=10)
+    assert calls.grids == [(10, False), (30, True), (30, False)]
+    assert r.status == "converged" and r.iterations == 15 and r.build_time == 1.5
+    assert [p.get("stage") for p in r.passes] == [
+        "coarse grid, N = 10", "from the coarse grid", None]
+
+
+def test_staging_inside_the_coarse_grid_keeps_its_labels(rise, calls):
+    calls.first = "limit"   # the coarse direct blow+vent: blow-only first, on the coarse grid
+    r = run(rise, "fallback", coarse=10)
+    assert calls.grids == [(10, False), (10, False), (10, False), (30, True)]
+    assert [p.get("stage") for p in r.passes] == [
+        "coarse grid, N = 10, blow+vent directly", "coarse grid, N = 10, blow-only",
+        "coarse grid, N = 10", None]
+
+
+def test_an_interrupted_coarse_grid_is_the_answer(rise, calls):
+    calls.first = "interrupted"
+    assert run(rise, "fallback", coarse=10).status == "interrupted" and len(calls) == 1

@@ -1,8 +1,9 @@
 """Solve the problem: the staged passes, the warm start, the answer and its re-simulation.
 
-``nlp.py`` assembles the NLP; this module drives it (feasibility pass, blow-only before
-blow+vent, warm start from an earlier result), reads the answer, re-simulates the optimal
-controls over the whole run and measures the manoeuvre. Statuses and exit codes:
+``nlp.py`` assembles the NLP; this module drives it (a coarse grid first, the feasibility
+pass, blow-only before blow+vent when blow+vent alone fails, a warm start from an earlier
+result), reads the answer, re-simulates the optimal controls over the whole run and measures
+the manoeuvre. Statuses and exit codes:
 ``status.py``.
 """
 from __future__ import annotations
@@ -123,9 +124,41 @@ def _stop_if_asked(where: str) -> None:
 
 
 def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) -> OptimalResult:
-    """blow+vent without a warm start: directly, or staged from blow-only (``opt.staged``)."""
+    """Grid continuation (``opt.coarse_intervals``): the coarse grid first, then this grid from
+    its optimum with the warm-start options; this grid cold if either fails."""
     standard = standard or simulate(scenario)
     _stop_if_asked("during the standard simulation")
+    args = (quiet, standard, log, scale_multiplier)
+    nc, N = opt.coarse_intervals, opt.intervals
+    if warm_start is not None or not nc or N < 2 * nc:
+        return _solve_grid(scenario, opt, warm_start, *args)
+    label = f"coarse grid, N = {nc}"
+    if not quiet:
+        log(f"== {label}: the start of N = {N}")
+    coarse = _solve_grid(scenario, dataclasses.replace(opt, intervals=nc), None, *args)
+    runs = [(coarse, label)]
+    if coarse.status == "interrupted":
+        return _combined(coarse, runs)
+    if coarse.status in USABLE:
+        if not quiet:
+            log(f"== N = {N}, from the coarse optimum")
+        fine = _solve_once(scenario, opt, coarse, *args, warm=True)
+        if fine.status in (*USABLE, "interrupted"):
+            return _combined(fine, runs + [(fine, None)])
+        runs.append((fine, "from the coarse grid"))
+        why = f"N = {N} from the coarse optimum ended {fine.status}"
+    else:
+        why = f"the coarse grid ended {coarse.status}"
+    if not quiet:
+        log(f"== {why}: N = {N} cold")
+    res = _solve_grid(scenario, opt, None, *args)
+    return _combined(res, runs + [(res, None)])
+
+
+def _solve_grid(scenario, opt, warm_start, quiet, standard, log,
+                scale_multiplier) -> OptimalResult:
+    """One grid. blow+vent without a warm start: directly, or staged from blow-only
+    (``opt.staged``)."""
     args = (quiet, standard, log, scale_multiplier)
     begins = opt.controls == "blow+vent" and warm_start is None
     if begins and opt.staged == "always":
@@ -166,7 +199,8 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
     label or None), the answer among them."""
     passes = []
     for r, stage in runs:
-        passes += [dict(p, stage=stage) if stage else p for p in r.passes]
+        passes += [dict(p, stage=f"{stage}, {p['stage']}" if p.get("stage") else stage)
+                   if stage else p for p in r.passes]
         if r is not answer:
             answer.iterations += r.iterations
             answer.solve_time += r.solve_time
@@ -175,10 +209,13 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
     return answer
 
 
-def _solve_once(scenario, opt, warm_start, quiet, standard, log,
-                scale_multiplier) -> OptimalResult:
-    """One NLP: built, started (feasibility pass or warm start), solved, re-simulated."""
+def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplier,
+                warm: bool = False) -> OptimalResult:
+    """One NLP: built, started (feasibility pass or warm start), solved, re-simulated.
+    ``warm``: with the warm-start options (``Nlp.warm_solver``), for a start near the answer."""
     nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier)
+    if warm:
+        nlp.warm_solver()
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 

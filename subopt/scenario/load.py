@@ -374,6 +374,14 @@ def _number_if_numeric(v):
     return v
 
 
+def read_coarse(sec: Section, default: int) -> int:
+    """``coarse_intervals``: 0 (off) or a grid of at least 2 intervals."""
+    n = sec.number("coarse_intervals", default, lo=0, hi=2000)
+    if n != int(n) or n == 1:
+        raise sec.error("coarse_intervals", f"expected 0 (off) or a whole number >= 2, got {n!r}")
+    return int(n)
+
+
 def read_staged(sec: Section, default: str) -> str:
     """``staged``: one of STAGING; true and false read as ``always`` and ``never``."""
     raw = sec.raw("staged", default)
@@ -470,6 +478,7 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         scaling=sec.boolean("scaling", True),
         quasi_static_shut_tanks=sec.boolean("quasi_static_shut_tanks", True),
         staged=read_staged(sec, d.staged),
+        coarse_intervals=read_coarse(sec, d.coarse_intervals),
         feasibility_pass=sec.boolean("feasibility_pass", True))
     sec.finish()
     return out
