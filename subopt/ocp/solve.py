@@ -80,6 +80,9 @@ class OptimalResult:
     diagnosis: dict = field(default_factory=dict)
     """Why a solve failed: the most violated constraints, the first NaN (``diagnose.py``)."""
     compile_info: dict = field(default_factory=dict)
+    resim_time: float = 0.0
+    """Wall time of the re-simulation [s]: not in ``solve_time``, except where it is the next
+    solve's state guess (a coarse grid's, blow-only's when blow+vent follows)."""
     nlp: Nlp | None = field(default=None, repr=False)
     """The built NLP, for a re-plan from a new state (``Nlp.resolve``)."""
     iterate: Iterate | None = field(default=None, repr=False)
@@ -136,6 +139,7 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
     if not quiet:
         log(f"== {label}: the start of N = {N}")
     coarse = _solve_grid(scenario, dataclasses.replace(opt, intervals=nc), None, *args)
+    coarse.solve_time += coarse.resim_time   # its re-simulation is the fine grid's state guess
     runs = [(coarse, label)]
     if coarse.status == "interrupted":
         return _combined(coarse, runs)
@@ -188,6 +192,8 @@ def _staged(scenario, opt, quiet, standard, log, scale_multiplier,
         return _combined(direct, before + [(first, "blow-only")])
     if not quiet:
         log("== stage 2: blow+vent")
+    if ok:
+        first.solve_time += first.resim_time   # its re-simulation is blow+vent's state guess
     res = _solve_once(scenario, opt, first if ok else None, quiet, standard, log,
                       scale_multiplier)
     return _combined(res, before + [(first, "blow-only"), (res, None)])
@@ -267,7 +273,9 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
         interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
     Z = np.where(np.isfinite(Z), Z, nlp.scheduled_guess())   # a NaN iterate: the schedule
     sched = ControlSchedule(prob, t_grid, Z)
+    t_resim = time.perf_counter()
     resim = simulate(scenario, controls=sched)
+    t_resim = time.perf_counter() - t_resim
     if status == "interrupted":
         interrupt.reset()
     res = OptimalResult(
@@ -280,6 +288,7 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
         history={k: list(map(float, v)) for k, v in
                  sol_stats.get("iterations", {}).items() if k in ("obj", "inf_pr", "inf_du")})
     res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
+    res.resim_time = t_resim
     if status != "converged":
         res.diagnosis = diagnose(nlp, sol)
     res.gap = resim_gap(prob, res)
