@@ -59,9 +59,10 @@ FULL = {
     "matrix": [("collocation", "fatrop", "compiled"), ("collocation", "ipopt", "sx"),
                ("collocation", "fatrop", "sx")],
     # plain MX, and multiple shooting (it differentiates through a Newton solve in every
-    # interval: 100 s at N = 10), are measured on a coarse grid only, without the re-solve
+    # interval: 100 s at N = 10), are measured on a coarse grid only, without the re-solve;
+    # multiple shooting with degree 3 (a 3 s Radau step of degree 2 fails its Newton solve)
     "small": [("collocation", "ipopt", "mx"), ("collocation", "fatrop", "mx"),
-              ("multiple_shooting", "ipopt", "mx")], "small_at": 10,
+              ("multiple_shooting", "ipopt", "mx", {"degree": 3})], "small_at": 10,
     "cap_s": 300.0,
 }
 QUICK = {"intervals": (10,), "matrix_at": 10,
@@ -93,11 +94,14 @@ def perturbed(prob, sign: float = 1.0) -> np.ndarray:
 
 
 def run_config(sc, standard, transcription, solver, derivatives, N, log,
-               resolve: bool = True) -> dict:
+               resolve: bool = True, changes: dict | None = None) -> dict:
+    """One configuration; ``changes``: other Optimisation fields, named in the config."""
     from subopt.ocp.solve import solve
+    changes = changes or {}
     opt = dataclasses.replace(sc.optimisation, transcription=transcription, solver=solver,
-                              derivatives=derivatives, intervals=N)
-    name = f"{transcription}/{solver}/{derivatives}/N={N}"
+                              derivatives=derivatives, intervals=N, **changes)
+    name = "/".join([transcription, solver, derivatives, f"N={N}",
+                     *(f"{k}={v}" for k, v in changes.items())])
     log(f"- {name}")
     row = {"config": name, "transcription": transcription, "solver": solver,
            "derivatives": derivatives, "N": N}
@@ -187,8 +191,9 @@ def main(argv=None) -> int:
     for cfg in plan["matrix"]:
         if (*cfg, plan["matrix_at"]) not in seen:
             add(run_config(sc, standard, *cfg, plan["matrix_at"], log))
-    for cfg in plan["small"]:
-        add(run_config(sc, standard, *cfg, plan["small_at"], log, resolve=False))
+    for transcription, solver, derivatives, *changes in plan["small"]:
+        add(run_config(sc, standard, transcription, solver, derivatives, plan["small_at"], log,
+                       resolve=False, changes=changes[0] if changes else None))
     ref = next(r for r in rows if r["config"].startswith("/".join(dflt) + "/")
                and r["N"] == plan["matrix_at"])
     out = {"machine": machine(), "quick": args.quick, "default": "/".join(dflt),

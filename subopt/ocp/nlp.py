@@ -63,12 +63,18 @@ class Iterate:
 
 def _last_iterate(opti: ca.Opti):
     """opti.debug.value, or the initial guess when the solver never started (an interruption
-    while it was being built)."""
+    while it was being built, a function that failed at the first point); NaN where the
+    expression cannot be evaluated there either (multiple shooting: the integrator's Newton
+    solve failed), so that the failure is reported, not raised."""
     def value(expr):
         try:
             return opti.debug.value(expr)
         except RuntimeError:
+            pass
+        try:
             return opti.debug.value(expr, opti.initial())
+        except RuntimeError:
+            return ca.DM.nan(*expr.shape) if hasattr(expr, "shape") else float("nan")
     return value
 
 
