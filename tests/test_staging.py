@@ -15,6 +15,7 @@ class _Calls(list):
 
     first = "converged"
     second = "converged"
+    third = "converged"
 
 
 @pytest.fixture
@@ -27,7 +28,7 @@ def calls(monkeypatch):
     def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier, warm=False):
         seen.append((opt.controls, warm_start is not None))
         seen.grids.append((opt.intervals, warm))
-        status = {1: seen.first, 2: seen.second}.get(len(seen), "converged")
+        status = {1: seen.first, 2: seen.second, 3: seen.third}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
                                resim_time=0.25,
                                passes=[{"pass": "optimisation", "iterations": 5}])
@@ -107,7 +108,7 @@ def test_no_coarse_grid_when_off_or_not_twice_as_coarse(rise, calls, coarse, int
 
 def test_no_coarse_grid_for_a_warm_start(rise, calls):
     run(rise, "fallback", warm_start={"any": "start"}, coarse=10)
-    assert calls.grids == [(30, False)]
+    assert calls.grids == [(30, True)]
 
 
 def test_a_failed_coarse_grid_leaves_the_fine_grid_cold(rise, calls):
@@ -118,19 +119,36 @@ def test_a_failed_coarse_grid_leaves_the_fine_grid_cold(rise, calls):
     assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", None]
 
 
-def test_a_failed_warm_fine_grid_runs_again_cold_and_counts_all(rise, calls):
+def test_a_failed_warm_start_runs_again_with_the_usual_options(rise, calls):
     calls.second = "limit"
     r = run(rise, "never", coarse=10)
     assert calls.grids == [(10, False), (30, True), (30, False)]
+    assert calls[2] == ("blow+vent", True)   # from the coarse optimum again
     assert r.status == "converged" and r.iterations == 15 and r.build_time == 1.5
+    assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", "warm start", None]
+
+
+def test_when_both_starts_from_the_coarse_grid_fail_the_grid_is_solved_cold(rise, calls):
+    calls.second = calls.third = "limit"
+    r = run(rise, "never", coarse=10)
+    assert calls.grids == [(10, False), (30, True), (30, False), (30, False)]
+    assert calls[3] == ("blow+vent", False)
+    assert r.status == "converged" and r.iterations == 20
     assert [p.get("stage") for p in r.passes] == [
-        "coarse grid, N = 10", "from the coarse grid", None]
+        "coarse grid, N = 10", "from the coarse grid, warm start", "from the coarse grid", None]
+
+
+def test_every_start_from_a_result_uses_the_warm_options(rise, calls):
+    """blow+vent from blow-only, and from --warm-start, like the fine grid."""
+    run(rise, "always")
+    run(rise, "fallback", warm_start={"any": "start"})
+    assert calls.grids == [(30, False), (30, True), (30, True)]
 
 
 def test_staging_inside_the_coarse_grid_keeps_its_labels(rise, calls):
     calls.first = "limit"   # the coarse direct blow+vent: blow-only first, on the coarse grid
     r = run(rise, "fallback", coarse=10)
-    assert calls.grids == [(10, False), (10, False), (10, False), (30, True)]
+    assert calls.grids == [(10, False), (10, False), (10, True), (30, True)]
     assert [p.get("stage") for p in r.passes] == [
         "coarse grid, N = 10, blow+vent directly", "coarse grid, N = 10, blow-only",
         "coarse grid, N = 10", None]

@@ -128,7 +128,7 @@ def _stop_if_asked(where: str) -> None:
 
 def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) -> OptimalResult:
     """Grid continuation (``opt.coarse_intervals``): the coarse grid first, then this grid from
-    its optimum with the warm-start options; this grid cold if either fails."""
+    its optimum (``_from_result``); this grid cold if either fails."""
     standard = standard or simulate(scenario)
     _stop_if_asked("during the standard simulation")
     args = (quiet, standard, log, scale_multiplier)
@@ -146,7 +146,7 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
     if coarse.status in USABLE:
         if not quiet:
             log(f"== N = {N}, from the coarse optimum")
-        fine = _solve_once(scenario, opt, coarse, *args, warm=True)
+        fine = _from_result(scenario, opt, coarse, *args)
         if fine.status in (*USABLE, "interrupted"):
             return _combined(fine, runs + [(fine, None)])
         runs.append((fine, "from the coarse grid"))
@@ -161,13 +161,15 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
 
 def _solve_grid(scenario, opt, warm_start, quiet, standard, log,
                 scale_multiplier) -> OptimalResult:
-    """One grid. blow+vent without a warm start: directly, or staged from blow-only
-    (``opt.staged``)."""
+    """One grid: from a warm start (``_from_result``), or, for blow+vent, directly or staged
+    from blow-only (``opt.staged``)."""
     args = (quiet, standard, log, scale_multiplier)
-    begins = opt.controls == "blow+vent" and warm_start is None
+    if warm_start is not None:
+        return _from_result(scenario, opt, warm_start, *args)
+    begins = opt.controls == "blow+vent"
     if begins and opt.staged == "always":
         return _staged(scenario, opt, *args)
-    res = _solve_once(scenario, opt, warm_start, *args)
+    res = _solve_once(scenario, opt, None, *args)
     if begins and opt.staged == "fallback" and res.status not in (*USABLE, "interrupted"):
         if not quiet:
             log(f"== blow+vent directly ended {res.status}: again, from the blow-only optimum")
@@ -192,11 +194,28 @@ def _staged(scenario, opt, quiet, standard, log, scale_multiplier,
         return _combined(direct, before + [(first, "blow-only")])
     if not quiet:
         log("== stage 2: blow+vent")
+    args = (quiet, standard, log, scale_multiplier)
     if ok:
         first.solve_time += first.resim_time   # its re-simulation is blow+vent's state guess
-    res = _solve_once(scenario, opt, first if ok else None, quiet, standard, log,
-                      scale_multiplier)
+        res = _from_result(scenario, opt, first, *args)
+    else:
+        res = _solve_once(scenario, opt, None, *args)
     return _combined(res, before + [(first, "blow-only"), (res, None)])
+
+
+def _from_result(scenario, opt, start, quiet, standard, log, scale_multiplier) -> OptimalResult:
+    """A solve from an earlier result (a coarse grid, blow-only, ``--warm-start``): with the
+    warm-start options (``Nlp.warm_solver``), and if that fails, again from the same start with
+    the usual options; both counted. Measured (N = 30, blow+vent from the blow-only optimum):
+    26 iterations against 69 with the usual options, to the same optimum."""
+    args = (quiet, standard, log, scale_multiplier)
+    res = _solve_once(scenario, opt, start, *args, warm=True)
+    if res.status in (*USABLE, "interrupted"):
+        return res
+    if not quiet:
+        log(f"== the warm start ended {res.status}: again, with the usual options")
+    again = _solve_once(scenario, opt, start, *args)
+    return _combined(again, [(res, "warm start"), (again, None)])
 
 
 def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
