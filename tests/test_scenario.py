@@ -167,3 +167,15 @@ def test_staged_refuses_other_values(tmp_path):
     base = rise_yaml()
     e = error_of(write(tmp_path, base + "  staged: sometimes\n"))
     assert "optimisation.staged" in str(e) and "'fallback'" in str(e) and "\n" not in str(e)
+
+
+@pytest.mark.parametrize("value, expected", [("0", 0), ("5", 5), ("10", 10)])
+def test_coarse_intervals_reads_off_or_a_grid(tmp_path, value, expected):
+    p = write(tmp_path, rise_yaml() + f"  coarse_intervals: {value}\n")
+    assert load_scenario(p).optimisation.coarse_intervals == expected
+
+
+@pytest.mark.parametrize("value", ["1", "2.5", "-3", "many"])
+def test_coarse_intervals_refuses_what_is_not_a_grid(tmp_path, value):
+    e = error_of(write(tmp_path, rise_yaml() + f"  coarse_intervals: {value}\n"))
+    assert "optimisation.coarse_intervals" in str(e) and "\n" not in str(e)
