@@ -378,7 +378,7 @@ def read_coarse(sec: Section, default: int) -> int:
     """``coarse_intervals``: 0 (off) or a grid of at least 2 intervals."""
     n = sec.number("coarse_intervals", default, lo=0, hi=2000)
     if n != int(n) or n == 1:
-        raise sec.error("coarse_intervals", f"expected 0 (off) or a whole number >= 2, got {n!r}")
+        raise sec.error("coarse_intervals", f"expected 0 (off) or a whole number >= 2, got {n:g}")
     return int(n)
 
 
