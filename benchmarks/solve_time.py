@@ -60,9 +60,11 @@ FULL = {
                ("collocation", "fatrop", "sx")],
     # plain MX, and multiple shooting (it differentiates through a Newton solve in every
     # interval: 100 s at N = 10), are measured on a coarse grid only, without the re-solve;
-    # multiple shooting with degree 3 (a 3 s Radau step of degree 2 fails its Newton solve)
+    # multiple shooting with three 1 s Radau steps of degree 3 per interval (one 3 s step of
+    # degree 2 fails its Newton solve from the start; of degree 3, IPOPT wanders for minutes)
     "small": [("collocation", "ipopt", "mx"), ("collocation", "fatrop", "mx"),
-              ("multiple_shooting", "ipopt", "mx", {"degree": 3})], "small_at": 10,
+              ("multiple_shooting", "ipopt", "mx", {"degree": 3, "shooting_steps": 3})],
+    "small_at": 10,
     "cap_s": 300.0,
 }
 QUICK = {"intervals": (10,), "matrix_at": 10,
