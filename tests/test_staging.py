@@ -30,10 +30,10 @@ def calls(monkeypatch):
         seen.grids.append((opt.intervals, warm))
         status = {1: seen.first, 2: seen.second, 3: seen.third}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
-                               resim_time=0.25,
                                passes=[{"pass": "optimisation", "iterations": 5}])
 
     monkeypatch.setattr(S, "_solve_once", fake)
+    monkeypatch.setattr(S, "_resimulate", lambda r: r)
     return seen
 
 
@@ -54,9 +54,8 @@ def test_a_failed_direct_solve_falls_back_to_staged_and_counts_both(rise, calls,
     r = run(rise, "fallback")
     assert calls == [("blow+vent", False), ("blow", False), ("blow+vent", True)]
     assert r.status == "converged"
-    # the whole solve: the failed attempt, blow-only (and its re-simulation, the start of
-    # blow+vent) and blow+vent
-    assert r.iterations == 15 and r.solve_time == 3.25 and r.build_time == 1.5
+    # the whole solve: the failed attempt, blow-only and blow+vent
+    assert r.iterations == 15 and r.solve_time == 3.0 and r.build_time == 1.5
     assert [p.get("stage") for p in r.passes] == ["blow+vent directly", "blow-only", None]
 
 
@@ -95,8 +94,7 @@ def test_a_fine_grid_starts_from_the_coarse_optimum_with_the_warm_options(rise, 
     r = run(rise, "fallback", coarse=10, intervals=30)
     assert calls.grids == [(10, False), (30, True)]
     assert calls == [("blow+vent", False), ("blow+vent", True)]
-    # the coarse grid's re-simulation is the fine grid's start: counted
-    assert r.status == "converged" and r.iterations == 10 and r.solve_time == 2.25
+    assert r.status == "converged" and r.iterations == 10 and r.solve_time == 2.0
     assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", None]
 
 

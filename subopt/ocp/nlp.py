@@ -9,6 +9,7 @@ bounds are parameters, so a re-plan from a new state (``Nlp.resolve``) or the fe
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -263,6 +264,22 @@ class Nlp:
     # -- reading the answer --------------------------------------------------------------
     def states(self, it: Iterate) -> np.ndarray:
         return np.array([np.array(it.value(xk)).ravel() for xk in self.phase.X])
+
+    def trajectory(self, it: Iterate) -> SimpleNamespace:
+        """The iterate's states at every node and collocation point of every phase, as a
+        trajectory (``t``, ``x`` over the model's dynamic states; those the NLP leaves out at
+        their initial values): the start of another NLP of the problem, on another grid or
+        with another control set (``set_guess``)."""
+        prob = self.prob
+        pts = sorted(((float(tp), x) for p_ in self.phases for tp, x in p_.path_points),
+                     key=lambda p: p[0])
+        values = np.array(it.value(ca.horzcat(*[x for _, x in pts])), dtype=float).reshape(
+            prob.nx, len(pts))
+        t, first = np.unique([tp for tp, _ in pts], return_index=True)   # a node ends an interval
+        n = prob.model.n_dynamic
+        x = np.tile(np.asarray(prob.model.x0[:n], dtype=float), (len(t), 1))
+        x[:, prob.state_index] = values[:, first].T
+        return SimpleNamespace(t=t, x=x)
 
     def controls(self, it: Iterate) -> np.ndarray:
         N, nz = self.opt.intervals, self.prob.nz

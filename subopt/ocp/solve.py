@@ -71,7 +71,9 @@ class OptimalResult:
     """Free controls per interval (rows)."""
     control_names: list[str]
     standard: SimulationResult
-    resim: SimulationResult
+    resim: SimulationResult | None
+    """The re-simulation of the optimal controls over the whole run (``_resimulate``): the
+    answer's only; None for the passes before it."""
     gap: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
     phase2: dict = field(default_factory=dict)
@@ -81,8 +83,7 @@ class OptimalResult:
     """Why a solve failed: the most violated constraints, the first NaN (``diagnose.py``)."""
     compile_info: dict = field(default_factory=dict)
     resim_time: float = 0.0
-    """Wall time of the re-simulation [s]: not in ``solve_time``, except where it is the next
-    solve's state guess (a coarse grid's, blow-only's when blow+vent follows)."""
+    """Wall time of the re-simulation [s] (not in ``solve_time``)."""
     nlp: Nlp | None = field(default=None, repr=False)
     """The built NLP, for a re-plan from a new state (``Nlp.resolve``)."""
     iterate: Iterate | None = field(default=None, repr=False)
@@ -118,7 +119,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     """
     opt = settings or scenario.optimisation
     with interrupt.handle_signals():   # a signal stops the run between passes (and IPOPT in one)
-        return _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier)
+        return _resimulate(_solve(scenario, opt, quiet, warm_start, standard, log,
+                                  scale_multiplier))
 
 
 def _stop_if_asked(where: str) -> None:
@@ -139,7 +141,6 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
     if not quiet:
         log(f"== {label}: the start of N = {N}")
     coarse = _solve_grid(scenario, dataclasses.replace(opt, intervals=nc), None, *args)
-    coarse.solve_time += coarse.resim_time   # its re-simulation is the fine grid's state guess
     runs = [(coarse, label)]
     if coarse.status == "interrupted":
         return _combined(coarse, runs)
@@ -196,7 +197,6 @@ def _staged(scenario, opt, quiet, standard, log, scale_multiplier,
         log("== stage 2: blow+vent")
     args = (quiet, standard, log, scale_multiplier)
     if ok:
-        first.solve_time += first.resim_time   # its re-simulation is blow+vent's state guess
         res = _from_result(scenario, opt, first, *args)
     else:
         res = _solve_once(scenario, opt, None, *args)
@@ -244,12 +244,13 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 
-    # initial guess: the simulated standard manoeuvre, or a warm start
+    # initial guess: the simulated standard manoeuvre, or a warm start (an earlier pass: its
+    # NLP trajectory; a results folder: its re-simulation)
     guess_src, z_guess = standard, nlp.scheduled_guess()
     if warm_start is not None:
         ws = warm_start if isinstance(warm_start, dict) else {
             "t": warm_start.t_grid, "Z": warm_start.Z, "names": warm_start.control_names,
-            "resim": warm_start.resim}
+            "resim": warm_start.nlp.trajectory(warm_start.iterate)}
         guess_src = ws["resim"]
         tm = 0.5 * (t_grid[:-1] + t_grid[1:])
         src_t = np.asarray(ws["t"])
@@ -288,29 +289,36 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
         d2 = float(sol.value(nlp.T2))
         phase2 = {"duration_s": d2, "final_time_s": T + d2}
 
-    if status == "interrupted":
-        interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
     Z = np.where(np.isfinite(Z), Z, nlp.scheduled_guess())   # a NaN iterate: the schedule
-    sched = ControlSchedule(prob, t_grid, Z)
-    t_resim = time.perf_counter()
-    resim = simulate(scenario, controls=sched)
-    t_resim = time.perf_counter() - t_resim
-    if status == "interrupted":
-        interrupt.reset()
     res = OptimalResult(
         scenario=scenario, settings=opt, status=status,
         solver_status=str(sol_stats.get("return_status")),
         iterations=sum(p["iterations"] for p in passes),
         build_time=nlp.build_s, solve_time=solve_time, objective=objective, terms=terms,
         t_grid=t_grid, X=X, Z=Z, control_names=[c.name for c in prob.free],
-        standard=standard, resim=resim, phase2=phase2, passes=passes,
+        standard=standard, resim=None, phase2=phase2, passes=passes,
         history={k: list(map(float, v)) for k, v in
                  sol_stats.get("iterations", {}).items() if k in ("obj", "inf_pr", "inf_du")})
     res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
-    res.resim_time = t_resim
     if status != "converged":
         res.diagnosis = diagnose(nlp, sol)
-    res.gap = resim_gap(prob, res)
+    return res
+
+
+def _resimulate(res: OptimalResult) -> OptimalResult:
+    """The answer's optimal controls re-simulated over the whole run (the simulation's tight
+    tolerances and smoothing, every tank dynamic), and what is measured on that: the gap to the
+    NLP's trajectory and the manoeuvre metrics. Only the answer is re-simulated: the passes
+    before it start each other from their NLP trajectories (a coarse grid's re-simulation,
+    about 1 s, was as good a start as its trajectory: 26 against 25 fine iterations)."""
+    if res.status == "interrupted":
+        interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
+    t = time.perf_counter()
+    res.resim = simulate(res.scenario, controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z))
+    res.resim_time = time.perf_counter() - t
+    if res.status == "interrupted":
+        interrupt.reset()
+    res.gap = resim_gap(res.nlp.prob, res)
     res.metrics = metrics(res)
     return res
 
