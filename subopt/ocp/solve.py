@@ -207,7 +207,8 @@ def _from_result(scenario, opt, start, quiet, standard, log, scale_multiplier) -
     """A solve from an earlier result (a coarse grid, blow-only, ``--warm-start``): with the
     warm-start options (``Nlp.warm_solver``), and if that fails, again from the same start with
     the usual options; both counted. Measured (N = 30, blow+vent from the blow-only optimum):
-    26 iterations against 69 with the usual options, to the same optimum."""
+    26 iterations against 69 with the usual options, to the same optimum (from its
+    re-simulation; from its NLP trajectory, 17)."""
     args = (quiet, standard, log, scale_multiplier)
     res = _solve_once(scenario, opt, start, *args, warm=True)
     if res.status in (*USABLE, "interrupted"):
