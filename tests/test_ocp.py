@@ -219,3 +219,16 @@ def test_the_coarse_grid_start_reaches_the_cold_optimum(rise):
     assert cont.passes[-1]["iterations"] < sum(p["iterations"] for p in cold.passes)
     assert cont.iterations == sum(p["iterations"] for p in cont.passes)
     assert cont.nlp.opt.intervals == 20 and len(cont.Z) == 20
+
+
+def test_the_nlp_trajectory_holds_the_states_at_the_nodes(blow_only):
+    """What one pass hands the next (``Nlp.trajectory``): at the grid's nodes, the NLP's node
+    states; the states the NLP leaves out at their initial values; times increasing."""
+    r = blow_only
+    tr = r.nlp.trajectory(r.iterate)
+    prob = r.nlp.prob
+    assert np.all(np.diff(tr.t) > 0) and tr.t[0] == 0.0 and tr.t[-1] == pytest.approx(30.0)
+    at_nodes = np.array([np.interp(r.t_grid, tr.t, tr.x[:, i]) for i in prob.state_index]).T
+    np.testing.assert_allclose(at_nodes, r.X, rtol=1e-9, atol=1e-9)
+    left_out = [i for i in range(prob.model.n_dynamic) if i not in prob.state_index]
+    np.testing.assert_allclose(tr.x[:, left_out], np.tile(prob.model.x0[left_out], (len(tr.t), 1)))
