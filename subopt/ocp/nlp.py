@@ -75,7 +75,7 @@ def _last_iterate(opti: ca.Opti):
         try:
             return opti.debug.value(expr, opti.initial())
         except RuntimeError:
-            return ca.DM.nan(*expr.shape) if hasattr(expr, "shape") else float("nan")
+            return ca.DM.nan(*expr.shape)
     return value
 
 

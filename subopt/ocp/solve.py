@@ -82,8 +82,6 @@ class OptimalResult:
     diagnosis: dict = field(default_factory=dict)
     """Why a solve failed: the most violated constraints, the first NaN (``diagnose.py``)."""
     compile_info: dict = field(default_factory=dict)
-    resim_time: float = 0.0
-    """Wall time of the re-simulation [s] (not in ``solve_time``)."""
     nlp: Nlp | None = field(default=None, repr=False)
     """The built NLP, for a re-plan from a new state (``Nlp.resolve``)."""
     iterate: Iterate | None = field(default=None, repr=False)
@@ -237,7 +235,8 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
 
 def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplier,
                 warm: bool = False) -> OptimalResult:
-    """One NLP: built, started (feasibility pass or warm start), solved, re-simulated.
+    """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
+    whole solve is re-simulated afterwards (``_resimulate``).
     ``warm``: with the warm-start options (``Nlp.warm_solver``), for a start near the answer."""
     nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier)
     if warm:
@@ -245,14 +244,14 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 
-    # initial guess: the simulated standard manoeuvre, or a warm start (an earlier pass: its
-    # NLP trajectory; a results folder: its re-simulation)
+    # initial guess: the simulated standard manoeuvre, or a warm start
     guess_src, z_guess = standard, nlp.scheduled_guess()
     if warm_start is not None:
-        ws = warm_start if isinstance(warm_start, dict) else {
-            "t": warm_start.t_grid, "Z": warm_start.Z, "names": warm_start.control_names,
-            "resim": warm_start.nlp.trajectory(warm_start.iterate)}
-        guess_src = ws["resim"]
+        if isinstance(warm_start, dict):   # a results folder: its re-simulation
+            ws, guess_src = warm_start, warm_start["resim"]
+        else:   # an earlier pass: its NLP trajectory
+            ws = {"t": warm_start.t_grid, "Z": warm_start.Z, "names": warm_start.control_names}
+            guess_src = warm_start.nlp.trajectory(warm_start.iterate)
         tm = 0.5 * (t_grid[:-1] + t_grid[1:])
         src_t = np.asarray(ws["t"])
         for i, c in enumerate(prob.free):
@@ -314,9 +313,7 @@ def _resimulate(res: OptimalResult) -> OptimalResult:
     about 1 s, was as good a start as its trajectory: 26 against 25 fine iterations)."""
     if res.status == "interrupted":
         interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
-    t = time.perf_counter()
     res.resim = simulate(res.scenario, controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z))
-    res.resim_time = time.perf_counter() - t
     if res.status == "interrupted":
         interrupt.reset()
     res.gap = resim_gap(res.nlp.prob, res)
