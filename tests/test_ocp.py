@@ -131,6 +131,30 @@ def test_compiled_and_interpreted_derivatives_give_the_same_solve(rise):
     np.testing.assert_allclose(cc.Z, sx.Z, atol=1e-3)
 
 
+def test_the_shared_radau_end_point_is_an_exact_substitution(rise, monkeypatch):
+    """Radau's last point is the next node (``Collocation.shared_end``): nx variables and nx
+    gap-closing constraints fewer per interval, the same optimum as with the separate end
+    state and its constraint (FATROP's form)."""
+    import subopt.ocp.nlp as nlp_mod
+    from subopt.ocp.transcription import Collocation
+
+    base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
+    shared = solve(rise, base, quiet=True)
+    monkeypatch.setattr(nlp_mod, "make_transcription", lambda s, log=None: Collocation(
+        s.scheme, s.degree, s.derivatives, log, shared_end=False))
+    separate = solve(rise, base, quiet=True, standard=shared.standard)
+    assert shared.nlp.transcription.shared_end and not separate.nlp.transcription.shared_end
+    assert shared.status == separate.status == "converged"
+    nx, N = shared.nlp.prob.nx, base.intervals
+    assert separate.nlp.opti.nx - shared.nlp.opti.nx == nx * N
+    assert separate.nlp.opti.ng - shared.nlp.opti.ng > nx * N   # and the doubled node bounds
+    assert shared.objective == pytest.approx(separate.objective, rel=1e-6)
+    np.testing.assert_allclose(shared.Z, separate.Z, atol=1e-4)
+    # the states as the solver sees them (scaled), within its tolerance
+    sc = shared.nlp.prob.x_scale
+    np.testing.assert_allclose(shared.X / sc, separate.X / sc, atol=1e-4)
+
+
 def _perturbed(prob):
     return prob.offset_x0(roll=np.radians(1.0), depth=3.0)   # 1 deg more roll, 3 m deeper
 

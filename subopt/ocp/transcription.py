@@ -7,7 +7,8 @@ variables and constraints and return a ``Phase``. They know nothing of submarine
 
 Variables are declared stage by stage (x_k, then the stage's controls and collocation states,
 then x_k+1, with the gap-closing constraint first), the order FATROP's structure detection
-needs (ocp-lessons.md).
+needs (ocp-lessons.md). For IPOPT, Radau collocation shares its last point with the next node
+(``Collocation.shared_end``): no separate end state and no gap-closing constraint.
 """
 from __future__ import annotations
 
@@ -94,9 +95,10 @@ class _Transcription:
             zp = opti.variable(prob.nz) if free and carry_controls and k < len(durations) - 1 else None
             uf, w = prob.fixed_controls(t), prob.inputs(t)
             on = 1.0 if t >= tracking_from else 0.0
-            res, x_end, q = self._stage(F, X[-1], xc, z, uf, w, h, on)
-            opti.subject_to(xn == x_end, scale)   # gap closing first
-            defects.append((t, (xn - x_end) / scale, "continuity"))
+            res, x_end, q = self._stage(F, X[-1], xc, xn, z, uf, w, h, on)
+            if x_end is not None:
+                opti.subject_to(xn == x_end, scale)   # gap closing first
+                defects.append((t, (xn - x_end) / scale, "continuity"))
             if zp is not None:
                 opti.subject_to(zp == z)
                 ZP.append(zp)
@@ -121,13 +123,26 @@ class Collocation(_Transcription):
 
     ``derivatives``: ``sx`` (the stage function is SX and the NLP is expanded to SX), ``mx``
     (no expansion: the SX stage function is called from an MX graph) or ``compiled`` (the
-    point function and its derivatives in a cached C library, called from an MX graph)."""
+    point function and its derivatives in a cached C library, called from an MX graph).
+
+    ``shared_end`` (Radau only): the last collocation point is tau = 1, so the interval's end
+    value D^T [x_k, XC] is that point's state (D = e_d), and the next node *is* that point. The
+    NLP then has no separate end state and no gap-closing constraint: an exact substitution that
+    removes nx variables and nx equality constraints per interval (and the path constraints
+    imposed twice at each node). FATROP needs the explicit gap-closing constraint, so it is off
+    there. ``tau`` is then the points of the collocation *variables* (the last one excluded).
+    """
 
     name = "collocation"
 
-    def __init__(self, scheme: str = "radau", degree: int = 3, derivatives: str = "sx", log=None):
+    def __init__(self, scheme: str = "radau", degree: int = 3, derivatives: str = "sx", log=None,
+                 shared_end: bool = False):
         self.scheme, self.degree, self.derivatives = scheme, degree, derivatives
-        self.tau, self.C, self.D, self.B = collocation_coefficients(degree, scheme)
+        tau, self.C, self.D, self.B = collocation_coefficients(degree, scheme)
+        self.shared_end = shared_end and scheme == "radau"
+        if self.shared_end and not (tau[-1] == 1.0 and np.allclose(self.D, np.eye(degree + 1)[-1])):
+            raise AssertionError("Radau points must end at tau = 1")
+        self.tau = tau[:-1] if self.shared_end else tau
         self.log, self.compile_info = log, {}
 
     def stage_function(self, prob: Problem) -> ca.Function:
@@ -159,10 +174,14 @@ class Collocation(_Transcription):
         return ca.Function("interval", [xk, XC, z, uf, w, h, on], [ca.vertcat(*res), x_end, q])
 
     def _collocation_states(self, opti, prob):
-        return opti.variable(prob.nx, self.degree)
+        n = len(self.tau)
+        return opti.variable(prob.nx, n) if n else None
 
-    def _stage(self, F, xk, xc, z, uf, w, h, on):
-        return F(xk, xc, z, uf, w, h, on)
+    def _stage(self, F, xk, xc, xn, z, uf, w, h, on):
+        if not self.shared_end:
+            return F(xk, xc, z, uf, w, h, on)
+        res, _, q = F(xk, xn if xc is None else ca.horzcat(xc, xn), z, uf, w, h, on)
+        return res, None, q   # the end value is xn itself: nothing to close
 
 
 class MultipleShooting(_Transcription):
@@ -200,13 +219,14 @@ class MultipleShooting(_Transcription):
     def _collocation_states(self, opti, prob):
         return None
 
-    def _stage(self, F, xk, xc, z, uf, w, h, on):
+    def _stage(self, F, xk, xc, xn, z, uf, w, h, on):
         x_end, q = F(xk, z, uf, w, h, on)
         return None, x_end, q
 
 
 def make_transcription(settings, log=None) -> Collocation | MultipleShooting:
     if settings.transcription == "collocation":
-        return Collocation(settings.scheme, settings.degree, settings.derivatives, log)
+        return Collocation(settings.scheme, settings.degree, settings.derivatives, log,
+                           shared_end=settings.solver != "fatrop")
     return MultipleShooting(settings.scheme, settings.degree, settings.shooting_steps,
                             settings.derivatives)
