@@ -294,8 +294,13 @@ default rise: 9-50 iterations at N = 30 and 100)."""
 #: the answer, re-planned 1 deg and 3 m off times -1, 0.3, 3, -3 and 0: the usual options 63,
 #: 51, 51, 117, 77 iterations; these 30, 16, 50, 45, 9 (at N = 100, +1: 24 against 70).
 #: IPOPT's own warm_start_init_point (the multipliers too) was faster on small offsets but
-#: took 515 iterations, or the limit, at -3.
-IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9}
+#: took 515 iterations, or the limit, at -3. ``bound_mult_init_val`` 1e-3 (IPOPT's default 1):
+#: the bound multipliers start nearer their values at a small barrier parameter, so the dual
+#: steps are no longer cut for many iterations. Measured (shared Radau end point), the same
+#: re-plans at N = 30: 15, 11, 24, 24, 16 against 27, 13, 22, 41, 17; at N = 100: 18, 12, 23,
+#: 26, 14 against 38, 14, 26, 44, 20; the fine grid from the coarse one 19 against 23.
+IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
+              "bound_mult_init_val": 1e-3}
 
 
 def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False):
