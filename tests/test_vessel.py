@@ -161,3 +161,31 @@ def test_sail_like_kvw_makes_the_rise_roll_unstable(rise):
     res = sim(sc)
     base = sim(rise)
     assert np.max(np.abs(res["roll_deg"])) > 5 * np.max(np.abs(base["roll_deg"]))
+
+
+def test_the_block_solve_of_the_mass_matrix_is_the_linear_solve(rise):
+    """A nu_dot = f solved by 3x3 blocks (``solve_mass_matrix``) equals a dense solve: for
+    the default boat's A = M_RB + M_A at empty, half and full tanks, and for random
+    well-conditioned matrices with the centre of gravity off every axis."""
+    import casadi as ca
+
+    from subopt.physics import hydrodynamics, mass, rigid_body
+
+    v, rho = rise.vessel, rise.environment.sea_density
+    dry = mass.dry_boat(v.mass, v.centre_of_gravity, v.radii_of_gyration, v.tanks, rho)
+    M_A = np.array(hydrodynamics.added_mass_matrix(v.hydro, rho))
+    rng = np.random.default_rng(3)
+    cases = []
+    for fill in (0.0, 0.5, 1.0):
+        m, r_g, I_o = mass.mass_properties(dry, v.tanks, rho, [fill * t.volume for t in v.tanks])
+        cases.append(np.array(ca.evalf(rigid_body.mass_matrix(m, r_g, I_o))) + M_A)
+    for _ in range(5):
+        B = rng.normal(size=(6, 6))
+        cases.append(B @ B.T + 6 * np.eye(6))   # symmetric positive definite, as A is
+    for A in cases:
+        f = rng.normal(size=6) * np.array([1e5, 1e5, 1e5, 1e7, 1e7, 1e7])
+        x = np.array(ca.evalf(rigid_body.solve_mass_matrix(ca.DM(A), ca.DM(f)))).ravel()
+        np.testing.assert_allclose(x, np.linalg.solve(A, f), rtol=1e-10,
+                                   atol=1e-12 * np.max(np.abs(x)))
+        np.testing.assert_allclose(np.array(ca.evalf(rigid_body.inverse3(ca.DM(A[3:, 3:])))),
+                                   np.linalg.inv(A[3:, 3:]), rtol=1e-10, atol=1e-14)

@@ -67,7 +67,7 @@ def equations_of_motion(v: VesselParams, env: Environment, eta, nu, actuators,
     X_p, K_p = propulsion.hull_forces(v.propeller, rho, u, n)
     tau_p = ca.vertcat(X_p, 0, 0, K_p, 0, 0)
     f = tau_h + tau_s + tau_p - rigid_body.coriolis_forces(m, r_g, I_o, nu)
-    nu_dot = ca.solve(A, f)
+    nu_dot = rigid_body.solve_mass_matrix(A, f)
 
     R = kinematics.rotation_body_to_ned(phi, theta, psi)
     pos_dot = ca.mtimes(R, nu[0:3])
