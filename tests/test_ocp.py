@@ -155,6 +155,26 @@ def test_the_shared_radau_end_point_is_an_exact_substitution(rise, monkeypatch):
     np.testing.assert_allclose(shared.X / sc, separate.X / sc, atol=1e-4)
 
 
+def test_the_solver_is_built_with_the_nlp_and_the_first_run_is_unchanged(rise, monkeypatch):
+    """``Nlp.build_solver``: the NLP comes with its IPOPT solver built (IPOPT started and
+    stopped at its first iterate), so the first run does not build it; that run is the one a
+    lazily built solver makes: the same iterations and optimum."""
+    from subopt.ocp.nlp import Nlp
+
+    opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
+    standard = solve(rise, dataclasses.replace(opt, max_iterations=1), quiet=True).standard
+    built = Nlp(rise, opt, standard, quiet=True)
+    assert not built.opti.advanced.solver_dirty()
+    first = built.run()
+    monkeypatch.setattr(Nlp, "build_solver", lambda self: None)
+    lazy = Nlp(rise, opt, standard, quiet=True)
+    assert lazy.opti.advanced.solver_dirty()
+    again = lazy.run()
+    assert first.status == again.status == "converged"
+    assert first.iterations == again.iterations
+    assert float(first.value(built.J)) == pytest.approx(float(again.value(lazy.J)), rel=1e-12)
+
+
 def _perturbed(prob):
     return prob.offset_x0(roll=np.radians(1.0), depth=3.0)   # 1 deg more roll, 3 m deeper
 

@@ -97,10 +97,12 @@ class Nlp:
     """The transcribed problem, with the handles the solver layer needs."""
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
-                 quiet: bool = False, log=print, scale_multiplier: float = 1.0):
+                 quiet: bool = False, log=print, scale_multiplier: float = 1.0,
+                 warm: bool = False):
+        """``warm``: with the warm-start options from the start (``warm_solver``)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
-        self.quiet = quiet
+        self.quiet, self.log = quiet, log
         prob = self.prob = build_problem(scenario, opt)
         prob.x_scale = prob.x_scale * scale_multiplier
         N, T = opt.intervals, opt.horizon
@@ -184,8 +186,9 @@ class Nlp:
         self.compile_info = dict(tr.compile_info)
         self.expand = (opt.derivatives == "sx"
                        or self.compile_info.get("fallback", "").startswith("sx"))
-        self.warm = False
-        opti.solver(*solver_options(opt, quiet, expand=self.expand))
+        self._first_stop = _StopAtFirstIterate(opti) if opt.solver == "ipopt" else None
+        self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
+        self.warm_solver(warm)
         self.build_s = time.perf_counter() - t0
 
     # -- inputs --------------------------------------------------------------------------
@@ -230,13 +233,38 @@ class Nlp:
         """Primal start of the next run at the iterate's values."""
         self.opti.set_initial(self.opti.x, it.value(self.opti.x))
 
-    def warm_solver(self, warm: bool = True) -> None:
-        """Switch to the warm-start options for re-plans, or back (the solver is re-built at
-        the next run): a barrier parameter near the answer's and, for IPOPT, a start pushed
-        barely inside its bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and
-        3 m off): FATROP 68 iterations and 3.7 s against 216 and 12.0 s cold."""
+    def warm_solver(self, warm: bool = True) -> float:
+        """Switch to the warm-start options for re-plans, or back, and build the solver for
+        them (``build_solver``); returns the time that took [s]. The warm-start options: a
+        barrier parameter near the answer's and, for IPOPT, a start pushed barely inside its
+        bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and 3 m off): FATROP
+        68 iterations and 3.7 s against 216 and 12.0 s cold."""
+        t0 = time.perf_counter()
         self.warm = warm
-        self.opti.solver(*solver_options(self.opt, self.quiet, self.expand, warm=warm))
+        opts = solver_options(self.opt, self.quiet, self.expand, warm=warm)
+        if self._first_stop is not None:
+            opts[1].update(self._first_stop.options)
+        self.opti.solver(*opts)
+        self.build_solver()
+        return time.perf_counter() - t0
+
+    def build_solver(self) -> None:
+        """Build the solver now, not at the next run. Opti builds it lazily, at the first solve
+        after a change of options (the NLP's derivative graphs: 0.45 s at N = 100), and has no
+        call to build it alone; so IPOPT is started from the current guess and stopped at its
+        first iterate by an iteration callback (``_StopAtFirstIterate``). FATROP keeps the lazy
+        build (it has no iteration callback)."""
+        if self._first_stop is None:
+            return
+        if not self.quiet:
+            self.log("-- building the solver: IPOPT starts and is stopped at its first point")
+        self._first_stop.armed = True
+        try:
+            self.opti.solve_limited()
+        except RuntimeError:   # User_Requested_Stop, as meant (or a start it cannot evaluate)
+            pass
+        finally:
+            self._first_stop.armed = False
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         """Re-plan from a new initial state, starting from the previous answer, with the
@@ -248,9 +276,9 @@ class Nlp:
         first = self._resolve_from(x0, previous)
         if first.status in (*USABLE, "interrupted"):
             return first
-        self.warm_solver(False)
+        rebuild_s = self.warm_solver(False)
         it = self._resolve_from(x0, previous)
-        it.wall_s += first.wall_s
+        it.wall_s += first.wall_s + rebuild_s
         it.iterations += first.iterations
         it.retried = first.status
         return it
@@ -284,6 +312,37 @@ class Nlp:
     def controls(self, it: Iterate) -> np.ndarray:
         N, nz = self.opt.intervals, self.prob.nz
         return np.array([np.array(it.value(z)).ravel() for z in self.phase.Z]).reshape(N, nz)
+
+
+class _StopAtFirstIterate(ca.Callback):
+    """An IPOPT iteration callback that, while ``armed``, stops the solver at its first
+    iterate (iteration 0): how ``Nlp.build_solver`` makes Opti build the solver without
+    solving. Called at iteration 0 only (``iteration_callback_step``), so a real run pays one
+    call of about a millisecond."""
+
+    def __init__(self, opti: ca.Opti):
+        ca.Callback.__init__(self)
+        self.armed = False
+        nx, ng, np_ = opti.nx, opti.ng, opti.np
+        # the inputs are nlpsol's outputs: x, f, g, lam_x, lam_g, lam_p
+        self._sizes = [(nx, 1), (1, 1), (ng, 1), (nx, 1), (ng, 1), (np_, 1)]
+        self.construct("subopt_stop_at_first_iterate", {})
+        self.options = {"iteration_callback": self, "iteration_callback_step": 10 ** 9}
+
+    def get_n_in(self):
+        return 6
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(*self._sizes[i])
+
+    def eval(self, arg):
+        return [1.0 if self.armed else 0.0]
 
 
 WARM_MAX_ITER = 200

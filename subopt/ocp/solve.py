@@ -238,9 +238,8 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
     """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
     whole solve is re-simulated afterwards (``_resimulate``).
     ``warm``: with the warm-start options (``Nlp.warm_solver``), for a start near the answer."""
-    nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier)
-    if warm:
-        nlp.warm_solver()
+    nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier,
+              warm=warm)
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 
