@@ -98,6 +98,22 @@ def test_a_fine_grid_starts_from_the_coarse_optimum_with_the_warm_options(rise, 
     assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", None]
 
 
+@pytest.mark.parametrize("intervals, grids", [(100, [10, 30, 100]), (50, [10, 50]),
+                                             (60, [10, 30, 60]), (200, [10, 30, 90, 200])])
+def test_a_fine_grid_starts_from_a_ladder_of_coarser_grids(rise, calls, intervals, grids):
+    """coarse_intervals 10: the coarsest grid cold, then each grid (10 times a power of 3, at
+    most half the next) from the one before with the warm options; every pass counted and
+    labelled."""
+    r = run(rise, "fallback", coarse=10, intervals=intervals)
+    assert calls.grids == [(n, i > 0) for i, n in enumerate(grids)]
+    assert r.status == "converged" and r.iterations == 5 * len(grids)
+    # grid i's pass is labelled by each start it is inside, outermost first:
+    # [10, 30, 100] -> "coarse grid, N = 30, coarse grid, N = 10", "coarse grid, N = 30", None
+    labels = [", ".join(f"coarse grid, N = {n}" for n in reversed(grids[i:-1])) or None
+              for i in range(len(grids))]
+    assert [p.get("stage") for p in r.passes] == labels
+
+
 @pytest.mark.parametrize("coarse, intervals", [(0, 30), (10, 19), (10, 10)])
 def test_no_coarse_grid_when_off_or_not_twice_as_coarse(rise, calls, coarse, intervals):
     run(rise, "fallback", coarse=coarse, intervals=intervals)

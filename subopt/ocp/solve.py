@@ -126,19 +126,31 @@ def _stop_if_asked(where: str) -> None:
         raise interrupt.Interrupted(f"{interrupt.requested()} {where}")
 
 
+#: Grid continuation: the grids are coarse_intervals times a power of this, each at most half
+#: the next (N = 100: 10, 30, 100; N = 50: 10, 50). Measured at N = 100, twice each: grids 10,
+#: 30, 100 in 1.22-1.23 s of solving (11 iterations on N = 100), 11, 33, 100 in 1.15-1.19 s,
+#: 10, 100 in 1.29-1.37 s (19); at N = 50, 17, 50 took 1.35 s (94 iterations on 17) against
+#: 1.02 s for 10, 50.
+COARSENING = 3
+
+
 def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) -> OptimalResult:
-    """Grid continuation (``opt.coarse_intervals``): the coarse grid first, then this grid from
-    its optimum (``_from_result``); this grid cold if either fails."""
+    """Grid continuation (``opt.coarse_intervals``): a coarser grid first (itself started the
+    same way), then this grid from its optimum (``_from_result``); this grid cold if either
+    fails."""
     standard = standard or simulate(scenario)
     _stop_if_asked("during the standard simulation")
     args = (quiet, standard, log, scale_multiplier)
     nc, N = opt.coarse_intervals, opt.intervals
     if warm_start is not None or not nc or N < 2 * nc:
         return _solve_grid(scenario, opt, warm_start, *args)
-    label = f"coarse grid, N = {nc}"
+    n_start = nc   # the finest of nc, 3 nc, 9 nc ... that is at most half of N
+    while 2 * COARSENING * n_start <= N:
+        n_start *= COARSENING
+    label = f"coarse grid, N = {n_start}"
     if not quiet:
         log(f"== {label}: the start of N = {N}")
-    coarse = _solve_grid(scenario, dataclasses.replace(opt, intervals=nc), None, *args)
+    coarse = _solve(scenario, dataclasses.replace(opt, intervals=n_start), quiet, None, *args[1:])
     runs = [(coarse, label)]
     if coarse.status == "interrupted":
         return _combined(coarse, runs)

@@ -238,14 +238,16 @@ class Optimisation:
     is for."""
     coarse_intervals: int = 10
     """Grid continuation: a solve on ``intervals`` of at least twice this many begins with the
-    same problem on this many intervals, and starts from its optimum (the NLP's trajectory)
-    with the warm-start options, then with the usual ones if that fails (0: off). If the
-    coarse solve fails, or both starts from it do, the grid is solved cold, as without it;
-    every pass is counted. Measured (default rise, IPOPT, compiled, coarse N = 10, the fine
-    grid from the coarse re-simulation): N = 30 in 1.3 s against
+    same problem on a coarser grid (this many times a power of 3, at most half as fine; that
+    grid begins the same way), and starts from its optimum (the NLP's trajectory) with the
+    warm-start options, then with the usual ones if that fails (0: off). N = 100 runs on 10,
+    30, then 100 intervals; N = 30 and 50 on 10, then N. If the coarser solve fails, or both starts from it do, the grid is
+    solved cold, as without it; every pass is counted. Measured (default rise, IPOPT, compiled,
+    one coarse grid of 10, the fine grid from the coarse re-simulation): N = 30 in 1.3 s against
     2.3 s, N = 50 in 2.0 s against 3.9 s, N = 100 in 3.4 s against 7.5 s (81 coarse + 26 fine
     iterations against 69), N = 200 in 7.1 s against 19.9 s; the same optimum to 1e-7. Coarse
-    N = 5, 15 or 20 gave 2.9, 3.4 and 3.5 s at N = 100."""
+    N = 5, 15 or 20 gave 2.9, 3.4 and 3.5 s at N = 100. Since then (solver built with the NLP):
+    10, 30, 100 in 1.11-1.23 s against 1.29-1.37 s for 10, 100 (``solve.COARSENING``)."""
     quasi_static_shut_tanks: bool = True
     """Model the tanks whose valves stay shut as in equilibrium with the sea (no state) in the
     NLP; the re-simulation keeps the full model, and its gap measures the difference."""
