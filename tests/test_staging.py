@@ -23,11 +23,12 @@ def calls(monkeypatch):
     """Each _solve_once call as (controls, warm-started?); the first one ends ``first``.
     ``grids``: each call's (intervals, warm-start options?)."""
     seen = _Calls()
-    seen.grids = []
+    seen.grids, seen.tolerances = [], []
 
     def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier, warm=False):
         seen.append((opt.controls, warm_start is not None))
         seen.grids.append((opt.intervals, warm))
+        seen.tolerances.append(opt.tolerance)
         status = {1: seen.first, 2: seen.second, 3: seen.third}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
                                passes=[{"pass": "optimisation", "iterations": 5}])
@@ -106,6 +107,9 @@ def test_a_fine_grid_starts_from_a_ladder_of_coarser_grids(rise, calls, interval
     labelled."""
     r = run(rise, "fallback", coarse=10, intervals=intervals)
     assert calls.grids == [(n, i > 0) for i, n in enumerate(grids)]
+    # the coarser grids only start the next one: a looser tolerance; the answer the user's
+    coarser = [S.COARSE_TOLERANCE] * (len(grids) - 1)
+    assert calls.tolerances == coarser + [rise.optimisation.tolerance]
     assert r.status == "converged" and r.iterations == 5 * len(grids)
     # grid i's pass is labelled by each start it is inside, outermost first:
     # [10, 30, 100] -> "coarse grid, N = 30, coarse grid, N = 10", "coarse grid, N = 30", None

@@ -133,6 +133,13 @@ def _stop_if_asked(where: str) -> None:
 #: 1.02 s for 10, 50.
 COARSENING = 3
 
+#: The coarser grids of the continuation are solved to this tolerance (or the user's, if
+#: looser): only their trajectory is used, as the next grid's start. Measured at N = 100 (10,
+#: 30, 100): 0.93 s of solving against 1.07 s, 68 iterations against 86 (N = 10: 49 against
+#: 62, N = 30: 8 against 13), the same 11 on N = 100 and the same optimum to 1e-8; 1e-3 gave
+#: the same iterations as 1e-4.
+COARSE_TOLERANCE = 1e-4
+
 
 def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) -> OptimalResult:
     """Grid continuation (``opt.coarse_intervals``): a coarser grid first (itself started the
@@ -150,7 +157,9 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
     label = f"coarse grid, N = {n_start}"
     if not quiet:
         log(f"== {label}: the start of N = {N}")
-    coarse = _solve(scenario, dataclasses.replace(opt, intervals=n_start), quiet, None, *args[1:])
+    coarse_opt = dataclasses.replace(opt, intervals=n_start,
+                                     tolerance=max(opt.tolerance, COARSE_TOLERANCE))
+    coarse = _solve(scenario, coarse_opt, quiet, None, *args[1:])
     runs = [(coarse, label)]
     if coarse.status == "interrupted":
         return _combined(coarse, runs)

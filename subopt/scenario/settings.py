@@ -221,7 +221,9 @@ class Optimisation:
     compiled against 52.3 s with sx; FATROP 19.3 s against 59.0 s (README, Performance)."""
     max_iterations: int = 1000
     tolerance: float = 1e-6
-    """Solver tolerance on the scaled KKT conditions."""
+    """Solver tolerance on the scaled KKT conditions. The coarser grids of the continuation
+    (``coarse_intervals``) use at least 1e-4 (``solve.COARSE_TOLERANCE``): they only start the
+    next grid."""
     max_wall_time: float = 600.0
     """Solver wall-time limit [s]."""
     scaling: bool = True
@@ -241,7 +243,9 @@ class Optimisation:
     same problem on a coarser grid (this many times a power of 3, at most half as fine; that
     grid begins the same way), and starts from its optimum (the NLP's trajectory) with the
     warm-start options, then with the usual ones if that fails (0: off). N = 100 runs on 10,
-    30, then 100 intervals; N = 30 and 50 on 10, then N. If the coarser solve fails, or both starts from it do, the grid is
+    30, then 100 intervals; N = 30 and 50 on 10, then N. The coarser grids are solved to a
+    looser tolerance (``tolerance``), since only their trajectory is used. If the coarser
+    solve fails, or both starts from it do, the grid is
     solved cold, as without it; every pass is counted. Measured (default rise, IPOPT, compiled,
     one coarse grid of 10, the fine grid from the coarse re-simulation): N = 30 in 1.3 s against
     2.3 s, N = 50 in 2.0 s against 3.9 s, N = 100 in 3.4 s against 7.5 s (81 coarse + 26 fine
