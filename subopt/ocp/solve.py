@@ -264,9 +264,10 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 
-    # initial guess: the simulated standard manoeuvre, or a warm start
-    guess_src, z_guess = standard, nlp.scheduled_guess()
+    # initial guess: the build set the cold one (the simulated standard manoeuvre, the
+    # scheduled controls); a warm start replaces it
     if warm_start is not None:
+        z_guess = nlp.scheduled_guess()
         if isinstance(warm_start, dict):   # a results folder: its re-simulation
             ws, guess_src = warm_start, warm_start["resim"]
         else:   # an earlier pass: its NLP trajectory
@@ -279,7 +280,7 @@ def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplie
                 zs = np.asarray(ws["Z"])[:, ws["names"].index(c.name)]
                 k = np.clip(np.searchsorted(src_t, tm, side="right") - 1, 0, len(zs) - 1)
                 z_guess[:, i] = zs[k]
-    nlp.set_guess(guess_src, z_guess)
+        nlp.set_guess(guess_src, z_guess)
 
     passes, t_solve, sol = [], time.perf_counter(), None
     if opt.feasibility_pass and warm_start is None:
