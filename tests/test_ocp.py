@@ -208,6 +208,33 @@ def test_a_failed_warm_replan_runs_again_with_the_usual_options(blow_only, monke
     r.nlp.warm_solver(False)
 
 
+def test_a_primal_dual_warm_start_from_the_answer_itself_stops_at_once(blow_only):
+    """Re-planned from its own initial state with the answer's multipliers too and a barrier
+    parameter near the answer's (``benchmarks/replan.py``'s ``primal-dual``), IPOPT is at the
+    optimum already: a few iterations, the same objective (within the barrier's gap). The answer's slack x multiplier
+    products are its last barrier parameter, below the tolerance, which checks that the study
+    reads the multipliers with IPOPT's sign and scaling."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from replan import WARM_STARTS, complementarity
+
+    r, nlp = blow_only, blow_only.nlp
+    comp = complementarity(nlp, r.iterate)
+    assert 0 < comp["active"] < comp["inequalities"]
+    assert 0 < comp["max_complementarity"] <= r.settings.tolerance
+    nlp.warm_solver(True, ipopt_warm=WARM_STARTS["primal-dual"])
+    try:
+        it = nlp.resolve(np.asarray(nlp.prob.x0, dtype=float), r.iterate)
+        assert it.status == "converged" and it.retried is None
+        assert it.iterations <= 3
+        # not 1e-6: at a barrier parameter of 1e-8 instead of the answer's ~1e-7 the optimum
+        # moves by the barrier's duality gap, up to (inequalities x parameter) (1.6e-5 here)
+        assert float(it.value(nlp.J)) == pytest.approx(r.objective, rel=1e-4)
+    finally:
+        nlp.warm_solver(False)
+
+
 def test_fatrop_replans_warm_in_fewer_iterations(rise):
     """FATROP's warm start (a small barrier parameter) re-plans in fewer iterations than its
     cold solve (measured at N = 30: 68 against 216)."""

@@ -233,15 +233,18 @@ class Nlp:
         """Primal start of the next run at the iterate's values."""
         self.opti.set_initial(self.opti.x, it.value(self.opti.x))
 
-    def warm_solver(self, warm: bool = True) -> float:
+    def warm_solver(self, warm: bool = True, ipopt_warm: dict | None = None) -> float:
         """Switch to the warm-start options for re-plans, or back, and build the solver for
         them (``build_solver``); returns the time that took [s]. The warm-start options: a
         barrier parameter near the answer's and, for IPOPT, a start pushed barely inside its
         bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and 3 m off): FATROP
-        68 iterations and 3.7 s against 216 and 12.0 s cold."""
+        68 iterations and 3.7 s against 216 and 12.0 s cold. ``ipopt_warm``: IPOPT options
+        in place of ``IPOPT_WARM`` for this solver (a study of warm starts:
+        ``benchmarks/replan.py``); a re-plan after a cold retry is back to ``IPOPT_WARM``."""
         t0 = time.perf_counter()
         self.warm = warm
-        opts = solver_options(self.opt, self.quiet, self.expand, warm=warm)
+        opts = solver_options(self.opt, self.quiet, self.expand, warm=warm,
+                              ipopt_warm=ipopt_warm)
         if self._first_stop is not None:
             opts[1].update(self._first_stop.options)
         self.opti.solver(*opts)
@@ -362,9 +365,10 @@ IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
               "bound_mult_init_val": 1e-3}
 
 
-def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False):
+def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False,
+                   ipopt_warm: dict | None = None):
     """nlpsol options. ``warm``: for a start near the answer (a small barrier parameter; IPOPT:
-    ``IPOPT_WARM``), with at most WARM_MAX_ITER iterations."""
+    ``IPOPT_WARM``, or ``ipopt_warm`` in its place), with at most WARM_MAX_ITER iterations."""
     common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
     max_iter = min(opt.max_iterations, WARM_MAX_ITER) if warm else opt.max_iterations
     if opt.solver == "fatrop":
@@ -382,6 +386,7 @@ def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = Fa
     ipopt = {"max_iter": max_iter, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
              "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",
-             "mumps_pivot_order": 5, **(IPOPT_WARM if warm else {})}
+             "mumps_pivot_order": 5,
+             **((IPOPT_WARM if ipopt_warm is None else ipopt_warm) if warm else {})}
     ipopt.update(opt.solver_options)
     return ("ipopt", common, ipopt)
