@@ -211,9 +211,9 @@ def test_a_failed_warm_replan_runs_again_with_the_usual_options(blow_only, monke
 def test_a_primal_dual_warm_start_from_the_answer_itself_stops_at_once(blow_only):
     """Re-planned from its own initial state with the answer's multipliers too and a barrier
     parameter near the answer's (``benchmarks/replan.py``'s ``primal-dual``), IPOPT is at the
-    optimum already: a few iterations, the same objective (within the barrier's gap). The answer's slack x multiplier
-    products are its last barrier parameter, below the tolerance, which checks that the study
-    reads the multipliers with IPOPT's sign and scaling."""
+    optimum already: a few iterations, the same objective within the barrier's gap. The
+    answer's slack x multiplier products are its last barrier parameter, below the tolerance,
+    which checks that the study reads the multipliers with IPOPT's sign and scaling."""
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
