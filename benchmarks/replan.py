@@ -89,8 +89,10 @@ def main(argv=None) -> int:
     cells: dict[str, list[dict]] = {}
     for name, options in WARM_STARTS.items():
         cells[name] = []
+        r.nlp.warm_solver(True, ipopt_warm=options)
         for s in offsets:
-            r.nlp.warm_solver(True, ipopt_warm=options)   # again after a cold retry
+            if not r.nlp.warm:   # a cold retry switched the solver back: this warm start again
+                r.nlp.warm_solver(True, ipopt_warm=options)
             it = r.nlp.resolve(perturbed(r.nlp.prob, s), r.iterate)
             if it.status == "interrupted":
                 raise KeyboardInterrupt

@@ -13,6 +13,15 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
 
+def benchmark_module(name: str):
+    """A module of ``benchmarks/`` (not a package: its scripts import each other by name)."""
+    import importlib
+    import sys
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+    return importlib.import_module(name)
+
+
 @pytest.fixture(scope="session")
 def blow_test():
     return load_scenario(SCENARIOS / "blow_test.yaml")

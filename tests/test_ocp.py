@@ -10,6 +10,8 @@ import pytest
 
 from subopt.ocp.solve import EXIT_CODES, STATUSES, map_status, solve
 
+from .conftest import benchmark_module
+
 pytestmark = pytest.mark.slow
 
 
@@ -214,16 +216,12 @@ def test_a_primal_dual_warm_start_from_the_answer_itself_stops_at_once(blow_only
     optimum already: a few iterations, the same objective within the barrier's gap. The
     answer's slack x multiplier products are its last barrier parameter, below the tolerance,
     which checks that the study reads the multipliers with IPOPT's sign and scaling."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from replan import WARM_STARTS, complementarity
-
+    replan = benchmark_module("replan")
     r, nlp = blow_only, blow_only.nlp
-    comp = complementarity(nlp, r.iterate)
+    comp = replan.complementarity(nlp, r.iterate)
     assert 0 < comp["active"] < comp["inequalities"]
     assert 0 < comp["max_complementarity"] <= r.settings.tolerance
-    nlp.warm_solver(True, ipopt_warm=WARM_STARTS["primal-dual"])
+    nlp.warm_solver(True, ipopt_warm=replan.WARM_STARTS["primal-dual"])
     try:
         it = nlp.resolve(np.asarray(nlp.prob.x0, dtype=float), r.iterate)
         assert it.status == "converged" and it.retried is None
@@ -250,12 +248,8 @@ def test_fatrop_replans_warm_in_fewer_iterations(rise):
 def test_the_paper_method_baseline_has_the_adjoint_gradient(rise):
     """The benchmark's single-shooting baseline (RK45 + adjoint): its gradient equals central
     differences of its objective (measured: 3e-9 relative)."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from paper_method import check_gradient
-
     from subopt.ocp.problem import build_problem
+    check_gradient = benchmark_module("paper_method").check_gradient
     prob = build_problem(rise, dataclasses.replace(rise.optimisation, controls="blow", intervals=5))
     z = np.tile([0.6, 0.3, 0.8, 0.2], 5)
     assert max(check_gradient(prob, z, idx=(0, 3, 9))) < 1e-5

@@ -245,8 +245,8 @@ class Optimisation:
     warm-start options, then with the usual ones if that fails (0: off). N = 100 runs on 10,
     30, then 100 intervals; N = 30 and 50 on 10, then N. The coarser grids are solved to a
     looser tolerance (``tolerance``), since only their trajectory is used. If the coarser
-    solve fails, or both starts from it do, the grid is
-    solved cold, as without it; every pass is counted. Measured (default rise, IPOPT, compiled,
+    solve fails, or both starts from it do, the grid is solved cold, as without it; every pass
+    is counted. Measured (default rise, IPOPT, compiled,
     one coarse grid of 10, the fine grid from the coarse re-simulation): N = 30 in 1.3 s against
     2.3 s, N = 50 in 2.0 s against 3.9 s, N = 100 in 3.4 s against 7.5 s (81 coarse + 26 fine
     iterations against 69), N = 200 in 7.1 s against 19.9 s; the same optimum to 1e-7. Coarse
