@@ -361,7 +361,20 @@ default rise: 9-50 iterations at N = 30 and 100)."""
 #: steps are no longer cut for many iterations. Measured (shared Radau end point), the same
 #: re-plans at N = 30: 15, 11, 24, 24, 16 against 27, 13, 22, 41, 17; at N = 100: 18, 12, 23,
 #: 26, 14 against 38, 14, 26, 44, 20; the fine grid from the coarse one 19 against 23.
-IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
+#: ``mu_init`` 1e-6 / 11, not 1e-6: at the default ``tol`` of 1e-6, IPOPT's monotone barrier
+#: parameter ends at tol / (barrier_tol_factor + 1) = 1e-6 / 11, so a warm start at 1e-6 paid
+#: a last barrier stage of about four iterations even from the answer itself, and a warm
+#: start at the end value ends where a cold solve does (blow-only then blow+vent against
+#: blow+vent directly, N = 10: 3e-8 apart; 1e-7 gave 1.2e-6). Measured at N = 100
+#: (benchmarks/replan.py, upsets 0, 0.03, 0.3, 1, -1, 3 and -3 times 1 deg and 3 m): 1, 4, 8,
+#: 14, 20, 27 and 33 iterations against 14, 10, 12, 15, 18, 23 and 26, so faster up to the
+#: benchmark's upset and slower on the largest ones. The ladder of grids, the same optima to
+#: 1e-7: N = 50 cold 0.50 s (60 iterations) against 0.62 s (64), N = 100 0.86 s (67) against
+#: 0.96 s (68), N = 200 1.57 s (71) against 1.9-2.0 s (73). 3e-7 re-planned faster still, but
+#: ended three times farther from the optimum (1.3e-4 against 4e-5 in the objective, against
+#: a solve to tol 1e-9); tol / 11 on the coarse grids (tol 1e-4) took 13 iterations on N = 30
+#: against 9.
+IPOPT_WARM = {"mu_init": 1e-6 / 11, "bound_push": 1e-9, "bound_frac": 1e-9,
               "bound_mult_init_val": 1e-3}
 
 
