@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+import subopt.ocp.nlp as nlp_module
 from subopt.ocp.solve import EXIT_CODES, STATUSES, map_status, solve
 
 from .conftest import benchmark_module
@@ -199,8 +200,30 @@ def test_a_replan_from_a_perturbed_state(blow_only):
     assert warm.iterations < usual.iterations
 
 
+def test_a_replan_from_the_answer_itself_stops_at_once(blow_only):
+    """A re-plan's warm start (``IPOPT_NEAR``) begins at the barrier parameter a solve to the
+    tolerance ends at, so with nothing changed the answer is the optimum already (measured at
+    N = 100: 1 iteration; 14 when warm starts began at 1e-6)."""
+    r, nlp = blow_only, blow_only.nlp
+    it = nlp.resolve(np.asarray(nlp.prob.x0, dtype=float), r.iterate)
+    assert it.status == "converged" and it.retried is None
+    assert nlp.ipopt_warm is nlp_module.IPOPT_NEAR
+    assert it.iterations <= 2
+    assert float(it.value(nlp.J)) == pytest.approx(float(r.iterate.value(nlp.J)), rel=1e-6)
+
+
+def test_warm_starts_from_the_same_problem_and_from_another(blow_only, blow_vent):
+    """The next grid of the ladder starts from the same problem's answer (``IPOPT_NEAR``);
+    blow+vent from the blow-only optimum from another problem's (``IPOPT_WARM``: a barrier
+    parameter of 1e-6, measured 16 iterations against 27 at 1e-6 / 11)."""
+    assert [p.get("stage") for p in blow_only.passes][-1] is None   # the fine grid
+    assert blow_only.passes[0]["stage"].startswith("coarse grid")
+    assert blow_only.nlp.ipopt_warm is nlp_module.IPOPT_NEAR
+    assert blow_vent.nlp.ipopt_warm is nlp_module.IPOPT_WARM
+    assert nlp_module.IPOPT_NEAR["mu_init"] < nlp_module.IPOPT_WARM["mu_init"]
+
+
 def test_a_failed_warm_replan_runs_again_with_the_usual_options(blow_only, monkeypatch):
-    import subopt.ocp.nlp as nlp_module
     monkeypatch.setattr(nlp_module, "WARM_MAX_ITER", 2)   # the warm attempt cannot converge
     r = blow_only
     r.nlp.warm_solver(False)

@@ -21,13 +21,16 @@ class _Calls(list):
 @pytest.fixture
 def calls(monkeypatch):
     """Each _solve_once call as (controls, warm-started?); the first one ends ``first``.
-    ``grids``: each call's (intervals, warm-start options?)."""
+    ``grids``: each call's (intervals, warm-start options?); ``near``: each call's start is
+    the same problem's answer (``IPOPT_NEAR``)?"""
     seen = _Calls()
-    seen.grids, seen.tolerances = [], []
+    seen.grids, seen.tolerances, seen.near = [], [], []
 
-    def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier, warm=False):
+    def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier, warm=False,
+             near=False):
         seen.append((opt.controls, warm_start is not None))
         seen.grids.append((opt.intervals, warm))
+        seen.near.append(near)
         seen.tolerances.append(opt.tolerance)
         status = {1: seen.first, 2: seen.second, 3: seen.third}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
@@ -94,6 +97,7 @@ def test_blow_only_and_warm_starts_are_never_staged(rise, calls):
 def test_a_fine_grid_starts_from_the_coarse_optimum_with_the_warm_options(rise, calls):
     r = run(rise, "fallback", coarse=10, intervals=30)
     assert calls.grids == [(10, False), (30, True)]
+    assert calls.near == [False, True]   # the coarse optimum: the same problem's answer
     assert calls == [("blow+vent", False), ("blow+vent", True)]
     assert r.status == "converged" and r.iterations == 10 and r.solve_time == 2.0
     assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", None]
@@ -107,6 +111,7 @@ def test_a_fine_grid_starts_from_a_ladder_of_coarser_grids(rise, calls, interval
     labelled."""
     r = run(rise, "fallback", coarse=10, intervals=intervals)
     assert calls.grids == [(n, i > 0) for i, n in enumerate(grids)]
+    assert calls.near == [i > 0 for i in range(len(grids))]
     # the coarser grids only start the next one: a looser tolerance; the answer the user's
     coarser = [S.COARSE_TOLERANCE] * (len(grids) - 1)
     assert calls.tolerances == coarser + [rise.optimisation.tolerance]
@@ -157,16 +162,19 @@ def test_when_both_starts_from_the_coarse_grid_fail_the_grid_is_solved_cold(rise
 
 
 def test_every_start_from_a_result_uses_the_warm_options(rise, calls):
-    """blow+vent from blow-only, and from --warm-start, like the fine grid."""
+    """blow+vent from blow-only, and from --warm-start, like the fine grid; but from another
+    problem's answer (``IPOPT_WARM``), not the same problem's."""
     run(rise, "always")
     run(rise, "fallback", warm_start={"any": "start"})
     assert calls.grids == [(30, False), (30, True), (30, True)]
+    assert calls.near == [False, False, False]
 
 
 def test_staging_inside_the_coarse_grid_keeps_its_labels(rise, calls):
     calls.first = "limit"   # the coarse direct blow+vent: blow-only first, on the coarse grid
     r = run(rise, "fallback", coarse=10)
     assert calls.grids == [(10, False), (10, False), (10, True), (30, True)]
+    assert calls.near == [False, False, False, True]
     assert [p.get("stage") for p in r.passes] == [
         "coarse grid, N = 10, blow+vent directly", "coarse grid, N = 10, blow-only",
         "coarse grid, N = 10", None]

@@ -98,8 +98,10 @@ class Nlp:
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  quiet: bool = False, log=print, scale_multiplier: float = 1.0,
-                 warm: bool = False):
-        """``warm``: with the warm-start options from the start (``warm_solver``)."""
+                 warm: bool = False, near: bool = False):
+        """``warm``: with the warm-start options from the start (``warm_solver``): for a start
+        from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
+        another problem's answer otherwise (``IPOPT_WARM``)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.quiet, self.log = quiet, log
@@ -188,7 +190,7 @@ class Nlp:
                        or self.compile_info.get("fallback", "").startswith("sx"))
         self._first_stop = _StopAtFirstIterate(opti) if opt.solver == "ipopt" else None
         self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
-        self.warm_solver(warm)
+        self.warm_solver(warm, ipopt_warm=None if near else IPOPT_WARM)
         self.build_s = time.perf_counter() - t0
 
     # -- inputs --------------------------------------------------------------------------
@@ -238,13 +240,15 @@ class Nlp:
         them (``build_solver``); returns the time that took [s]. The warm-start options: a
         barrier parameter near the answer's and, for IPOPT, a start pushed barely inside its
         bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and 3 m off): FATROP
-        68 iterations and 3.7 s against 216 and 12.0 s cold. ``ipopt_warm``: IPOPT options
-        in place of ``IPOPT_WARM`` for this solver (a study of warm starts:
-        ``benchmarks/replan.py``); a re-plan after a cold retry is back to ``IPOPT_WARM``."""
+        68 iterations and 3.7 s against 216 and 12.0 s cold. ``ipopt_warm``: IPOPT's
+        warm-start options, ``IPOPT_NEAR`` (a start from this problem's own answer) unless
+        given: ``IPOPT_WARM`` for another problem's answer, others for a study of warm starts
+        (``benchmarks/replan.py``); a re-plan after a cold retry is back to ``IPOPT_NEAR``."""
         t0 = time.perf_counter()
         self.warm = warm
+        self.ipopt_warm = IPOPT_NEAR if ipopt_warm is None else ipopt_warm
         opts = solver_options(self.opt, self.quiet, self.expand, warm=warm,
-                              ipopt_warm=ipopt_warm)
+                              ipopt_warm=self.ipopt_warm)
         if self._first_stop is not None:
             opts[1].update(self._first_stop.options)
         self.opti.solver(*opts)
@@ -271,10 +275,10 @@ class Nlp:
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         """Re-plan from a new initial state, starting from the previous answer, with the
-        warm-start options: what an on-board re-plan does. If the warm start fails, the
+        warm-start options for it (``IPOPT_NEAR``): what an on-board re-plan does. If the warm start fails, the
         re-plan runs again with the usual options from the same start; the answer counts the
         iterations and time of both (``retried`` names the first one's status)."""
-        if not self.warm:
+        if not self.warm or self.ipopt_warm is IPOPT_WARM:   # a start from its own answer
             self.warm_solver()
         first = self._resolve_from(x0, previous)
         if first.status in (*USABLE, "interrupted"):
@@ -361,21 +365,25 @@ default rise: 9-50 iterations at N = 30 and 100)."""
 #: steps are no longer cut for many iterations. Measured (shared Radau end point), the same
 #: re-plans at N = 30: 15, 11, 24, 24, 16 against 27, 13, 22, 41, 17; at N = 100: 18, 12, 23,
 #: 26, 14 against 38, 14, 26, 44, 20; the fine grid from the coarse one 19 against 23.
-#: ``mu_init`` 1e-6 / 11, not 1e-6: at the default ``tol`` of 1e-6, IPOPT's monotone barrier
-#: parameter ends at tol / (barrier_tol_factor + 1) = 1e-6 / 11, so a warm start at 1e-6 paid
-#: a last barrier stage of about four iterations even from the answer itself, and a warm
-#: start at the end value ends where a cold solve does (blow-only then blow+vent against
-#: blow+vent directly, N = 10: 3e-8 apart; 1e-7 gave 1.2e-6). Measured at N = 100
+IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
+              "bound_mult_init_val": 1e-3}
+
+#: IPOPT's options for a start from the same problem's answer: a re-plan from another initial
+#: state (``Nlp.resolve``) or the next grid of the ladder. ``mu_init`` 1e-6 / 11, not 1e-6:
+#: at the default ``tol`` of 1e-6, IPOPT's monotone barrier parameter ends at
+#: tol / (barrier_tol_factor + 1) = 1e-6 / 11, so a start at 1e-6 paid a last barrier stage
+#: of about four iterations even from the answer itself. Measured at N = 100
 #: (benchmarks/replan.py, upsets 0, 0.03, 0.3, 1, -1, 3 and -3 times 1 deg and 3 m): 1, 4, 8,
 #: 14, 20, 27 and 33 iterations against 14, 10, 12, 15, 18, 23 and 26, so faster up to the
 #: benchmark's upset and slower on the largest ones. The ladder of grids, the same optima to
 #: 1e-7: N = 50 cold 0.50 s (60 iterations) against 0.62 s (64), N = 100 0.86 s (67) against
 #: 0.96 s (68), N = 200 1.57 s (71) against 1.9-2.0 s (73). 3e-7 re-planned faster still, but
 #: ended three times farther from the optimum (1.3e-4 against 4e-5 in the objective, against
-#: a solve to tol 1e-9); tol / 11 on the coarse grids (tol 1e-4) took 13 iterations on N = 30
-#: against 9.
-IPOPT_WARM = {"mu_init": 1e-6 / 11, "bound_push": 1e-9, "bound_frac": 1e-9,
-              "bound_mult_init_val": 1e-3}
+#: a solve to tol 1e-9); 1e-7 ended at another barrier parameter than a cold solve, and
+#: 1.1e-5 from its optimum at N = 100 (1e-6 / 11: 1e-11); tol / 11 on the coarse grids
+#: (tol 1e-4) took 13 iterations on N = 30 against 9. Not for another problem's answer: blow+vent from the blow-only optimum (N = 30)
+#: took 27 iterations against 16 with ``IPOPT_WARM``.
+IPOPT_NEAR = {**IPOPT_WARM, "mu_init": 1e-6 / 11}
 
 
 def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False,

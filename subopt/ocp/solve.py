@@ -166,7 +166,7 @@ def _solve(scenario, opt, quiet, warm_start, standard, log, scale_multiplier) ->
     if coarse.status in USABLE:
         if not quiet:
             log(f"== N = {N}, from the coarse optimum")
-        fine = _from_result(scenario, opt, coarse, *args)
+        fine = _from_result(scenario, opt, coarse, *args, near=True)
         if fine.status in (*USABLE, "interrupted"):
             return _combined(fine, runs + [(fine, None)])
         runs.append((fine, "from the coarse grid"))
@@ -222,14 +222,16 @@ def _staged(scenario, opt, quiet, standard, log, scale_multiplier,
     return _combined(res, before + [(first, "blow-only"), (res, None)])
 
 
-def _from_result(scenario, opt, start, quiet, standard, log, scale_multiplier) -> OptimalResult:
+def _from_result(scenario, opt, start, quiet, standard, log, scale_multiplier,
+                 near: bool = False) -> OptimalResult:
     """A solve from an earlier result (a coarse grid, blow-only, ``--warm-start``): with the
-    warm-start options (``Nlp.warm_solver``), and if that fails, again from the same start with
-    the usual options; both counted. Measured (N = 30, blow+vent from the blow-only optimum):
+    warm-start options (``Nlp.warm_solver``; ``near``: the start is this problem's answer on a
+    coarser grid), and if that fails, again from the same start with the usual options; both
+    counted. Measured (N = 30, blow+vent from the blow-only optimum):
     26 iterations against 69 with the usual options, to the same optimum (from its
     re-simulation; from its NLP trajectory, 17)."""
     args = (quiet, standard, log, scale_multiplier)
-    res = _solve_once(scenario, opt, start, *args, warm=True)
+    res = _solve_once(scenario, opt, start, *args, warm=True, near=near)
     if res.status in (*USABLE, "interrupted"):
         return res
     if not quiet:
@@ -255,12 +257,13 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
 
 
 def _solve_once(scenario, opt, warm_start, quiet, standard, log, scale_multiplier,
-                warm: bool = False) -> OptimalResult:
+                warm: bool = False, near: bool = False) -> OptimalResult:
     """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
     whole solve is re-simulated afterwards (``_resimulate``).
-    ``warm``: with the warm-start options (``Nlp.warm_solver``), for a start near the answer."""
+    ``warm``: with the warm-start options (``Nlp.warm_solver``), for a start near the answer;
+    ``near``: the answer of the same problem on a coarser grid."""
     nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, scale_multiplier=scale_multiplier,
-              warm=warm)
+              warm=warm, near=near)
     _stop_if_asked("while the NLP was being built")
     prob, N, T, t_grid = nlp.prob, opt.intervals, opt.horizon, nlp.t_grid
 
