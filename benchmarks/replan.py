@@ -6,8 +6,8 @@ the optimum they restart from is.
 Solves the default emergency rise at N intervals, then re-plans it (``Nlp.resolve``) from
 initial states offset by s x (1 deg more roll, 3 m deeper) for each s, with:
 
-* ``subopt``: the default warm start (``IPOPT_WARM``: the previous primal point, a barrier
-  parameter of 1e-6 / 11, the bound multipliers restarted at 1e-3);
+* ``subopt``: the default warm start of a re-plan (``IPOPT_NEAR``: the previous primal
+  point, a barrier parameter of 1e-6 / 11, the bound multipliers restarted at 1e-3);
 * ``primal-dual``: IPOPT's own ``warm_start_init_point``, the previous multipliers too (bound
   multipliers included), at a barrier parameter of 1e-8, near the answer's: the start an
   interior point method would need for a re-plan in a few iterations.

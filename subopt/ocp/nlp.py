@@ -275,9 +275,10 @@ class Nlp:
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         """Re-plan from a new initial state, starting from the previous answer, with the
-        warm-start options for it (``IPOPT_NEAR``): what an on-board re-plan does. If the warm start fails, the
-        re-plan runs again with the usual options from the same start; the answer counts the
-        iterations and time of both (``retried`` names the first one's status)."""
+        warm-start options for it (``IPOPT_NEAR``): what an on-board re-plan does. If the
+        warm start fails, the re-plan runs again with the usual options from the same start;
+        the answer counts the iterations and time of both (``retried`` names the first one's
+        status)."""
         if not self.warm or self.ipopt_warm is IPOPT_WARM:   # a start from its own answer
             self.warm_solver()
         first = self._resolve_from(x0, previous)
@@ -381,8 +382,9 @@ IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
 #: ended three times farther from the optimum (1.3e-4 against 4e-5 in the objective, against
 #: a solve to tol 1e-9); 1e-7 ended at another barrier parameter than a cold solve, and
 #: 1.1e-5 from its optimum at N = 100 (1e-6 / 11: 1e-11); tol / 11 on the coarse grids
-#: (tol 1e-4) took 13 iterations on N = 30 against 9. Not for another problem's answer: blow+vent from the blow-only optimum (N = 30)
-#: took 27 iterations against 16 with ``IPOPT_WARM``.
+#: (tol 1e-4) took 13 iterations on N = 30 against 9. Not for another problem's answer:
+#: blow+vent from the blow-only optimum (N = 30) took 27 iterations against 16 with
+#: ``IPOPT_WARM``.
 IPOPT_NEAR = {**IPOPT_WARM, "mu_init": 1e-6 / 11}
 
 
