@@ -190,7 +190,7 @@ class Nlp:
                        or self.compile_info.get("fallback", "").startswith("sx"))
         self._first_stop = _StopAtFirstIterate(opti) if opt.solver == "ipopt" else None
         self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
-        self.warm_solver(warm, ipopt_warm=None if near else IPOPT_WARM)
+        self.warm_solver(warm, ipopt_warm=IPOPT_NEAR if near else IPOPT_WARM)
         self.build_s = time.perf_counter() - t0
 
     # -- inputs --------------------------------------------------------------------------
@@ -241,9 +241,10 @@ class Nlp:
         barrier parameter near the answer's and, for IPOPT, a start pushed barely inside its
         bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and 3 m off): FATROP
         68 iterations and 3.7 s against 216 and 12.0 s cold. ``ipopt_warm``: IPOPT's
-        warm-start options, ``IPOPT_NEAR`` (a start from this problem's own answer) unless
-        given: ``IPOPT_WARM`` for another problem's answer, others for a study of warm starts
-        (``benchmarks/replan.py``); a re-plan after a cold retry is back to ``IPOPT_NEAR``."""
+        warm-start options (``solver_options``): ``IPOPT_NEAR`` (a start from this problem's
+        own answer) unless given: ``IPOPT_WARM`` for another problem's answer, others for a
+        study of warm starts (``benchmarks/replan.py``); a re-plan after a cold retry is back
+        to ``IPOPT_NEAR``."""
         t0 = time.perf_counter()
         self.warm = warm
         self.ipopt_warm = IPOPT_NEAR if ipopt_warm is None else ipopt_warm
@@ -389,9 +390,9 @@ IPOPT_NEAR = {**IPOPT_WARM, "mu_init": 1e-6 / 11}
 
 
 def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False,
-                   ipopt_warm: dict | None = None):
+                   ipopt_warm: dict = IPOPT_NEAR):
     """nlpsol options. ``warm``: for a start near the answer (a small barrier parameter; IPOPT:
-    ``IPOPT_WARM``, or ``ipopt_warm`` in its place), with at most WARM_MAX_ITER iterations."""
+    the options ``ipopt_warm``), with at most WARM_MAX_ITER iterations."""
     common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
     max_iter = min(opt.max_iterations, WARM_MAX_ITER) if warm else opt.max_iterations
     if opt.solver == "fatrop":
@@ -410,6 +411,6 @@ def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = Fa
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
              "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",
              "mumps_pivot_order": 5,
-             **((IPOPT_WARM if ipopt_warm is None else ipopt_warm) if warm else {})}
+             **(ipopt_warm if warm else {})}
     ipopt.update(opt.solver_options)
     return ("ipopt", common, ipopt)
