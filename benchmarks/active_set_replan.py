@@ -13,7 +13,7 @@ Method: the NLP exactly as IPOPT gets it from CasADi (scaled variables; ``detect
 has moved the bounds on single variables to x). A primal-dual active-set iteration, which is a
 semismooth Newton method (Hintermueller, Ito and Kunisch 2002, SIAM J. Optim. 13(3), 865-888):
 at each iterate a bound or an inequality is taken as active when lam + c (value - bound) is on
-its side (c = 1), the KKT system with the active ones as equalities and exact second
+its side (c = 1 unless --c), the KKT system with the active ones as equalities and exact second
 derivatives is solved (CasADi's sparse QR: its ``mumps`` linsol returned the right-hand side
 unchanged on this unsymmetric system, and ``ldl`` met zero pivots), and the full step is taken.
 Converged: stationarity, constraint violation and the multipliers of inactive rows below the
@@ -23,7 +23,8 @@ regularisation: this measures the reach of Newton's method, not a finished solve
 Two starts: IPOPT's answer (a barrier parameter of 1e-6 / 11: the active bounds are 1e-7 or
 so inside) and, where that Newton iteration converges, the exact KKT point it reaches. Each
 re-plan changes only the initial state, by s x (1 deg, 3 m). Wall times are for CasADi's QR,
-several times slower per iteration than MUMPS in IPOPT: read the iterations.
+several times slower per iteration than MUMPS in IPOPT: read the iterations. What it found is
+in the README (*Performance*, "Why an active-set (SQP) Newton re-plan does not work here").
 """
 from __future__ import annotations
 
