@@ -109,6 +109,18 @@ def test_missing_file_and_directory(tmp_path):
     assert "is a directory" in str(error_of(tmp_path))
 
 
+@pytest.mark.parametrize("vessel, line, key", [
+    ("vessel: nowhere.yaml", 3, "vessel"),
+    ("vessel:\n  file: nowhere.yaml", 4, "vessel.file"),
+])
+def test_a_missing_vessel_file_names_the_scenario_and_its_key(tmp_path, vessel, line, key):
+    p = tmp_path / "rise.yaml"
+    p.write_text(f"name: rise\n# the hull\n{vessel}\n")
+    err = str(error_of(p))
+    assert err.startswith(f"{p}:{line}: {key}: no such vessel file ")
+    assert str(tmp_path / "nowhere.yaml") in err
+
+
 def test_numbers_written_without_a_dot_are_numbers(tmp_path):
     sc = load_scenario(write(tmp_path, BASE.replace("throat_area_m2: 1.5e-3", "throat_area_m2: 15e-4")))
     assert sc.tanks[0].blow_throat_area == pytest.approx(1.5e-3)

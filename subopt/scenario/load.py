@@ -78,6 +78,9 @@ def read_vessel_ref(top: Section, base: Path, env: Environment) -> tuple[VesselP
         ref = changes.string("file")
     if isinstance(ref, str):
         vpath = Path(ref) if Path(ref).is_absolute() else base / ref
+        if not vpath.exists():   # name the scenario and its key, not only the missing file
+            where, key = (changes, "file") if changes is not None else (top, "vessel")
+            raise where.error(key, f"no such vessel file {vpath}")
         vdoc = load_document(vpath, shown_as=str(vpath))
         sec = Section(vdoc, (), vdoc.data)
     else:
