@@ -33,7 +33,6 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")   # as subopt sets it, before anything loads casadi
 
 import argparse  # noqa: E402
-import dataclasses  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -43,7 +42,8 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from solve_time import PERTURB, SCENARIO, machine, perturbed  # noqa: E402
+from replan import nominal  # noqa: E402
+from solve_time import PERTURB, machine, perturbed  # noqa: E402
 
 OFFSETS = (0.01, 0.03, 0.1, 0.3, 1.0)
 C = 1.0   # the active-set rule's constant, in the scaled problem (--c)
@@ -182,17 +182,13 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="FILE", help="write the results as JSON")
     a = ap.parse_args(argv)
 
-    from subopt.ocp.solve import solve
-    from subopt.scenario.load import load_scenario
-    sc = load_scenario(SCENARIO)
-    r = solve(sc, dataclasses.replace(sc.optimisation, intervals=a.N), quiet=True)
-    if r.status != "converged":
-        print(f"the nominal solve did not converge ({r.status}): nothing to re-plan from")
+    r = nominal(a.N)
+    if r is None:
         return 1
     newton = ActiveSetNewton(r.nlp, a.c)
-    nominal = newton.problem(r.nlp.prob.x0)
+    at_rest = newton.problem(r.nlp.prob.x0)
     start = newton.start()
-    exact = newton.solve(*start, nominal, tol=1e-9)
+    exact = newton.solve(*start, at_rest, tol=1e-9)
     rows = [("IPOPT's answer", 0.0, exact)]
     if exact["outcome"] == "converged":
         start = (exact["x"], exact["lam_x"], exact["lam_g"])

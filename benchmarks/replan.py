@@ -66,6 +66,19 @@ def complementarity(nlp, it) -> dict:
             "max_complementarity": float(np.max(slack * np.abs(lam[ineq] * gs[ineq])))}
 
 
+def nominal(N: int):
+    """The default rise solved at N intervals: the answer re-plans start from; None (and said
+    so) if it did not converge."""
+    from subopt.ocp.solve import solve
+    from subopt.scenario.load import load_scenario
+    sc = load_scenario(SCENARIO)
+    r = solve(sc, dataclasses.replace(sc.optimisation, intervals=N), quiet=True)
+    if r.status != "converged":
+        print(f"the nominal solve did not converge ({r.status}): nothing to re-plan from")
+        return None
+    return r
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-N", type=int, default=100, help="control intervals (default 100)")
@@ -75,12 +88,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     offsets = [float(s) for s in a.offsets.split(",")]
 
-    from subopt.ocp.solve import solve
-    from subopt.scenario.load import load_scenario
-    sc = load_scenario(SCENARIO)
-    r = solve(sc, dataclasses.replace(sc.optimisation, intervals=a.N), quiet=True)
-    if r.status != "converged":
-        print(f"the nominal solve did not converge ({r.status}): nothing to re-plan from")
+    r = nominal(a.N)
+    if r is None:
         return 1
     comp = complementarity(r.nlp, r.iterate)
     print(f"N = {a.N}: nominal solve {r.solve_time:.2f} s, {r.iterations} iterations; "
