@@ -2,9 +2,12 @@
 the optimum they restart from is.
 
     python benchmarks/replan.py [-N 100] [--offsets 0,0.03,0.3,1,-1,3,-3] [--json FILE]
+    python benchmarks/replan.py -N 30,50,100 --offsets 0,0.03,0.1,0.3,1,-0.1,-1
 
-Solves the default emergency rise at N intervals, then re-plans it (``Nlp.resolve``) from
-initial states offset by s x (1 deg more roll, 3 m deeper) for each s, with:
+Solves the default emergency rise at N intervals (each N in turn), then re-plans it
+(``Nlp.resolve``) from initial states offset by s x (1 deg more roll, 3 m deeper) for each s,
+with the two warm starts below. With several N it ends with the grids side by side for the
+default warm start: which grid re-plans within a time budget, and up to what upset.
 
 * ``subopt``: the default warm start of a re-plan (``IPOPT_NEAR``: the previous primal
   point, a barrier parameter of 1e-6 / 11, the bound multipliers restarted at 1e-3);
@@ -79,20 +82,14 @@ def nominal(N: int):
     return r
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("-N", type=int, default=100, help="control intervals (default 100)")
-    ap.add_argument("--offsets", default=",".join(str(s) for s in OFFSETS),
-                    help="multiples of the benchmark's upset (1 deg of roll, 3 m of depth)")
-    ap.add_argument("--json", metavar="FILE", help="write the results as JSON")
-    a = ap.parse_args(argv)
-    offsets = [float(s) for s in a.offsets.split(",")]
-
-    r = nominal(a.N)
+def replans(N: int, offsets: list[float]) -> dict | None:
+    """The nominal solve at N intervals and its re-plans at each offset with each warm start
+    (printed as a table); None if the nominal solve did not converge."""
+    r = nominal(N)
     if r is None:
-        return 1
+        return None
     comp = complementarity(r.nlp, r.iterate)
-    print(f"N = {a.N}: nominal solve {r.solve_time:.2f} s, {r.iterations} iterations; "
+    print(f"N = {N}: nominal solve {r.solve_time:.2f} s, {r.iterations} iterations; "
           f"inequalities {comp['inequalities']}, active {comp['active']}, slack and multiplier "
           f"within 10x {comp['within_10x']}, within 100x {comp['within_100x']}")
     cells: dict[str, list[dict]] = {}
@@ -111,19 +108,43 @@ def main(argv=None) -> int:
           + " | ".join(f"{n} its / s" for n in cells) + " |")
     print("|---" * (len(cells) + 1) + "|")
     for i, s in enumerate(offsets):
-        row = []
-        for runs in cells.values():
-            c = runs[i]
-            flag = ("" if c["status"] == "converged" else f" !{c['status']}") + (
-                " R" if c["retried_cold"] else "")
-            row.append(f"{c['iterations']} / {c['wall_s']:.2f}{flag}")
-        print(f"| {s:g} | " + " | ".join(row) + " |")
-    if a.json:
-        Path(a.json).write_text(json.dumps({"machine": machine(), "N": a.N,
-                                            "complementarity": comp, "replans": cells},
-                                           indent=1))
-    return 0
+        print(f"| {s:g} | " + " | ".join(cell(runs[i]) for runs in cells.values()) + " |")
+    print()
+    return {"N": N, "complementarity": comp, "replans": cells}
 
+
+def cell(c: dict) -> str:
+    """One re-plan as iterations / seconds, flagged if it did not converge or ran again cold."""
+    flag = ("" if c["status"] == "converged" else f" !{c['status']}") + (
+        " R" if c["retried_cold"] else "")
+    return f"{c['iterations']} / {c['wall_s']:.2f}{flag}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-N", default="100",
+                    help="control intervals, or several separated by commas (default 100)")
+    ap.add_argument("--offsets", default=",".join(str(s) for s in OFFSETS),
+                    help="multiples of the benchmark's upset (1 deg of roll, 3 m of depth)")
+    ap.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    a = ap.parse_args(argv)
+    offsets = [float(s) for s in a.offsets.split(",")]
+    grids = [int(n) for n in a.N.split(",")]
+
+    results = [replans(N, offsets) for N in grids]
+    done = [res for res in results if res is not None]
+    if len(grids) > 1 and done:
+        # the grids side by side, for the default warm start: where a re-plan fits in a budget
+        print("default warm start (subopt), iterations / s:\n")
+        print("| N | " + " | ".join(f"{s:g}" for s in offsets) + " |")
+        print("|---" * (len(offsets) + 1) + "|")
+        for res in done:
+            print(f"| {res['N']} | " + " | ".join(cell(c) for c in res["replans"]["subopt"])
+                  + " |")
+    if a.json:
+        out = done[0] if len(grids) == 1 and done else {"grids": done}
+        Path(a.json).write_text(json.dumps({"machine": machine(), **out}, indent=1))
+    return 0 if len(done) == len(grids) else 1
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -4,6 +4,7 @@ Solves take tens of seconds each: they are marked slow (run in CI). One blow-onl
 a 1 s grid is shared by several tests.
 """
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -320,3 +321,20 @@ def test_the_nlp_trajectory_holds_the_states_at_the_nodes(blow_only):
     np.testing.assert_allclose(at_nodes, r.X, rtol=1e-9, atol=1e-9)
     left_out = [i for i in range(prob.model.n_dynamic) if i not in prob.state_index]
     np.testing.assert_allclose(tr.x[:, left_out], np.tile(prob.model.x0[left_out], (len(tr.t), 1)))
+
+
+def test_the_replan_study_puts_its_grids_side_by_side(tmp_path, capsys):
+    """``benchmarks/replan.py`` with several grids: each grid's nominal solve, its re-plans
+    with both warm starts, and the grids side by side; a re-plan from the nominal state itself
+    is one that stops at once, on every grid."""
+    replan = benchmark_module("replan")
+    out = tmp_path / "replan.json"
+    assert replan.main(["-N", "10,20", "--offsets", "0", "--json", str(out)]) == 0
+    grids = json.loads(out.read_text())["grids"]
+    assert [g["N"] for g in grids] == [10, 20]
+    for g in grids:
+        assert set(g["replans"]) == set(replan.WARM_STARTS)
+        (c,) = g["replans"]["subopt"]
+        assert c["offset"] == 0 and c["status"] == "converged" and c["iterations"] <= 2
+    table = capsys.readouterr().out.split("default warm start (subopt)")[1]
+    assert "| 10 | " in table and "| 20 | " in table
