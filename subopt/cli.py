@@ -6,6 +6,7 @@ Exit codes: 0 success; 1 a run that failed; 2 bad input (scenario file or comman
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -82,7 +83,7 @@ def _run(args) -> int:
         hull = f", vessel {sc.vessel.name}" if sc.vessel is not None else ""
         print(f"{args.scenario}: ok: scenario '{sc.name}', {len(sc.tanks)} tank(s) "
               f"({', '.join(t.name for t in sc.tanks)}), "
-              f"{'free' if sc.is_free else 'captive'} motion{hull}")
+              f"{'free' if sc.is_free else 'captive'} motion{hull}; {_what_solves(sc)}")
         return EXIT_OK
     if args.command == "simulate":
         return _simulate(sc, args)
@@ -90,6 +91,7 @@ def _run(args) -> int:
         raise ScenarioError("optimisation needs free motion (motion.type: free) and a vessel",
                             args.scenario, key="motion")
     sc = _with_options(sc, args)
+    _check_free_valves(sc, args)
     if args.command == "solve":
         return _solve(sc, args)
     return _compare(sc, args)
@@ -97,7 +99,6 @@ def _run(args) -> int:
 
 def _with_options(sc, args):
     """Command-line options override the scenario's optimisation section."""
-    import dataclasses
     changes = {k: v for k, v in (("transcription", args.transcription), ("intervals", args.intervals),
                                  ("solver", args.solver), ("max_iterations", args.max_iter),
                                  ("derivatives", args.derivatives),
@@ -107,6 +108,34 @@ def _with_options(sc, args):
         raise ScenarioError(f"-N must be at least 2, got {args.intervals}")
     opt = dataclasses.replace(sc.optimisation, **changes)
     return dataclasses.replace(sc, optimisation=opt)
+
+
+def _what_solves(sc) -> str:
+    """What ``check`` says of the optimisation: its free valves, or why it cannot be solved."""
+    from .ocp.problem import free_controls
+    if not sc.is_free:
+        return "simulation only (captive motion)"
+    if not sc.optimisation.valves:
+        return "simulation only (no optimisation section)"
+    names = [c.name for c in free_controls(sc, sc.optimisation)]
+    return f"optimisation of {len(names)} free valve(s) ({', '.join(names)})"
+
+
+def _check_free_valves(sc, args) -> None:
+    """An optimisation needs a free valve; ``compare``'s blow-only run a free blow valve. The
+    scenario file's own optimisation section is checked when it is read (with its line); this
+    is what a scenario without one, ``--controls blow`` or ``compare`` leaves to optimise."""
+    from .ocp.problem import free_controls
+    opt = sc.optimisation
+    if not opt.valves:
+        raise ScenarioError("no optimisation section: expected one with at least one free valve "
+                            "(optimisation.valves, e.g. MBT2: {blow: [0, 1]})", args.scenario)
+    if args.command == "compare":
+        opt = dataclasses.replace(opt, controls="blow")
+    if not free_controls(sc, opt):
+        what = "compare's blow-only run" if args.command == "compare" else "--controls blow"
+        raise ScenarioError(f"{what} holds the vents shut, and no blow valve is free: expected "
+                            f"a free blow valve", args.scenario, key="optimisation.valves")
 
 
 def _solve(sc, args) -> int:

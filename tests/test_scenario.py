@@ -191,3 +191,60 @@ def test_coarse_intervals_reads_off_or_a_grid(tmp_path, value, expected):
 def test_coarse_intervals_refuses_what_is_not_a_grid(tmp_path, value):
     e = error_of(write(tmp_path, rise_yaml() + f"  coarse_intervals: {value}\n"))
     assert "optimisation.coarse_intervals" in str(e) and "\n" not in str(e)
+
+
+def _rise_with_valves(*lines: str, controls: str = "blow+vent") -> str:
+    """The default scenario with its free valves replaced by ``lines`` (under
+    ``optimisation.valves``), and its control set by ``controls``."""
+    text = rise_yaml()
+    block = text[text.index("    MBT2: {blow: [0, 1]"):text.index("  constraints:")]
+    text = text.replace(block, "".join(f"    {line}\n" for line in lines))
+    assert "  controls: blow+vent" in text
+    return text.replace("  controls: blow+vent", f"  controls: {controls}", 1)
+
+
+def _line_of(text: str, start: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), 1) if line.startswith(start))
+
+
+def test_an_optimisation_with_no_free_valve_is_refused_at_its_line(tmp_path):
+    text = _rise_with_valves("MBT2: {blow: fixed, vent: fixed}", "MBT3: {blow: fixed}")
+    line = _line_of(text, "  valves:")
+    e = error_of(write(tmp_path, text))
+    assert str(e).startswith(f"{tmp_path / 's.yaml'}:{line}: optimisation.valves: ")
+    assert "every valve listed is 'fixed'" in str(e)
+
+
+def test_blow_controls_need_a_free_blow_valve(tmp_path):
+    """``controls: blow`` holds the vents shut: with only vents free nothing is left to
+    optimise; with a free blow valve too it loads."""
+    text = _rise_with_valves("MBT2: {blow: fixed, vent: [0, 1]}", controls="blow")
+    line = _line_of(text, "  controls: blow")
+    e = error_of(write(tmp_path, text))
+    assert str(e).startswith(f"{tmp_path / 's.yaml'}:{line}: optimisation.controls: ")
+    assert "no blow valve is free" in str(e)
+    ok = _rise_with_valves("MBT2: {blow: fixed, vent: [0, 1]}", "MBT3: {blow: [0, 1]}",
+                           controls="blow")
+    assert list(load_scenario(write(tmp_path, ok)).optimisation.valves) == ["MBT2", "MBT3"]
+
+
+def test_solve_and_compare_say_when_nothing_is_free_to_optimise(tmp_path):
+    """What the file itself cannot show: a scenario without an optimisation section (the
+    roll-instability one), and vents-only valves under ``--controls blow`` or ``compare``
+    (its blow-only run): one line naming the file and the key, exit 2, before any solve."""
+    r = run_cli("check", SCENARIOS / "roll_instability.yaml")
+    assert r.returncode == 0 and r.stdout.rstrip().endswith("; simulation only (no optimisation section)")
+    r = run_cli("check", SCENARIOS / "emergency_rise.yaml")
+    assert r.returncode == 0 and "; optimisation of 8 free valve(s) (MBT2.blow, MBT2.vent," in r.stdout
+    r = run_cli("solve", SCENARIOS / "roll_instability.yaml")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert r.stderr.startswith(f"error: {SCENARIOS / 'roll_instability.yaml'}: no optimisation "
+                               "section: expected one with at least one free valve")
+    vents = write(tmp_path, _rise_with_valves("MBT2: {blow: fixed, vent: [0, 1]}"))
+    for args, what in ((("solve", vents, "--controls", "blow"), "--controls blow"),
+                       (("compare", vents), "compare's blow-only run")):
+        r = run_cli(*args, "-o", tmp_path / "out")
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert r.stderr.startswith(f"error: {vents}: optimisation.valves: {what} holds the "
+                                   "vents shut, and no blow valve is free")
+    assert not (tmp_path / "out").exists()

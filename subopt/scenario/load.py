@@ -420,6 +420,9 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
             valves[tank] = entry
     if not valves:
         raise sec.error("valves", "expected at least one tank with a free valve")
+    if all(b is None for entry in valves.values() for b in entry.values()):
+        raise sec.error("valves", "expected at least one free valve ([lower, upper]); "
+                                  "every valve listed is 'fixed'")
     col = sec.section("collocation", None)
     scheme, degree = d.scheme, d.degree
     if col is not None:
@@ -468,7 +471,7 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         transcription=sec.string("transcription", d.transcription, TRANSCRIPTIONS),
         scheme=scheme, degree=degree,
         shooting_steps=int(sec.number("shooting_steps", d.shooting_steps, lo=1, hi=50)),
-        controls=sec.string("controls", d.controls, CONTROL_SETS),
+        controls=read_controls(sec, d.controls, valves),
         valves=valves, pitch_max=pitch_max, roll_max=roll_max, depth_min=depth_min,
         final_depth_max=final_depth_max, pitch_target=target, pitch_tracking_from=track_from,
         weights=weights,
@@ -485,6 +488,15 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
         feasibility_pass=sec.boolean("feasibility_pass", True))
     sec.finish()
     return out
+
+
+def read_controls(sec: Section, default: str, valves: dict) -> str:
+    """The control set; ``blow`` holds the vents shut, so it needs a free blow valve."""
+    controls = sec.string("controls", default, CONTROL_SETS)
+    if controls == "blow" and all(e["blow"] is None for e in valves.values()):
+        raise sec.error("controls", "'blow' holds the vents shut, and no blow valve is free in "
+                                    "optimisation.valves: expected 'blow+vent', or a free blow valve")
+    return controls
 
 
 def check_physics(s: Scenario, doc: Document, tanks_source: Section) -> None:
