@@ -106,6 +106,8 @@ def _with_options(sc, args):
                                  ("controls", getattr(args, "controls", None))) if v is not None}
     if args.intervals is not None and args.intervals < 2:
         raise ScenarioError(f"-N must be at least 2, got {args.intervals}")
+    if args.max_iter is not None and args.max_iter < 0:
+        raise ScenarioError(f"--max-iter must be at least 0, got {args.max_iter}")
     opt = dataclasses.replace(sc.optimisation, **changes)
     return dataclasses.replace(sc, optimisation=opt)
 
@@ -142,6 +144,7 @@ def _solve(sc, args) -> int:
     from . import results
     from .ocp.solve import solve
     out = Path(args.output) if args.output else Path("results") / sc.name
+    results.check_target(out)
     warm = None
     if args.warm_start:
         warm = _read_warm_start(sc, Path(args.warm_start))
@@ -199,6 +202,7 @@ def _compare(sc, args) -> int:
     from . import plots, results
     from .compare import compare, markdown_table, table_rows
     out = Path(args.output) if args.output else Path("results") / f"{sc.name}_compare"
+    results.check_target(out)
     standard, blow, both = compare(sc, quiet=args.quiet)
     table = markdown_table(table_rows(standard, blow, both))
     with results.results_dir(out) as tmp:
@@ -229,6 +233,7 @@ def _simulate(sc, args) -> int:
     from . import plots, results
     from .simulate import simulate
     out = Path(args.output) if args.output else Path("results") / sc.name
+    results.check_target(out)
     res = simulate(sc)
     with results.results_dir(out) as tmp:
         results.write_atomic(tmp / "trajectory.csv", results.trajectory_csv(res))

@@ -40,3 +40,13 @@ class ScenarioError(SuboptError):
             where = self.file + (f":{self.line}" if self.line else "") + ": "
         key = f"{self.key}: " if self.key else ""
         return one_line(f"{where}{key}{self.message}")
+
+
+class OutputError(SuboptError):
+    """A results folder that cannot be written without destroying something that is not
+    subopt's (a file, or a folder of other files): bad command-line input."""
+
+    exit_code = EXIT_INPUT
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))

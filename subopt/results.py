@@ -22,10 +22,41 @@ from typing import Iterator
 import numpy as np
 
 from . import __version__
+from .errors import OutputError
 
 #: Per-tank columns of trajectory.csv (a published format: keep these names and this order).
 TANK_COLUMNS = ("blow", "vent", "bottle_pressure_pa", "bottle_air_kg", "tank_pressure_pa",
                 "tank_air_kg", "water_expelled_kg", "vented_air_kg", "blowthrough_air_kg")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: tempfile makes its files 0600 and folders 0700; results get the modes of any other file
+#: the user writes (0666 and 0777 less the umask), so a shared results folder stays readable
+FILE_MODE, DIR_MODE = 0o666 & ~_umask(), 0o777 & ~_umask()
+
+#: What marks a folder as subopt's results: an existing target is replaced only if it holds
+#: one of these at its top (or nothing at all).
+RESULT_MARKERS = ("summary.json", "comparison.md")
+
+
+def check_target(final: Path) -> None:
+    """Refuse a results target whose replacement would destroy something that is not
+    subopt's: a file, or a folder of other files (``-o .`` or ``-o ~/Documents``). Called
+    before the work (so the user does not wait for a refusal) and again before the swap."""
+    final = Path(final)
+    if final.exists() and not final.is_dir():
+        raise OutputError(f"{final}: exists and is not a folder: expected a new folder or an "
+                          "earlier results folder; nothing was written")
+    if final.is_dir() and any(final.iterdir()) and not any(
+            (final / m).is_file() for m in RESULT_MARKERS):
+        raise OutputError(f"{final}: holds files that are not subopt's results (no "
+                          f"{' or '.join(RESULT_MARKERS)}): expected a new folder, an empty one "
+                          "or an earlier results folder, which is replaced; nothing was written")
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
@@ -34,6 +65,7 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as f:
             f.write(data)
             f.flush()
@@ -49,13 +81,16 @@ def results_dir(final: Path) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``final``; on success swap it in for ``final``.
 
     On any exception (an interruption included) the temporary folder is removed and ``final``
-    is left as it was.
+    is left as it was. ``final`` must be new, empty or earlier results (``check_target``).
     """
-    final = Path(final)
+    final = Path(final).resolve()   # '-o .' has no name to put the temporary folder beside
+    check_target(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".new", dir=final.parent))
     try:
+        tmp.chmod(DIR_MODE)
         yield tmp
+        check_target(final)   # nothing else appeared there during the work
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

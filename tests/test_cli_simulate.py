@@ -14,7 +14,8 @@ from .conftest import SCENARIOS
 
 def test_simulate_blow_test_writes_the_published_files(tmp_path):
     out = tmp_path / "res"
-    out.mkdir()
+    out.mkdir()   # an earlier run's results, with a file this run does not write
+    (out / "summary.json").write_text("{}")
     (out / "stale.txt").write_text("from an earlier run")
     r = subprocess.run([sys.executable, "-m", "subopt", "simulate", str(SCENARIOS / "blow_test.yaml"),
                         "-o", str(out)], capture_output=True, text=True, timeout=300)
@@ -36,10 +37,41 @@ def test_simulate_blow_test_writes_the_published_files(tmp_path):
 def test_an_interrupted_write_leaves_the_old_folder_alone(tmp_path):
     out = tmp_path / "res"
     out.mkdir()
-    (out / "old.txt").write_text("old")
+    (out / "summary.json").write_text("old")
     with pytest.raises(KeyboardInterrupt):
         with results_dir(out) as tmp:
             (tmp / "new.txt").write_text("half")
             raise KeyboardInterrupt
-    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert [p.name for p in out.iterdir()] == ["summary.json"]
     assert not list(tmp_path.glob(".*"))
+
+
+@pytest.mark.parametrize("target", ["file", "folder", "cwd"])
+def test_a_target_that_is_not_results_is_refused_and_left_alone(tmp_path, target):
+    """-o on a file, on a folder of other files, or on '.': one line naming it, exit 2, before
+    the run, and nothing there changes (replacing it would have deleted the user's files)."""
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "notes.txt").write_text("the user's")
+    out = {"file": work / "notes.txt", "folder": work, "cwd": "."}[target]
+    r = subprocess.run([sys.executable, "-m", "subopt", "simulate", str(SCENARIOS / "blow_test.yaml"),
+                        "--no-plots", "-o", str(out)], capture_output=True, text=True, cwd=work,
+                       timeout=300)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith(f"error: {out}: ") and "nothing was written" in r.stderr
+    assert [p.name for p in tmp_path.rglob("*")] == ["work", "notes.txt"]
+    assert (work / "notes.txt").read_text() == "the user's"
+
+
+def test_results_have_the_modes_of_the_users_other_files(tmp_path):
+    """Not tempfile's 0700 / 0600: a results folder on a shared disk stays readable as any
+    other file the user writes (0777 / 0666 less the umask)."""
+    import os
+    out = tmp_path / "res"
+    with results_dir(out) as tmp:
+        from subopt.results import write_atomic
+        write_atomic(tmp / "summary.json", "{}")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert out.stat().st_mode & 0o777 == 0o777 & ~mask
+    assert (out / "summary.json").stat().st_mode & 0o777 == 0o666 & ~mask

@@ -248,3 +248,12 @@ def test_solve_and_compare_say_when_nothing_is_free_to_optimise(tmp_path):
         assert r.stderr.startswith(f"error: {vents}: optimisation.valves: {what} holds the "
                                    "vents shut, and no blow valve is free")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("-N", "1", "-N must be at least 2, got 1"),
+    ("--max-iter", "-1", "--max-iter must be at least 0, got -1"),
+])
+def test_command_line_numbers_out_of_range_are_one_line_errors(option, value, message):
+    r = run_cli("solve", SCENARIOS / "emergency_rise.yaml", option, value)
+    assert r.returncode == 2 and r.stderr == f"error: {message}\n"
