@@ -137,7 +137,8 @@ def test_sigterm_during_a_solve_saves_the_last_iterate(tmp_path):
     IPOPT; the last iterate is saved, labelled 'interrupted', exit 130, and the results folder
     holds that run only (it replaced the earlier one whole)."""
     out = tmp_path / "o"
-    out.mkdir()
+    out.mkdir()   # an earlier run's results, with a file this run does not write
+    (out / "summary.json").write_text('{"status": "converged"}')
     (out / "stale.txt").write_text("an earlier run")
     p = subprocess.Popen([sys.executable, "-u", "-m", "subopt", "solve", str(RISE), "-N", "30",
                           "--controls", "blow", "--solver", "ipopt", "--derivatives", "sx",
