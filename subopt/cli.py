@@ -182,7 +182,11 @@ def _read_warm_start(sc, folder: Path) -> dict:
     from .simulate import simulate
     ctl = folder / "controls.csv"
     if not ctl.is_file():
-        raise SE("expected the results folder of an earlier solve (no controls.csv)", str(folder))
+        inside = sorted(str(c.parent) for c in folder.glob("*/controls.csv"))
+        hint = (f"; it is a compare folder: {' or '.join(inside)}"
+                if inside and (folder / "comparison.md").is_file() else "")
+        raise SE(f"expected the results folder of an earlier solve (no controls.csv{hint})",
+                 str(folder))
     try:
         data = results.read_controls_csv(ctl)
     except (ValueError, IndexError, OSError) as exc:

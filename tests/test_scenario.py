@@ -257,3 +257,19 @@ def test_solve_and_compare_say_when_nothing_is_free_to_optimise(tmp_path):
 def test_command_line_numbers_out_of_range_are_one_line_errors(option, value, message):
     r = run_cli("solve", SCENARIOS / "emergency_rise.yaml", option, value)
     assert r.returncode == 2 and r.stderr == f"error: {message}\n"
+
+
+def test_a_warm_start_from_a_folder_without_controls_names_what_would_do(tmp_path):
+    """--warm-start needs a solve's results (controls.csv); a compare folder holds two of
+    them, one level down, and the error says which."""
+    cmp = tmp_path / "cmp"
+    for sub in ("blow", "blow_vent"):
+        (cmp / sub).mkdir(parents=True)
+        (cmp / sub / "controls.csv").write_text("t_start_s,t_end_s\n")
+    (cmp / "comparison.md").write_text("# a comparison\n")
+    for folder, hint in ((tmp_path, ")"),
+                         (cmp, f"; it is a compare folder: {cmp / 'blow'} or {cmp / 'blow_vent'})")):
+        r = run_cli("solve", SCENARIOS / "emergency_rise.yaml", "--warm-start", folder)
+        assert r.returncode == 2 and r.stderr == (
+            f"error: {folder}: expected the results folder of an earlier solve (no controls.csv"
+            f"{hint}\n")
