@@ -273,3 +273,31 @@ def test_a_warm_start_from_a_folder_without_controls_names_what_would_do(tmp_pat
         assert r.returncode == 2 and r.stderr == (
             f"error: {folder}: expected the results folder of an earlier solve (no controls.csv"
             f"{hint}\n")
+
+
+@pytest.mark.parametrize("name, ok", [
+    ("../../escape", False), ("a/b", False), ("a\\\\b", False), (".hidden", False), ("-x", False),
+    ("rise (copy)", True), ("Übung 2, Boot-A.1", True)])
+def test_a_scenario_name_is_one_folder_name(tmp_path, name, ok):
+    """The name is the default results folder: a scenario file cannot send its results out
+    of results/ or hide them."""
+    p = write(tmp_path, BASE.replace("name: blow_test", f'name: "{name}"'))
+    if ok:
+        assert load_scenario(p).name == name.replace("\\\\", "\\")
+    else:
+        e = str(error_of(p))
+        assert ": name: expected a name usable as a folder name" in e and "\n" not in e
+
+
+def test_a_file_name_that_is_no_folder_name_needs_a_scenario_name(tmp_path):
+    p = write(tmp_path, re.sub(r"(?m)^name: .*\n", "", BASE), name=".rise.yaml")
+    assert str(error_of(p)).endswith("got '.rise': none is given, and the file's name is not "
+                                     "one; give it a name")
+
+
+@pytest.mark.parametrize("name", ["MBT.2", "../MBT2", "MBT 2"])
+def test_a_tank_name_is_a_plain_word(tmp_path, name):
+    """Tank names go into column names (NAME.blow) and file names (tank_NAME.png)."""
+    text = BASE.replace("name: MBT2", f'name: "{name}"').replace("MBT2: {", f'"{name}": {{')
+    e = str(error_of(write(tmp_path, text)))
+    assert "tanks[0].name: expected a tank name of letters, digits, _ and -" in e

@@ -6,6 +6,7 @@ the key names; conversions go through ``subopt.units``.
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 from .. import units
@@ -24,11 +25,33 @@ VENT_MODELS = ("isentropic", "polynomial", "table")
 SMOOTHING_MODES = ("smooth", "exact")
 
 
+#: A scenario's name is its default results folder (results/NAME): one folder name, so a
+#: scenario file cannot send its results elsewhere ('../..') or hide them ('.x').
+SCENARIO_NAME = re.compile(r"\w[\w .,+()-]*")
+#: A tank's name is in file names (tank_NAME.png) and column names (NAME.blow): letters,
+#: digits, '_' and '-', no '.' (it separates the tank from the column).
+TANK_NAME = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def name_like(sec: Section, key: str, pattern: re.Pattern, what: str,
+              default=REQUIRED) -> str:
+    """A name that goes into file or column names, checked against ``pattern``; a default
+    (the scenario file's own name) is checked too."""
+    given = sec.has(key)
+    name = sec.string(key, default)
+    if not pattern.fullmatch(name) or len(name) > 100:
+        hint = "" if given else ": none is given, and the file's name is not one; give it a name"
+        raise sec.error(key, f"expected {what}, at most 100 characters, got {name!r}{hint}")
+    return name
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario file. Raises ScenarioError (one line) on any problem."""
     doc = load_document(path)
     top = Section(doc, (), doc.data)
-    name = top.string("name", Path(path).stem)
+    name = name_like(top, "name", SCENARIO_NAME, "a name usable as a folder name: letters, "
+                     "digits, spaces and _ . , + - ( ), beginning with a letter or digit",
+                     Path(path).stem)
     description = top.string("description", "")
     environment = read_environment(top.section("environment", None))
 
@@ -183,7 +206,7 @@ def read_environment(sec: Section | None) -> Environment:
 
 
 def read_tank(sec: Section) -> TankParams:
-    name = sec.string("name")
+    name = name_like(sec, "name", TANK_NAME, "a tank name of letters, digits, _ and -")
     centroid = sec.vector("centroid_m", 3)
     volume = sec.number("volume_m3", positive=True)
     height = sec.number("height_m", positive=True)
