@@ -49,6 +49,12 @@ def check_target(final: Path) -> None:
     subopt's: a file, or a folder of other files (``-o .`` or ``-o ~/Documents``). Called
     before the work (so the user does not wait for a refusal) and again before the swap."""
     final = Path(final)
+    base = final.absolute().parent
+    while not base.exists():   # the folders to be made: the nearest one there must take them
+        base = base.parent
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise OutputError(f"{final}: cannot be written ({base} is not a folder this user can "
+                          "write in); nothing was written")
     if final.exists() and not final.is_dir():
         raise OutputError(f"{final}: exists and is not a folder: expected a new folder or an "
                           "earlier results folder; nothing was written")

@@ -46,14 +46,16 @@ def test_an_interrupted_write_leaves_the_old_folder_alone(tmp_path):
     assert not list(tmp_path.glob(".*"))
 
 
-@pytest.mark.parametrize("target", ["file", "folder", "cwd"])
+@pytest.mark.parametrize("target", ["file", "folder", "cwd", "inside a file"])
 def test_a_target_that_is_not_results_is_refused_and_left_alone(tmp_path, target):
-    """-o on a file, on a folder of other files, or on '.': one line naming it, exit 2, before
-    the run, and nothing there changes (replacing it would have deleted the user's files)."""
+    """-o on a file, on a folder of other files, on '.', or under a file: one line naming it,
+    exit 2, before the run, and nothing there changes (replacing it would have deleted the
+    user's files)."""
     work = tmp_path / "work"
     work.mkdir()
     (work / "notes.txt").write_text("the user's")
-    out = {"file": work / "notes.txt", "folder": work, "cwd": "."}[target]
+    out = {"file": work / "notes.txt", "folder": work, "cwd": ".",
+           "inside a file": work / "notes.txt" / "res"}[target]
     r = subprocess.run([sys.executable, "-m", "subopt", "simulate", str(SCENARIOS / "blow_test.yaml"),
                         "--no-plots", "-o", str(out)], capture_output=True, text=True, cwd=work,
                        timeout=300)
