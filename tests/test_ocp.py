@@ -213,6 +213,27 @@ def test_a_replan_from_the_answer_itself_stops_at_once(blow_only):
     assert float(it.value(nlp.J)) == pytest.approx(float(r.iterate.value(nlp.J)), rel=1e-6)
 
 
+def test_the_public_replan_answers_in_physics(blow_only):
+    """``OptimalResult.replan``, the on-board re-plan of the API: with nothing changed it is
+    the plan itself at once; from a start heeled the way the propeller heels the boat
+    (starboard down, +) the least mean square roll is larger, heeled the other way smaller;
+    the new controls keep their bounds."""
+    r = blow_only
+    same = r.replan()
+    assert same.ok and same.iterations <= 2 and same.retried is None
+    assert np.max(np.abs(same.Z - r.Z)) < 1e-5
+    assert same.objective == pytest.approx(r.objective, rel=1e-6)
+    up, down = (r.replan(roll=s * np.radians(0.5)) for s in (1.0, -1.0))
+    assert up.ok and down.ok
+    assert up.objective > r.objective > down.objective
+    for p in (up, down):
+        assert p.Z.shape == r.Z.shape and p.control_names == r.control_names
+        assert np.max(np.abs(p.Z - r.Z)) > 1e-3   # a new plan
+        assert -1e-6 <= p.Z.min() and p.Z.max() <= 1 + 1e-6
+    with pytest.raises(ValueError, match="no built NLP"):
+        dataclasses.replace(r, nlp=None).replan()
+
+
 def test_warm_starts_from_the_same_problem_and_from_another(blow_only, blow_vent):
     """The next grid of the ladder starts from the same problem's answer (``IPOPT_NEAR``);
     blow+vent from the blow-only optimum from another problem's (``IPOPT_WARM``: a barrier

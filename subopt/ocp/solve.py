@@ -22,7 +22,8 @@ from .nlp import Iterate, Nlp, interp_states
 from .problem import I_DEPTH, I_PITCH, I_ROLL, INTEGRAL_TERMS, Problem
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 
-__all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "OptimalResult", "ControlSchedule"]
+__all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "OptimalResult", "Replan",
+           "ControlSchedule"]
 
 
 @dataclass
@@ -103,6 +104,47 @@ class OptimalResult:
     @property
     def exit_code(self) -> int:
         return EXIT_CODES[self.status]
+
+    def replan(self, *, roll: float = 0.0, depth: float = 0.0) -> Replan:
+        """Re-plan from this answer's initial state rolled by ``roll`` [rad] and deepened by
+        ``depth`` [m]: what an on-board re-plan does when the boat is not where the plan
+        began. The built NLP is solved again, warm-started from this answer (``Nlp.resolve``:
+        a barrier parameter near the answer's; if that fails, again with the usual options,
+        both counted). Nothing is re-simulated, to keep it fast. Times and iterations against
+        the size of the upset: README, *Performance* (``benchmarks/replan.py``)."""
+        if self.nlp is None or self.iterate is None:
+            raise ValueError("this result holds no built NLP to re-plan on")
+        it = self.nlp.resolve(self.nlp.prob.offset_x0(roll, depth), self.iterate)
+        usable = it.status in USABLE
+        return Replan(status=it.status, iterations=it.iterations, wall_s=it.wall_s,
+                      retried=it.retried, t_grid=self.t_grid, control_names=self.control_names,
+                      Z=self.nlp.controls(it) if usable else None,
+                      objective=float(it.value(self.nlp.J)) if usable else None)
+
+
+@dataclass
+class Replan:
+    """A re-plan from a new initial state (``OptimalResult.replan``)."""
+
+    status: str
+    """As a solve's (``status.py``): only ``converged`` is optimal."""
+    iterations: int
+    """Solver iterations, a cold retry's included."""
+    wall_s: float
+    """Wall time of the solver call(s) [s]."""
+    retried: str | None
+    """The warm attempt's status when it failed and the re-plan ran again cold, else None."""
+    t_grid: np.ndarray
+    """The control grid [s]."""
+    control_names: list[str]
+    Z: np.ndarray | None
+    """The free controls per interval (rows), in ``control_names`` order; None when the
+    re-plan gave no usable answer."""
+    objective: float | None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "converged"
 
 
 def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bool = False,
