@@ -124,20 +124,15 @@ def _what_solves(sc) -> str:
 
 
 def _check_free_valves(sc, args) -> None:
-    """An optimisation needs a free valve; ``compare``'s blow-only run a free blow valve. The
-    scenario file's own optimisation section is checked when it is read (with its line); this
-    is what a scenario without one, ``--controls blow`` or ``compare`` leaves to optimise."""
-    from .ocp.problem import free_controls
-    opt = sc.optimisation
-    if not opt.valves:
-        raise ScenarioError("no optimisation section: expected one with at least one free valve "
-                            "(optimisation.valves, e.g. MBT2: {blow: [0, 1]})", args.scenario)
+    """Before any work: an optimisation needs a free valve, ``compare``'s blow-only run a free
+    blow valve (``require_free_controls``, which the problem's build applies too). The scenario
+    file's own optimisation section is checked when it is read, with its line."""
+    from .ocp.problem import require_free_controls
     if args.command == "compare":
-        opt = dataclasses.replace(opt, controls="blow")
-    if not free_controls(sc, opt):
-        what = "compare's blow-only run" if args.command == "compare" else "--controls blow"
-        raise ScenarioError(f"{what} holds the vents shut, and no blow valve is free: expected "
-                            f"a free blow valve", args.scenario, key="optimisation.valves")
+        require_free_controls(sc, dataclasses.replace(sc.optimisation, controls="blow"),
+                              "compare's blow-only run")
+    else:
+        require_free_controls(sc, sc.optimisation, "--controls blow")
 
 
 def _solve(sc, args) -> int:

@@ -37,7 +37,8 @@ def _umask() -> int:
 
 #: tempfile makes its files 0600 and folders 0700; results get the modes of any other file
 #: the user writes (0666 and 0777 less the umask), so a shared results folder stays readable
-FILE_MODE, DIR_MODE = 0o666 & ~_umask(), 0o777 & ~_umask()
+_MASK = _umask()
+FILE_MODE, DIR_MODE = 0o666 & ~_MASK, 0o777 & ~_MASK
 
 #: What marks a folder as subopt's results: an existing target is replaced only if it holds
 #: one of these at its top (or nothing at all).
@@ -47,7 +48,8 @@ RESULT_MARKERS = ("summary.json", "comparison.md")
 def check_target(final: Path) -> None:
     """Refuse a results target whose replacement would destroy something that is not
     subopt's: a file, or a folder of other files (``-o .`` or ``-o ~/Documents``). Called
-    before the work (so the user does not wait for a refusal) and again before the swap."""
+    before the work (so the user does not wait for a refusal) and again when the results are
+    written (``results_dir``)."""
     final = Path(final)
     base = final.absolute().parent
     while not base.exists():   # the folders to be made: the nearest one there must take them
@@ -96,7 +98,6 @@ def results_dir(final: Path) -> Iterator[Path]:
     try:
         tmp.chmod(DIR_MODE)
         yield tmp
-        check_target(final)   # nothing else appeared there during the work
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

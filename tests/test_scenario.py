@@ -301,3 +301,12 @@ def test_a_tank_name_is_a_plain_word(tmp_path, name):
     text = BASE.replace("name: MBT2", f'name: "{name}"').replace("MBT2: {", f'"{name}": {{')
     e = str(error_of(write(tmp_path, text)))
     assert "tanks[0].name: expected a tank name of letters, digits, _ and -" in e
+
+
+def test_solve_from_python_refuses_a_scenario_with_nothing_free():
+    """The refusal is the problem's own (``require_free_controls``), not only the CLI's: the
+    Python API says the same, not CasADi's empty-constraint failure."""
+    from subopt import solve
+    sc = load_scenario(SCENARIOS / "roll_instability.yaml")
+    with pytest.raises(ScenarioError, match=r"roll_instability\.yaml: no optimisation section"):
+        solve(sc, quiet=True)

@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .. import units
+from ..errors import ScenarioError
 from ..model import Model, build_model
 from ..physics import tanks as tk
 from ..physics import vessel
@@ -131,13 +132,32 @@ def free_controls(sc: Scenario, opt: Optimisation) -> list[FreeControl]:
     return sorted(out, key=lambda c: c.index)
 
 
+def require_free_controls(sc: Scenario, opt: Optimisation,
+                          what: str | None = None) -> list[FreeControl]:
+    """``free_controls``, refusing none: an NLP without controls is not a problem to solve
+    (CasADi would fail on an empty bound constraint). ``what``: what chose the control set,
+    for the message (the scenario's own ``controls`` unless given)."""
+    free = free_controls(sc, opt)
+    if free:
+        return free
+    if not opt.valves:
+        raise ScenarioError("no optimisation section: expected one with at least one free valve "
+                            "(optimisation.valves, e.g. MBT2: {blow: [0, 1]})", sc.source)
+    if opt.controls == "blow":
+        what = what or "controls 'blow'"
+        raise ScenarioError(f"{what} holds the vents shut, and no blow valve is free: expected "
+                            "a free blow valve", sc.source, key="optimisation.valves")
+    raise ScenarioError("no valve is free: expected one with bounds [lower, upper]", sc.source,
+                        key="optimisation.valves")
+
+
 def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     opt = opt or sc.optimisation
     if not sc.is_free:
         raise ValueError("an optimal-control problem needs free motion")
     model = build_model(sc, opt.smoothing)
     n = model.n_dynamic
-    free = free_controls(sc, opt)
+    free = require_free_controls(sc, opt)
     # shut tanks: valves not free and scheduled shut throughout -> quasi-static in the NLP
     free_tanks = {c.name.split(".")[0] for c in free}
     qs = [i for i, t in enumerate(sc.tanks) if opt.quasi_static_shut_tanks
