@@ -33,3 +33,18 @@ def rpm_to_rev_per_s(x: float) -> float:
 
 def rev_per_s_to_rpm(x):
     return x * 60.0
+
+
+#: Units of scenario keys and command-line options that are not SI, and the factor that takes
+#: a value in that unit to SI (a key ``pitch_max_deg`` holds degrees, its field radians).
+TO_SI = {"deg": RAD_PER_DEG, "bar": PA_PER_BAR, "rpm": 1.0 / 60.0}
+
+
+def to_si(x: float, unit: str | None) -> float:
+    """A value in ``unit`` (a key's unit) in SI."""
+    return x * TO_SI.get(unit, 1.0)
+
+
+def from_si(x: float, unit: str | None) -> float:
+    """An SI value in ``unit``."""
+    return x / TO_SI.get(unit, 1.0)

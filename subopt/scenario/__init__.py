@@ -1,7 +1,7 @@
 """Scenario files: YAML loaded into typed, validated settings (see docs/scenario.md)."""
 from .load import load_scenario
-from .settings import (CaptiveMotion, Scenario, Schedule, SimulationSettings,
-                       ValveSchedule)
+from .settings import (CaptiveMotion, Scenario, Schedule, SimulationSettings, ValveSchedule,
+                       with_options)
 
 __all__ = ["load_scenario", "Scenario", "Schedule", "ValveSchedule", "CaptiveMotion",
-           "SimulationSettings"]
+           "SimulationSettings", "with_options"]

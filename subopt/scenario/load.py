@@ -13,14 +13,13 @@ from .. import units
 from ..physics import hydrodynamics, kinematics, propulsion
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge, initial_state
 from ..physics.vessel import VesselParams
-from .settings import (AFTER_HORIZON, COLLOCATION_SCHEMES, CONTROL_SETS, DERIVATIVES, STAGING,
-                       INTERPOLATIONS, SOLVERS, TRANSCRIPTIONS, Actuators, CaptiveMotion,
-                       FreeMotion, ObjectiveWeights, Optimisation, Scenario, Schedule,
-                       SimulationSettings, StopConditions, ValveSchedule)
+from .declare import SectionReader, read_declared
+from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, FreeMotion,
+                       ObjectiveWeights, Optimisation, Scenario, Schedule, SimulationSettings,
+                       StopConditions, ValveSchedule, keys_of)
 from .yamlio import REQUIRED, Document, Section, load_document, suggest
 
 MOTIONS = ("captive", "free")
-VENT_TARGETS = ("sea", "atmosphere")
 VENT_MODELS = ("isentropic", "polynomial", "table")
 SMOOTHING_MODES = ("smooth", "exact")
 
@@ -80,8 +79,6 @@ def load_scenario(path: str | Path) -> Scenario:
     optimisation = read_optimisation(top.section("optimisation", None), names)
     top.finish()
 
-    if vessel is not None:
-        vessel = dataclasses.replace(vessel, tanks=tanks)
     scenario = Scenario(name=name, description=description, source=doc.file,
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
                         simulation=simulation, smoothing=smoothing, vessel=vessel,
@@ -180,79 +177,40 @@ def read_vessel(sec: Section, env: Environment) -> VesselParams:
     if len(prop.kt) > 3 or len(prop.kq) > 3:
         raise pr.error("kt" if len(prop.kt) > 3 else "kq", "expected at most 3 coefficients (a_0 + a_1 J + a_2 J^2)")
     pr.finish()
-    tanks = tuple(sec.each("tanks", read_tank, []))
+    sec.has("tanks")   # read by the scenario's loader, unless the scenario has its own
     sec.finish()
     return VesselParams(
         name=name, description=description, mass=mass_kg, centre_of_gravity=cg,
         centre_of_buoyancy=cb, radii_of_gyration=radii, displacement=displacement,
         hydro=hydrodynamics.HydroParams(length=length, coefficients=coeffs,
                                         resistance=resistance, crossflow=crossflow),
-        propeller=prop, tanks=tanks)
+        propeller=prop)
 
 
 def read_environment(sec: Section | None) -> Environment:
-    if sec is None:
-        return Environment()
-    d = Environment()
-    env = Environment(
-        sea_density=sec.number("sea_density_kg_m3", d.sea_density, lo=900.0, hi=1100.0),
-        gravity=sec.number("gravity_m_s2", d.gravity, lo=9.7, hi=9.9),
-        atmospheric_pressure=units.bar_to_pa(sec.number(
-            "atmospheric_pressure_bar", units.pa_to_bar(d.atmospheric_pressure), lo=0.5, hi=1.5)),
-        water_temperature=sec.number("water_temperature_K", d.water_temperature, lo=268.0, hi=313.0),
-    )
-    sec.finish()
-    return env
+    return read_declared(Environment, sec, keys_of(Environment))
 
 
 def read_tank(sec: Section) -> TankParams:
+    """One tank: its declared keys (``settings.DECLARED[TankParams]``), its name, its vent's
+    discharge law and the checks across keys."""
     name = name_like(sec, "name", TANK_NAME, "a tank name of letters, digits, _ and -")
-    centroid = sec.vector("centroid_m", 3)
-    volume = sec.number("volume_m3", positive=True)
-    height = sec.number("height_m", positive=True)
-    air0 = sec.number("initial_air_volume_m3", positive=True)
-    air_min = sec.number("minimum_air_volume_m3", min(0.1, 0.5 * air0), positive=True)
-
-    port = sec.section("flood_port")
-    port_area = port.number("area_m2", positive=True)
-    port_ch = port.number("effective_area_coefficient", 1.0, positive=True, hi=1.0)
-    port_loss = port.number("loss_coefficient", 0.0, nonnegative=True)
-    port_pos = port.vector("position_m", 3, None)
-    port.finish()
-
-    vent = sec.section("vent")
-    vent_area = vent.number("area_m2", positive=True)
-    vent_to = vent.string("discharges_to", "sea", VENT_TARGETS)
-    vent_pos = vent.vector("position_m", 3, None)
+    reader = SectionReader(sec)
+    values = reader.read(TankParams, keys_of(TankParams))
+    vent = reader.require("vent")
     dis = vent.section("discharge", None)
     discharge = read_discharge(dis) if dis is not None else VentDischarge()
-    vent.finish()
-
-    bottle = sec.section("bottle")
-    b_vol = bottle.number("volume_m3", positive=True)
-    b_p = units.bar_to_pa(bottle.number("pressure_bar", positive=True))
-    b_t = bottle.number("temperature_K", positive=True, lo=200.0, hi=400.0)
-    bottle.finish()
-
-    blow = sec.section("blow_valve")
-    throat = blow.number("throat_area_m2", positive=True)
-    blow_cd = blow.number("discharge_coefficient", 1.0, positive=True, hi=1.0)
-    blow.finish()
-    sec.finish()
-
+    reader.finish()
+    air0, volume = values["initial_air_volume"], values["volume"]
+    if values["minimum_air_volume"] is None:
+        values["minimum_air_volume"] = min(0.1, 0.5 * air0)
     if air0 >= volume:
         raise sec.error("initial_air_volume_m3",
                         f"expected less than the tank volume ({volume:g} m^3), got {air0:g}")
-    if air_min >= air0:
-        raise sec.error("minimum_air_volume_m3",
-                        f"expected less than initial_air_volume_m3 ({air0:g}), got {air_min:g}")
-    return TankParams(
-        name=name, centroid=centroid, volume=volume, height=height, initial_air_volume=air0,
-        minimum_air_volume=air_min, flood_port_area=port_area, flood_port_effective_area=port_ch,
-        flood_port_loss=port_loss, vent_area=vent_area, vent_discharge=discharge, vent_to=vent_to,
-        bottle_volume=b_vol, bottle_pressure=b_p, bottle_temperature=b_t,
-        blow_throat_area=throat, blow_discharge_coefficient=blow_cd,
-        flood_port_position=port_pos, vent_position=vent_pos)
+    if values["minimum_air_volume"] >= air0:
+        raise sec.error("minimum_air_volume_m3", f"expected less than initial_air_volume_m3 "
+                        f"({air0:g}), got {values['minimum_air_volume']:g}")
+    return TankParams(name=name, vent_discharge=discharge, **values)
 
 
 def read_discharge(sec: Section) -> VentDischarge:
@@ -300,16 +258,9 @@ def read_motion(sec: Section) -> CaptiveMotion | FreeMotion:
         depth = read_schedule(sec, "depth_m", None, nonnegative=True)
         sec.finish()
         return CaptiveMotion(depth=depth)
-    init = sec.section("initial")
-    rad = units.deg_to_rad
-    motion = FreeMotion(
-        depth=init.number("depth_m", nonnegative=True),
-        speed=init.number("speed_mps", 0.0, lo=-5.0, hi=20.0),
-        roll=rad(init.number("roll_deg", 0.0, lo=-45.0, hi=45.0)),
-        pitch=rad(init.number("pitch_deg", 0.0, lo=-45.0, hi=45.0)),
-        heading=rad(init.number("heading_deg", 0.0, lo=-360.0, hi=360.0)))
-    init.finish()
-    sec.finish()
+    reader = SectionReader(sec)
+    motion = FreeMotion(**reader.read(FreeMotion))
+    reader.finish()
     return motion
 
 
@@ -330,17 +281,14 @@ def read_actuators(sec: Section | None) -> Actuators:
 
 
 def read_stop(sec: Section | None, motion) -> StopConditions:
-    if sec is None:
-        return StopConditions()
-    depth = sec.number("depth_m", None, nonnegative=True)
-    sec.finish()
-    if depth is not None:
+    stop = read_declared(StopConditions, sec)
+    if stop.depth is not None:
         if not isinstance(motion, FreeMotion):
             raise sec.error("depth_m", "a stop depth needs free motion (motion.type: free)")
-        if depth >= motion.depth:
+        if stop.depth >= motion.depth:
             raise sec.error("depth_m", f"expected a depth above the start ({motion.depth:g} m) "
-                                       f"for a rise, got {depth:g}")
-    return StopConditions(depth=depth)
+                                       f"for a rise, got {stop.depth:g}")
+    return stop
 
 
 def read_valves(sec: Section | None, names: list[str]) -> dict[str, ValveSchedule]:
@@ -359,34 +307,21 @@ def read_valves(sec: Section | None, names: list[str]) -> dict[str, ValveSchedul
 
 
 def read_simulation(sec: Section | None) -> SimulationSettings:
-    if sec is None:
-        return SimulationSettings()
-    d = SimulationSettings()
-    out = SimulationSettings(
-        duration=sec.number("duration_s", d.duration, positive=True),
-        output_step=sec.number("output_step_s", d.output_step, positive=True),
-        relative_tolerance=sec.number("relative_tolerance", d.relative_tolerance, positive=True, hi=1e-2),
-        absolute_tolerance=sec.number("absolute_tolerance", d.absolute_tolerance, positive=True, hi=1e-2),
-    )
-    sec.finish()
+    out = read_declared(SimulationSettings, sec)
     if out.output_step > out.duration:
         raise sec.error("output_step_s", f"expected at most duration_s ({out.duration:g}), "
                                           f"got {out.output_step:g}")
     return out
 
 
-def read_smoothing(sec: Section | None) -> Smoothing:
+def read_smoothing(sec: Section | None, defaults: Smoothing | None = None) -> Smoothing:
+    """The smoothing widths; ``mode: exact`` is the non-smooth model (all widths zero)."""
     if sec is None:
-        return Smoothing()
+        return defaults or Smoothing()
     mode = sec.string("mode", "smooth", SMOOTHING_MODES)
-    d = Smoothing()
-    out = Smoothing(
-        flood_port_dp=sec.number("flood_port_dp_pa", d.flood_port_dp, positive=True),
-        nozzle_ratio=sec.number("nozzle_ratio", d.nozzle_ratio, positive=True, hi=0.1),
-        tank_volume=sec.number("tank_volume_m3", d.tank_volume, positive=True),
-        bottle_mass=sec.number("bottle_mass_kg", d.bottle_mass, positive=True),
-    )
-    sec.finish()
+    reader = SectionReader(sec)
+    out = Smoothing(**reader.read(Smoothing, keys_of(Smoothing), Smoothing()))
+    reader.finish()
     return Smoothing.exact() if mode == "exact" else out
 
 
@@ -400,35 +335,14 @@ def _number_if_numeric(v):
     return v
 
 
-def read_coarse(sec: Section, default: int) -> int:
-    """``coarse_intervals``: 0 (off) or a grid of at least 2 intervals."""
-    n = sec.number("coarse_intervals", default, lo=0, hi=2000)
-    if n != int(n) or n == 1:
-        raise sec.error("coarse_intervals", f"expected 0 (off) or a whole number >= 2, got {n:g}")
-    return int(n)
-
-
-def read_staged(sec: Section, default: str) -> str:
-    """``staged``: one of STAGING; true and false read as ``always`` and ``never``."""
-    raw = sec.raw("staged", default)
-    if isinstance(raw, bool):
-        return "always" if raw else "never"
-    return sec.string("staged", default, STAGING)
-
-
-def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
-    """The optimal-control problem (docs/scenario.md, ``optimisation``)."""
-    d = Optimisation()
-    if sec is None:
-        return d
-    rad = units.deg_to_rad
+def read_free_valves(sec: Section | None, names: list[str]) -> dict:
+    """``optimisation.valves``: TANK: {blow: [lo, hi] or fixed, vent: ...}."""
     valves = {}
-    vsec = sec.section("valves", None)
-    if vsec is not None:
-        for tank in vsec.value:
+    if sec is not None:
+        for tank in sec.value:
             if tank not in names:
-                raise vsec.error(tank, f"no tank named {tank!r}{suggest(tank, names)}")
-            t = vsec.section(tank)
+                raise sec.error(tank, f"no tank named {tank!r}{suggest(tank, names)}")
+            t = sec.section(tank)
             entry = {}
             for kind in ("blow", "vent"):
                 raw = t.raw(kind, None)
@@ -441,85 +355,49 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
                 entry[kind] = lo_hi
             t.finish()
             valves[tank] = entry
+    return valves
+
+
+def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
+    """The optimal-control problem (docs/scenario.md, ``optimisation``): the declared keys
+    (``settings.Optimisation``), the free valves, the NLP's smoothing and the solver's own
+    options, and the checks across keys."""
+    d = Optimisation()
+    if sec is None:
+        return d
+    reader = SectionReader(sec)
+    valves = read_free_valves(sec.section("valves", None), names)
     if not valves:
         raise sec.error("valves", "expected at least one tank with a free valve")
     if all(b is None for entry in valves.values() for b in entry.values()):
         raise sec.error("valves", "expected at least one free valve ([lower, upper]); "
                                   "every valve listed is 'fixed'")
-    col = sec.section("collocation", None)
-    scheme, degree = d.scheme, d.degree
-    if col is not None:
-        scheme = col.string("scheme", d.scheme, COLLOCATION_SCHEMES)
-        degree = int(col.number("degree", d.degree, lo=1, hi=9))
-        col.finish()
-    con = sec.section("constraints", None)
-    pitch_max, roll_max, depth_min, final_depth_max = d.pitch_max, None, None, None
-    if con is not None:
-        pm = con.number("pitch_max_deg", units.rad_to_deg(d.pitch_max), lo=0.0, hi=89.0)
-        pitch_max = rad(pm)
-        rm = con.number("roll_max_deg", None, positive=True, hi=89.0)
-        roll_max = None if rm is None else rad(rm)
-        depth_min = con.number("depth_min_m", None)
-        final_depth_max = con.number("final_depth_max_m", None)
-        con.finish()
-    obj = sec.section("objective", None)
-    weights, target, track_from = ObjectiveWeights(), d.pitch_target, d.pitch_tracking_from
-    if obj is not None:
-        dw = ObjectiveWeights()
-        weights = ObjectiveWeights(**{k: obj.number(k, getattr(dw, k), nonnegative=True)
-                                      for k in ("roll", "pitch_tracking", "final_depth", "effort",
-                                                "rate", "air")})
-        target = rad(obj.number("pitch_target_deg", units.rad_to_deg(d.pitch_target), lo=-45.0, hi=45.0))
-        track_from = obj.number("pitch_tracking_from_s", d.pitch_tracking_from, nonnegative=True)
-        obj.finish()
-    sm_sec = sec.section("smoothing", None)
-    nlp_smoothing = read_smoothing(sm_sec) if sm_sec is not None else d.smoothing
+    values = reader.read(Optimisation)
+    weights = ObjectiveWeights(**reader.read(ObjectiveWeights))
+    nlp_smoothing = read_smoothing(sec.section("smoothing", None), d.smoothing)
     if nlp_smoothing.is_exact:
         raise sec.error("smoothing", "the optimiser needs smooth functions: mode 'exact' is for simulation")
-    sol = sec.section("solver", None)
-    solver, max_iter, tol, wall, extra = d.solver, d.max_iterations, d.tolerance, d.max_wall_time, {}
+    extra = {}
+    sol = reader.sub("solver")
     if sol is not None:
-        solver = sol.string("name", d.solver, SOLVERS)
-        max_iter = int(sol.number("max_iterations", d.max_iterations, lo=1, hi=1e6))
-        tol = sol.number("tolerance", d.tolerance, positive=True, hi=1.0)
-        wall = sol.number("max_wall_time_s", d.max_wall_time, positive=True)
         raw_opts = sol.raw("options", {}) or {}
         if not isinstance(raw_opts, dict):
             raise sol.error("options", f"expected a mapping of solver options, got {raw_opts!r}")
         extra = {str(k): _number_if_numeric(v) for k, v in raw_opts.items()}
-        sol.finish()
-    out = Optimisation(
-        horizon=sec.number("horizon_s", d.horizon, positive=True),
-        intervals=int(sec.number("intervals", d.intervals, lo=2, hi=2000)),
-        transcription=sec.string("transcription", d.transcription, TRANSCRIPTIONS),
-        scheme=scheme, degree=degree,
-        shooting_steps=int(sec.number("shooting_steps", d.shooting_steps, lo=1, hi=50)),
-        controls=read_controls(sec, d.controls, valves),
-        valves=valves, pitch_max=pitch_max, roll_max=roll_max, depth_min=depth_min,
-        final_depth_max=final_depth_max, pitch_target=target, pitch_tracking_from=track_from,
-        weights=weights,
-        after_horizon=sec.string("after_horizon", d.after_horizon, AFTER_HORIZON),
-        after_intervals=int(sec.number("after_intervals", d.after_intervals, lo=1, hi=2000)),
-        smoothing=nlp_smoothing, solver=solver,
-        derivatives=sec.string("derivatives", d.derivatives, DERIVATIVES),
-        max_iterations=max_iter, tolerance=tol,
-        max_wall_time=wall, solver_options=extra,
-        scaling=sec.boolean("scaling", True),
-        quasi_static_shut_tanks=sec.boolean("quasi_static_shut_tanks", True),
-        staged=read_staged(sec, d.staged),
-        coarse_intervals=read_coarse(sec, d.coarse_intervals),
-        feasibility_pass=sec.boolean("feasibility_pass", True))
-    sec.finish()
+    if values["coarse_intervals"] == 1:
+        raise sec.error("coarse_intervals", "expected 0 (off) or a whole number >= 2, got 1")
+    reader.finish()
+    out = Optimisation(**values, valves=valves, weights=weights, smoothing=nlp_smoothing,
+                       solver_options=extra)
+    check_controls(sec, out)
     return out
 
 
-def read_controls(sec: Section, default: str, valves: dict) -> str:
+def check_controls(sec: Section, opt: Optimisation) -> None:
     """The control set; ``blow`` holds the vents shut, so it needs a free blow valve."""
-    controls = sec.string("controls", default, CONTROL_SETS)
-    if controls == "blow" and all(e["blow"] is None for e in valves.values()):
+    if opt.controls == "blow" and all(e["blow"] is None for e in opt.valves.values()):
         raise sec.error("controls", "'blow' holds the vents shut, and no blow valve is free in "
                                     "optimisation.valves: expected 'blow+vent', or a free blow valve")
-    return controls
 
 
 def check_physics(s: Scenario, doc: Document, tanks_source: Section) -> None:

@@ -1,16 +1,22 @@
 """Typed settings of a scenario: what the YAML file says, in SI units, validated.
 
-Physical parameters live in the physics modules' own dataclasses (``physics.tanks``); the
-settings here describe the run: motion, valve schedules, simulation and smoothing options.
+Each setting is declared once, on its field (``declare.setting``): key, unit, default (SI),
+range, choices and one-line doc. The loader, the command line and the tables of
+docs/scenario.md are made from these declarations. Physical parameters live in the physics
+modules' own dataclasses (``physics.tanks``); the keys of those that a scenario sets directly
+(``Environment``, ``Smoothing``) are declared here, in ``DECLARED``.
 """
 from __future__ import annotations
 
 import bisect
+import dataclasses
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from .. import units
 from ..physics.tanks import Environment, Smoothing, TankParams
 from ..physics.vessel import VesselParams
+from .declare import Key, declarations, setting
 
 INTERPOLATIONS = ("linear", "hold")
 
@@ -77,16 +83,16 @@ class CaptiveMotion:
 class FreeMotion:
     """The hull free in six degrees of freedom, from an initial state."""
 
-    depth: float
-    """Initial depth of the body origin [m]."""
-    speed: float
-    """Initial surge speed u [m/s] (v = w = p = q = r = 0)."""
-    roll: float = 0.0
-    """Initial roll phi [rad]."""
-    pitch: float = 0.0
-    """Initial pitch theta [rad]."""
-    heading: float = 0.0
-    """Initial heading psi [rad]."""
+    depth: float = setting(key="initial.depth_m", unit="m", nonnegative=True,
+                           doc="initial depth of the body origin")
+    speed: float = setting(0.0, key="initial.speed_mps", unit="m/s", lo=-5.0, hi=20.0,
+                           doc="initial surge speed u (v = w = p = q = r = 0)")
+    roll: float = setting(0.0, key="initial.roll_deg", unit="deg", lo=-45.0, hi=45.0,
+                          doc="initial roll φ (+ starboard down)")
+    pitch: float = setting(0.0, key="initial.pitch_deg", unit="deg", lo=-45.0, hi=45.0,
+                           doc="initial pitch θ (+ bow up)")
+    heading: float = setting(0.0, key="initial.heading_deg", unit="deg", lo=-360.0, hi=360.0,
+                             doc="initial heading ψ")
 
 
 @dataclass(frozen=True)
@@ -106,22 +112,24 @@ class Actuators:
 class StopConditions:
     """Events that end a simulation before its duration."""
 
-    depth: float | None = None
-    """Stop when the body origin rises to this depth [m] (for a rise)."""
+    depth: float | None = setting(None, key="depth_m", unit="m", nonnegative=True,
+                                  optional=True, doc="stop when the body origin rises to this "
+                                  "depth; above the initial depth (free motion)")
 
 
 @dataclass(frozen=True)
 class SimulationSettings:
     """How the forward simulation runs and samples."""
 
-    duration: float = 60.0
-    """Simulated time [s] (the run may stop earlier at a stop event)."""
-    output_step: float = 0.1
-    """Sampling step of trajectory.csv [s]; table breakpoints are added to the grid."""
-    relative_tolerance: float = 1e-8
-    """Relative tolerance of the stiff integrator (CVODES, BDF) on the scaled state."""
-    absolute_tolerance: float = 1e-10
-    """Absolute tolerance on the scaled state (states are scaled to about 1)."""
+    duration: float = setting(60.0, key="duration_s", unit="s", positive=True,
+                              doc="simulated time (the run may stop earlier, at a stop event)")
+    output_step: float = setting(0.1, key="output_step_s", unit="s", positive=True,
+                                 doc="sampling of trajectory.csv (table breakpoints are added); "
+                                 "at most duration_s")
+    relative_tolerance: float = setting(1e-8, key="relative_tolerance", positive=True, hi=1e-2,
+                                        doc="CVODES relative tolerance (on the scaled state)")
+    absolute_tolerance: float = setting(1e-10, key="absolute_tolerance", positive=True, hi=1e-2,
+                                        doc="CVODES absolute tolerance (states scaled to about 1)")
 
 
 TRANSCRIPTIONS = ("collocation", "multiple_shooting")
@@ -140,124 +148,111 @@ class ObjectiveWeights:
     Each term is normalised so that weight 1 means "one unit of this quantity":
     """
 
-    roll: float = 1.0
-    """Mean square roll over the horizon [deg^2]: (1/T) int (phi / 1 deg)^2 dt."""
-    pitch_tracking: float = 0.0
-    """Mean square pitch error [deg^2] around ``pitch_target``, counted from ``pitch_tracking_from``."""
-    final_depth: float = 0.0
-    """Depth at the end of the horizon [m] (rise progress)."""
-    effort: float = 0.0
-    """Mean square aperture of the free valves [-]."""
-    rate: float = 0.0
-    """Mean square rate of the free valves [1/s^2]: (1/T) sum ((u_k - u_k-1)/h)^2 h."""
-    air: float = 0.0
-    """Air taken from the bottles over the horizon [t]."""
+    roll: float = setting(1.0, key="objective.roll", unit="1/deg²", nonnegative=True,
+                          doc="weight of the mean square roll over the horizon, in deg²: "
+                          "(1/T) ∫ (φ / 1°)² dt")
+    pitch_tracking: float = setting(0.0, key="objective.pitch_tracking", unit="1/deg²",
+                                    nonnegative=True, doc="weight of the mean square pitch "
+                                    "error around pitch_target_deg, from pitch_tracking_from_s")
+    final_depth: float = setting(0.0, key="objective.final_depth", unit="1/m", nonnegative=True,
+                                 doc="weight of the depth at the end of the horizon (rise "
+                                 "progress)")
+    effort: float = setting(0.0, key="objective.effort", nonnegative=True,
+                            doc="weight of the mean square aperture of the free valves")
+    rate: float = setting(0.0, key="objective.rate", unit="s²", nonnegative=True,
+                          doc="weight of the mean square valve rate: (1/T) Σ ((u_k − u_k−1)/h)² h")
+    air: float = setting(0.0, key="objective.air", unit="1/t", nonnegative=True,
+                         doc="weight of the air taken from the bottles over the horizon")
 
 
 @dataclass(frozen=True)
 class Optimisation:
     """The optimal-control problem and how it is transcribed and solved."""
 
-    horizon: float = 30.0
-    """Control window [s] (the paper's [0, 30] s)."""
-    intervals: int = 60
-    """Control intervals N on the horizon."""
-    transcription: str = "collocation"
-    """``collocation`` or ``multiple_shooting``."""
-    scheme: str = "radau"
-    """Collocation points: ``radau`` or ``legendre`` (also the implicit step of multiple shooting)."""
-    degree: int = 2
-    """Collocation degree (points per interval, or per shooting step). Radau degree 2 (order 3)
-    is as accurate here as degree 3, at two thirds of the variables: on the default rise the
-    objective differs by at most 0.03 % at N = 30, 50, 100 and 200, the re-simulated RMS roll by
-    less than 1e-5 deg and the re-simulation gap not at all (it comes from the smoothing), and
-    N = 100 solves in 7.5 s against 12.0 s. On coarse grids it is not: at N = 10 (3 s
-    intervals, blow-only) its objective is 2.7 % below degree 3's and its re-simulation gap
-    0.18 against 0.05; take 3 there. Degree 1 (implicit Euler) is off everywhere: at N = 100
-    its objective is 0.155 against 0.360 and its depth 1 m off the re-simulation."""
-    shooting_steps: int = 1
-    """Implicit collocation steps inside each multiple-shooting interval."""
-    controls: str = "blow+vent"
-    """Control set: ``blow`` (vents held shut) or ``blow+vent``."""
+    horizon: float = setting(30.0, key="horizon_s", unit="s", positive=True,
+                             doc="control window [0, horizon] (the paper's 30 s)")
+    intervals: int = setting(60, key="intervals", kind="integer", lo=2, hi=2000,
+                             cli=("-N", "--intervals"),
+                             doc="control intervals N on the horizon (piecewise-constant controls)")
+    transcription: str = setting("collocation", key="transcription", kind="text",
+                                 choices=TRANSCRIPTIONS, cli=("--transcription",),
+                                 doc="how the problem becomes an NLP (docs/solving.md)")
+    scheme: str = setting("radau", key="collocation.scheme", kind="text",
+                          choices=COLLOCATION_SCHEMES, doc="collocation points (multiple "
+                          "shooting uses them for its implicit step)")
+    degree: int = setting(2, key="collocation.degree", kind="integer", lo=1, hi=9,
+                          doc="collocation points per interval: 2 is as accurate as 3 on the "
+                          "default 1 s grid, 1 is not (docs/solving.md)")
+    shooting_steps: int = setting(1, key="shooting_steps", kind="integer", lo=1, hi=50,
+                                  doc="implicit collocation steps inside each shooting interval")
+    controls: str = setting("blow+vent", key="controls", kind="text", choices=CONTROL_SETS,
+                            cli=("--controls",), doc="`blow` holds the vents of the free tanks "
+                            "shut; `blow+vent` frees both")
     valves: dict = field(default_factory=dict)
     """Free valves: tank name -> {"blow": (lo, hi) or None, "vent": (lo, hi) or None}. A valve
     that is not listed follows its schedule in ``valves`` (fixed)."""
-    pitch_max: float | None = 25.0 * 3.141592653589793 / 180.0
-    """Path constraint theta <= pitch_max [rad] (None: no limit)."""
-    roll_max: float | None = None
-    """Path constraint |phi| <= roll_max [rad]."""
-    depth_min: float | None = None
-    """Path constraint depth >= depth_min [m]."""
-    final_depth_max: float | None = None
-    """Terminal constraint: depth at the end of the horizon <= this [m]."""
-    pitch_target: float = 20.0 * 3.141592653589793 / 180.0
-    """Target of the pitch-tracking term [rad]."""
-    pitch_tracking_from: float = 0.0
-    """Time [s] from which pitch tracking counts."""
+    pitch_max: float | None = setting(units.to_si(25.0, "deg"), key="constraints.pitch_max_deg",
+                                      unit="deg", lo=0.0, hi=89.0,
+                                      doc="path constraint θ ≤ limit")
+    roll_max: float | None = setting(None, key="constraints.roll_max_deg", unit="deg",
+                                     positive=True, hi=89.0, optional=True,
+                                     doc="path constraint |φ| ≤ limit")
+    depth_min: float | None = setting(None, key="constraints.depth_min_m", unit="m",
+                                      optional=True, doc="path constraint depth ≥ limit")
+    final_depth_max: float | None = setting(None, key="constraints.final_depth_max_m", unit="m",
+                                            optional=True, doc="terminal constraint: depth at "
+                                            "the end of the horizon ≤ limit")
+    pitch_target: float = setting(units.to_si(20.0, "deg"), key="objective.pitch_target_deg",
+                                  unit="deg", lo=-45.0, hi=45.0,
+                                  doc="target of the pitch-tracking term")
+    pitch_tracking_from: float = setting(0.0, key="objective.pitch_tracking_from_s", unit="s",
+                                         nonnegative=True,
+                                         doc="time from which pitch tracking counts")
     weights: ObjectiveWeights = field(default_factory=ObjectiveWeights)
-    after_horizon: str = "simulate"
-    """``simulate``: the paper's rule, controls back to the schedule after the horizon, simulated
-    to the stop depth after the solve. ``constrain``: that phase inside the NLP too (controls
-    held, free final time until the stop depth, the same path constraints)."""
-    after_intervals: int = 20
-    """Intervals of the phase after the horizon (``constrain``)."""
+    after_horizon: str = setting("simulate", key="after_horizon", kind="text",
+                                 choices=AFTER_HORIZON, cli=("--after-horizon",),
+                                 doc="`simulate`: after the horizon the valves return to their "
+                                 "schedules (the paper's rule), simulated to the stop depth after "
+                                 "the solve; `constrain`: that phase in the NLP too (controls "
+                                 "held, free final time, the same path constraints)")
+    after_intervals: int = setting(20, key="after_intervals", kind="integer", lo=1, hi=2000,
+                                   doc="intervals of the phase after the horizon (`constrain`)")
     smoothing: Smoothing = field(default_factory=lambda: Smoothing(flood_port_dp=2000.0, tank_volume=2.0))
-    """Smoothing widths in the NLP, wider than in simulation. Measured on the default rise
-    (blow-only, N = 30): with the simulation's 0.02 m^3 tank-dry gate IPOPT never converged
-    (tanks 2-5 go dry inside the horizon); with 2 m^3 it converged in 268 iterations at a
-    500 Pa flood-port width and 154 at 2000 Pa, to the same optimum (re-simulation gap 0.016)."""
-    solver: str = "ipopt"
-    """``ipopt`` (MUMPS, METIS ordering) or ``fatrop``. On the default problem at N = 100,
-    IPOPT 14.1 s and FATROP 19.3 s (README, Performance): with collocation FATROP's stages
-    hold every collocation state. FATROP also does not detect infeasibility (the impossible
-    manoeuvre ran over 30 min without an answer; IPOPT says ``infeasible``) and does not poll
-    for Ctrl-C."""
-    derivatives: str = "compiled"
-    """How the NLP's functions are evaluated: ``compiled`` (the model's point function and its
-    derivatives compiled to C once and cached, ``ocp/codegen.py``; with multiple shooting,
-    whose implicit integrator is not compiled, ``mx``; without a C compiler ``sx``, and it says
-    so), ``sx`` (expanded to CasADi's scalar graph) or ``mx`` (SX stage functions called from a
-    matrix graph, no expansion). Measured on the default problem at N = 100: IPOPT 14.1 s
-    compiled against 52.3 s with sx; FATROP 19.3 s against 59.0 s (README, Performance)."""
-    max_iterations: int = 1000
-    tolerance: float = 1e-6
-    """Solver tolerance on the scaled KKT conditions. The coarser grids of the continuation
-    (``coarse_intervals``) use at least 1e-4 (``solve.COARSE_TOLERANCE``): they only start the
-    next grid."""
-    max_wall_time: float = 600.0
-    """Solver wall-time limit [s]."""
-    scaling: bool = True
-    """Scale states, controls and constraints by declared physical magnitudes."""
+    """Smoothing widths in the NLP, wider than in simulation (docs/solving.md, *Smoothing*)."""
+    solver: str = setting("ipopt", key="solver.name", kind="text", choices=SOLVERS,
+                          cli=("--solver",), doc="`ipopt` (MUMPS) or `fatrop`; FATROP cannot "
+                          "say `infeasible` and does not stop on Ctrl-C until its pass ends")
+    derivatives: str = setting("compiled", key="derivatives", kind="text", choices=DERIVATIVES,
+                               cli=("--derivatives",),
+                               doc="how the NLP's functions are evaluated: `compiled` (C, cached; "
+                               "multiple shooting uses `mx`, no compiler falls back to `sx`), "
+                               "`sx` or `mx` (docs/solving.md)")
+    max_iterations: int = setting(1000, key="solver.max_iterations", kind="integer", lo=0,
+                                  hi=1e6, cli=("--max-iter",), doc="solver iteration limit")
+    tolerance: float = setting(1e-6, key="solver.tolerance", positive=True, hi=1.0,
+                               doc="tolerance on the scaled KKT conditions (the coarser grids of "
+                               "the continuation use at least 1e-4)")
+    max_wall_time: float = setting(600.0, key="solver.max_wall_time_s", unit="s", positive=True,
+                                   doc="solver wall-time limit, per pass")
+    scaling: bool = setting(True, key="scaling", kind="bool",
+                            doc="scale states and constraints by their physical magnitudes")
     solver_options: dict = field(default_factory=dict)
     """Extra options passed to the solver as they are (e.g. IPOPT's ``mu_init``)."""
-    staged: str = "fallback"
-    """How ``blow+vent`` without a warm start begins. ``fallback``: blow+vent directly from the
-    feasibility point; only if that does not converge, blow-only first and blow+vent from its
-    optimum. ``always``: blow-only first. ``never``: directly, nothing else. Measured (IPOPT,
-    compiled): the direct solve reached the staged optimum at N = 10, 30, 50 and 100 in about
-    half the iterations (N = 100: 14.5 s and 77 iterations against 26.9 s and 139). A
-    prototype's direct blow+vent did not converge (ocp-lessons.md): that is what the fallback
-    is for."""
-    coarse_intervals: int = 10
-    """Grid continuation: a solve on ``intervals`` of at least twice this many begins with the
-    same problem on a coarser grid (this many times a power of 3, at most half as fine; that
-    grid begins the same way), and starts from its optimum (the NLP's trajectory) with the
-    warm-start options, then with the usual ones if that fails (0: off). N = 100 runs on 10,
-    30, then 100 intervals; N = 30 and 50 on 10, then N. The coarser grids are solved to a
-    looser tolerance (``tolerance``), since only their trajectory is used. If the coarser
-    solve fails, or both starts from it do, the grid is solved cold, as without it; every pass
-    is counted. Measured (default rise, IPOPT, compiled,
-    one coarse grid of 10, the fine grid from the coarse re-simulation): N = 30 in 1.3 s against
-    2.3 s, N = 50 in 2.0 s against 3.9 s, N = 100 in 3.4 s against 7.5 s (81 coarse + 26 fine
-    iterations against 69), N = 200 in 7.1 s against 19.9 s; the same optimum to 1e-7. Coarse
-    N = 5, 15 or 20 gave 2.9, 3.4 and 3.5 s at N = 100. Since then (solver built with the NLP):
-    10, 30, 100 in 1.11-1.23 s against 1.29-1.37 s for 10, 100 (``solve.COARSENING``)."""
-    quasi_static_shut_tanks: bool = True
-    """Model the tanks whose valves stay shut as in equilibrium with the sea (no state) in the
-    NLP; the re-simulation keeps the full model, and its gap measures the difference."""
-    feasibility_pass: bool = True
-    """Solve once with the controls frozen at the schedule, then free them from that point
-    (ocp-lessons.md: what it took a prototype to converge)."""
+    staged: str = setting("fallback", key="staged", kind="text", choices=STAGING,
+                          booleans=("always", "never"),
+                          doc="how `blow+vent` without a warm start begins: `fallback` directly, "
+                          "blow-only first only if that fails; `always` (or `true`) blow-only "
+                          "first; `never` (or `false`) directly, nothing else")
+    coarse_intervals: int = setting(10, key="coarse_intervals", kind="integer", lo=0, hi=2000,
+                                    doc="grid continuation: with intervals at least twice this, "
+                                    "a coarser grid first (this many times a power of 3: N = 100 "
+                                    "runs on 10, 30, then 100); 0: off, else at least 2")
+    quasi_static_shut_tanks: bool = setting(True, key="quasi_static_shut_tanks", kind="bool",
+                                            doc="in the NLP, tanks whose valves stay shut are "
+                                            "in equilibrium with the sea (no states)")
+    feasibility_pass: bool = setting(True, key="feasibility_pass", kind="bool",
+                                     doc="solve first with the controls frozen at the "
+                                     "schedule, then free them from that point")
 
 
 @dataclass(frozen=True)
@@ -293,3 +288,80 @@ class Scenario:
 
     def tank(self, name: str) -> TankParams:
         return next(t for t in self.tanks if t.name == name)
+
+
+#: The keys of the physics layer's parameter sets that a scenario sets directly.
+VENT_TARGETS = ("sea", "atmosphere")
+DECLARED = {
+    TankParams: {
+        "centroid": Key("centroid_m", "centroid of the tank volume, body axes (x forward, "
+                        "y starboard, z down)", kind="vector", unit="m"),
+        "volume": Key("volume_m3", "tank volume", unit="m³", positive=True),
+        "height": Key("height_m", "tank height (a prismatic tank)", unit="m", positive=True),
+        "initial_air_volume": Key("initial_air_volume_m3", "air pocket at t = 0, in equilibrium "
+                                  "with the sea; less than the volume", unit="m³", positive=True),
+        "minimum_air_volume": Key("minimum_air_volume_m3", "the vent cannot take the pocket "
+                                  "below this; less than the initial pocket", unit="m³",
+                                  positive=True, optional=True, default=None,
+                                  default_text="min(0.1, half the initial pocket)"),
+        "flood_port_area": Key("flood_port.area_m2", "flood port area A_h", unit="m²",
+                               positive=True),
+        "flood_port_effective_area": Key("flood_port.effective_area_coefficient", "C_h: a "
+                                         "grating passes less than its area", positive=True,
+                                         hi=1.0, default=1.0),
+        "flood_port_loss": Key("flood_port.loss_coefficient", "lumped loss ζ_h",
+                               nonnegative=True, default=0.0),
+        "flood_port_position": Key("flood_port.position_m", "position of the port", kind="vector",
+                                   unit="m", optional=True, default_text="bottom centre"),
+        "vent_area": Key("vent.area_m2", "vent pipe section A_v", unit="m²", positive=True),
+        "vent_to": Key("vent.discharges_to", "`sea` (at the vent's depth) or `atmosphere`",
+                       kind="text", choices=VENT_TARGETS, default="sea"),
+        "vent_position": Key("vent.position_m", "position of the vent outlet", kind="vector",
+                             unit="m", optional=True, default_text="top centre"),
+        "bottle_volume": Key("bottle.volume_m3", "HP air bottle volume", unit="m³", positive=True),
+        "bottle_pressure": Key("bottle.pressure_bar", "initial bottle pressure; above the tank "
+                               "pressure at the start", unit="bar", positive=True),
+        "bottle_temperature": Key("bottle.temperature_K", "initial bottle temperature", unit="K",
+                                  positive=True, lo=200.0, hi=400.0),
+        "blow_throat_area": Key("blow_valve.throat_area_m2", "throat area at full aperture",
+                                unit="m²", positive=True),
+        "blow_discharge_coefficient": Key("blow_valve.discharge_coefficient", "discharge "
+                                          "coefficient of the blow valve", positive=True, hi=1.0),
+    },
+    Environment: {
+        "sea_density": Key("sea_density_kg_m3", "sea water density ρ", unit="kg/m³",
+                           lo=900.0, hi=1100.0),
+        "gravity": Key("gravity_m_s2", "acceleration of gravity g", unit="m/s²", lo=9.7, hi=9.9),
+        "atmospheric_pressure": Key("atmospheric_pressure_bar", "pressure at the sea surface",
+                                    unit="bar", lo=0.5, hi=1.5),
+        "water_temperature": Key("water_temperature_K", "sea temperature; the tank air is "
+                                 "isothermal at it", unit="K", lo=268.0, hi=313.0),
+    },
+    Smoothing: {
+        "flood_port_dp": Key("flood_port_dp_pa", "width of the flood port's signed square root "
+                             "and of the blow-through gate (50 Pa: 5 mm of water head)",
+                             unit="Pa", positive=True),
+        "nozzle_ratio": Key("nozzle_ratio", "width, in pressure ratio, of the choked/subsonic "
+                            "switch and of the zero-flow limit of the nozzles", positive=True,
+                            hi=0.1),
+        "tank_volume": Key("tank_volume_m3", "width of the tank-dry and tank-full gates",
+                           unit="m³", positive=True),
+        "bottle_mass": Key("bottle_mass_kg", "width of the bottle-empty limit", unit="kg",
+                           positive=True),
+    },
+}
+
+
+def keys_of(cls) -> dict[str, Key]:
+    """Field name -> Key of a settings dataclass, or of a physics one in ``DECLARED``."""
+    return declarations(cls, DECLARED.get(cls))
+
+
+#: The Optimisation fields that ``solve`` and ``compare`` take from the command line, by flag.
+OPTIONS_ON_THE_COMMAND_LINE = {name: k.cli for name, k in keys_of(Optimisation).items() if k.cli}
+
+
+def with_options(sc: "Scenario", changes: dict) -> "Scenario":
+    """The scenario with Optimisation fields replaced (those given, not None)."""
+    changes = {k: v for k, v in changes.items() if v is not None}
+    return dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, **changes))

@@ -1,0 +1,116 @@
+"""The key tables of docs/scenario.md, written from the settings' declarations.
+
+    python -m subopt.scenario.reference docs/scenario.md          # rewrite the tables
+    python -m subopt.scenario.reference --check docs/scenario.md  # exit 1 if they differ
+
+Each table stands between ``<!-- BEGIN generated: NAME -->`` and ``<!-- END generated -->``
+and is made from the ``Key`` declarations of one settings dataclass (``TABLES``); the prose
+around the tables is written by hand. ``tests/test_reference.py`` fails when the file and the
+declarations differ, so a setting's documentation changes with its declaration.
+"""
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+from .declare import Key, field_default
+from .settings import (Environment, FreeMotion, ObjectiveWeights, Optimisation,
+                       SimulationSettings, Smoothing, StopConditions, TankParams, keys_of)
+from .yamlio import REQUIRED
+
+#: Keys that are read by hand (a mapping of their own), documented beside the declared ones:
+#: (row of the table, Key).
+HAND_KEYS = {
+    "tanks[i]": [
+        (0, Key("name", "unique tank name, used in `valves`, in column names (`NAME.blow`) "
+                     "and file names (`tank_NAME.png`): letters, digits, `_` and `-`",
+                     kind="text", default_text="required")),
+        (12, Key("vent.discharge.model", "the vent's μ(Π): `isentropic` (μ = C_d ψ(Π), "
+                          "`coefficient` C_d, default 0.6), `polynomial` (`coefficients` c_0, "
+                          "c_1, …: μ = Σ c_k Π^k, held at μ(Π_crit) below the critical ratio) "
+                          "or `table` (`pressure_ratio` Π in [0, 1], increasing, and `mu` at "
+                          "each)", kind="text", default_text="`isentropic`")),
+    ],
+    "optimisation": [
+        (7, Key("valves", "`TANK: {blow: [lo, hi], vent: [lo, hi]}`: the free valves and "
+                       "their bounds in [0, 1]; `fixed` (or leaving a valve out) keeps its "
+                       "schedule; at least one free valve", kind="text",
+                       default_text="required")),
+        (16, Key("smoothing", "the NLP's widths, keys as in `smoothing` (`exact` is "
+                          "refused); wider than the simulation's (docs/solving.md)", kind="text",
+                          default_text="flood port 2000 Pa, tanks 2 m³")),
+        (22, Key("solver.options", "passed to the solver as they are (e.g. "
+                               "`mu_init: 0.01`)", kind="text", default_text="none")),
+    ],
+}
+
+#: Table name -> the dataclasses whose declared keys it lists, in order.
+TABLES = {
+    "environment": [Environment],
+    "tanks[i]": [TankParams],
+    "motion.initial": [FreeMotion],
+    "stop": [StopConditions],
+    "simulation": [SimulationSettings],
+    "smoothing": [Smoothing],
+    "optimisation": [Optimisation, ObjectiveWeights],
+}
+
+_BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w.\[\]]+) -->\n)(.*?)(<!-- END generated -->)",
+                    re.S)
+
+
+def _default(cls, name: str, k: Key) -> str:
+    d = field_default(cls, name, k)
+    return "required" if d is REQUIRED and k.default_text is None else k.default_shown(d)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def table(name: str) -> str:
+    """The markdown table of one generated block."""
+    rows = ["| key | unit | default | range | meaning |", "|---|---|---|---|---|"]
+    entries = [(cls, n, k) for cls in TABLES[name] for n, k in keys_of(cls).items()]
+    for at, k in HAND_KEYS.get(name, []):
+        entries.insert(at, (None, None, k))
+    for cls, n, k in entries:
+        default = k.default_text if cls is None else _default(cls, n, k)
+        rng = "—" if cls is None else k.range_shown()
+        flags = f" (`{'`, `'.join(k.cli)}`)" if k.cli else ""
+        rows.append(f"| `{k.key}` | {k.unit or '—'} | {_cell(default)} | {_cell(rng)} | "
+                    f"{_cell(k.doc)}{flags} |")
+    return "\n".join(rows) + "\n"
+
+
+def render(text: str) -> str:
+    """``text`` with every generated block rewritten from the declarations."""
+    def block(m: re.Match) -> str:
+        if m.group("name") not in TABLES:
+            raise KeyError(f"no generated table named {m.group('name')!r}")
+        return m.group(1) + table(m.group("name")) + m.group(4)
+    return _BLOCK.sub(block, text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    check = "--check" in args
+    paths = [a for a in args if a != "--check"] or ["docs/scenario.md"]
+    status = 0
+    for p in map(Path, paths):
+        text = p.read_text()
+        new = render(text)
+        if new != text:
+            if check:
+                print(f"{p}: its key tables differ from the declarations; run "
+                      f"python -m subopt.scenario.reference {p}")
+                status = 1
+            else:
+                p.write_text(new)
+                print(f"{p}: key tables rewritten")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
