@@ -10,7 +10,6 @@ Everything here is symbolic and SI; ``simulate.py`` integrates it, the OCP trans
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -43,7 +42,8 @@ TANK_ACCOUNTS = {
 
 @dataclass
 class Model:
-    """A dynamic model ready to integrate or transcribe."""
+    """A dynamic model ready to integrate or transcribe. Its states, controls and outputs are
+    reached by name (``index``, ``tank_slice``, ``outputs``), never by position."""
 
     x: ca.SX
     u: ca.SX
@@ -66,6 +66,20 @@ class Model:
     x_lower: np.ndarray | None = None
     """Physical lower bounds of the dynamic states (where the model is defined), for the NLP."""
     x_upper: np.ndarray | None = None
+    quasi_static: tuple[str, ...] = ()
+    """Tanks in equilibrium with the sea (``build_model(quasi_static=...)``): no states."""
+
+    def index(self, name: str) -> int:
+        """Position of the state ``name`` (``eta.z_n``, ``MBT3.tank_air_kg``) in x."""
+        try:
+            return self.state_names.index(name)
+        except ValueError:
+            raise KeyError(f"no state {name!r} in this model") from None
+
+    def tank_slice(self, tank: str) -> slice:
+        """The positions of one tank's states (``physics.tanks.STATE_NAMES``) in x."""
+        i = self.index(f"{tank}.{tk.STATE_NAMES[0]}")
+        return slice(i, i + len(tk.STATE_NAMES))
 
     def output_function(self) -> ca.Function:
         names = list(self.outputs)
@@ -73,24 +87,57 @@ class Model:
                            [ca.vertcat(*[self.outputs[n] for n in names])], ["x", "u", "w"], ["y"])
 
 
-def add_tanks(sc: Scenario, x_tanks: ca.SX, u: ca.SX, port_depths: list, vent_depths: list,
+def tank_state_expressions(sc: Scenario, x_tanks: ca.SX, quasi_static: tuple[str, ...],
+                           x0_tanks: list, port_depths: list) -> list[list]:
+    """Each tank's (m_F, m_B, p_B), in the order of ``sc.tanks``: its three states, taken in
+    turn from ``x_tanks``; or, for a tank named in ``quasi_static`` (its valves stay shut), its
+    initial air masses and the pressure of equilibrium with the sea at its flood port
+    (``tanks.quasi_static_pressure``)."""
+    out, k, n = [], 0, len(tk.STATE_NAMES)
+    for i, t in enumerate(sc.tanks):
+        if t.name in quasi_static:
+            m_f0, m_b0 = x0_tanks[n * i], x0_tanks[n * i + 1]
+            out.append([ca.SX(m_f0), ca.SX(m_b0),
+                        tk.quasi_static_pressure(t, sc.environment, m_b0, port_depths[i])])
+        else:
+            out.append([x_tanks[k + j] for j in range(n)])
+            k += n
+    return out
+
+
+def add_tanks(sc: Scenario, x_tanks: list[list], u: ca.SX, port_depths: list, vent_depths: list,
               sm: tk.Smoothing):
-    """Tank equations of every tank: returns (derivatives, accounting rates, outputs, flows)."""
+    """Tank equations of every tank, from each tank's (m_F, m_B, p_B): returns (derivatives
+    per tank, accounting rates, outputs, flows)."""
     ders, accounts, outputs, flows = [], [], {}, []
     for i, t in enumerate(sc.tanks):
-        fl = tk.tank_flows(t, sc.environment, sm, x_tanks[3 * i:3 * i + 3], u[2 * i:2 * i + 2],
+        fl = tk.tank_flows(t, sc.environment, sm, x_tanks[i], u[2 * i:2 * i + 2],
                            port_depths[i], vent_depths[i])
         flows.append(fl)
-        ders += fl.derivative
+        ders.append(fl.derivative)
         accounts += [getattr(fl, f) for f in TANK_ACCOUNTS.values()]
         for col, f in TANK_OUTPUTS.items():
             outputs[f"{t.name}.{col}"] = getattr(fl, f)
         outputs[f"{t.name}.port_depth_m"] = port_depths[i]
+    # the air taken from all bottles: the objective's air term and the runs' metrics
+    outputs["air_used_kg"] = (sum(t.bottle_initial_mass for t in sc.tanks)
+                              - ca.sum1(ca.vertcat(*[xt[0] for xt in x_tanks])))
     return ders, accounts, outputs, flows
 
 
-def tank_names(sc: Scenario) -> tuple[list[str], list[str], list[str]]:
-    states = [f"{t.name}.{s}" for t in sc.tanks for s in tk.STATE_NAMES]
+def _dynamic(sc: Scenario, quasi_static: tuple[str, ...], per_tank: list) -> list:
+    """The entries of per-tank lists for the tanks that keep their states, flattened."""
+    return [v for t, vals in zip(sc.tanks, per_tank) if t.name not in quasi_static for v in vals]
+
+
+def _per_tank(flat: list, n: int) -> list[list]:
+    return [flat[n * i:n * i + n] for i in range(len(flat) // n)]
+
+
+def tank_names(sc: Scenario, quasi_static: tuple[str, ...] = ()) -> tuple[list, list, list]:
+    """(state names of the tanks that keep their states, accounting names, control names)."""
+    states = [f"{t.name}.{s}" for t in sc.tanks if t.name not in quasi_static
+              for s in tk.STATE_NAMES]
     accounts = [f"{t.name}.{a}" for t in sc.tanks for a in TANK_ACCOUNTS]
     controls = [f"{t.name}.{c}" for t in sc.tanks for c in ("blow", "vent")]
     return states, accounts, controls
@@ -98,13 +145,13 @@ def tank_names(sc: Scenario) -> tuple[list[str], list[str], list[str]]:
 
 def tank_bounds(sc: Scenario, x0: list, scale: list) -> tuple[list, list]:
     """Where the tank equations are defined: air masses positive, pressures between a tenth
-    of an atmosphere and the bottle's; the bottle never gains air."""
+    of an atmosphere and the bottle's; the bottle never gains air. Per tank, from its
+    (m_F, m_B, p_B) initial values and scales."""
     lo, hi = [], []
-    for i, t in enumerate(sc.tanks):
-        m_f0, m_b0, _ = x0[3 * i:3 * i + 3]
-        m_full = scale[3 * i + 1]
-        lo += [0.0, 1e-6 * m_full, 1e4]
-        hi += [1.001 * m_f0, m_f0 + m_b0 + 10 * m_full, 1.01 * t.bottle_pressure]
+    for t, (m_f0, m_b0, _), s in zip(sc.tanks, _per_tank(x0, 3), _per_tank(scale, 3)):
+        m_full = s[1]
+        lo.append([0.0, 1e-6 * m_full, 1e4])
+        hi.append([1.001 * m_f0, m_f0 + m_b0 + 10 * m_full, 1.01 * t.bottle_pressure])
     return lo, hi
 
 
@@ -119,30 +166,41 @@ def tank_initial_states(sc: Scenario, port_depths) -> tuple[list, list, list]:
     return x0, scale, acc
 
 
-def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
+def _check_quasi_static(sc: Scenario, quasi_static) -> tuple[str, ...]:
+    names = [t.name for t in sc.tanks]
+    unknown = [q for q in quasi_static if q not in names]
+    if unknown:
+        raise ValueError(f"quasi-static tanks {unknown} are not tanks of the scenario ({names})")
+    return tuple(quasi_static)
+
+
+def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
+                        quasi_static: tuple[str, ...] = ()) -> Model:
     """The hull held at a depth (a test rig): tank equations only, depth as an input.
 
     Flood ports and vents sit at the hull's depth plus their body z (no pitch or roll).
     """
     sm = smoothing if smoothing is not None else sc.smoothing
+    qs = _check_quasi_static(sc, quasi_static)
+    states, acc_names, controls = tank_names(sc, qs)
     n = len(sc.tanks)
-    x = ca.SX.sym("x", 3 * n + len(TANK_ACCOUNTS) * n)
+    x = ca.SX.sym("x", len(states) + len(acc_names))
     u = ca.SX.sym("u", 2 * n)
     w = ca.SX.sym("w", 1)
     depth = w[0]
     ports = [depth + t.port_position[2] for t in sc.tanks]
     vents = [depth + t.vent_outlet_position[2] for t in sc.tanks]
-    ders, accounts, outputs, _ = add_tanks(sc, x[:3 * n], u, ports, vents, sm)
-
     d0 = sc.motion.depth(0.0)
     x0, scale, acc_scale = tank_initial_states(sc, [d0 + t.port_position[2] for t in sc.tanks])
-    states, acc_names, controls = tank_names(sc)
+    xt = tank_state_expressions(sc, x[:len(states)], qs, x0, ports)
+    ders, accounts, outputs, _ = add_tanks(sc, xt, u, ports, vents, sm)
     outputs["depth_m"] = depth
     return Model(
-        x=x, u=u, w=w, ode=ca.vertcat(*ders, *accounts),
-        x0=np.array(x0 + [0.0] * len(acc_names)), x_scale=np.array(scale + acc_scale),
+        x=x, u=u, w=w, ode=ca.vertcat(*_dynamic(sc, qs, ders), *accounts),
+        x0=np.array(_dynamic(sc, qs, _per_tank(x0, 3)) + [0.0] * len(acc_names)),
+        x_scale=np.array(_dynamic(sc, qs, _per_tank(scale, 3)) + acc_scale),
         state_names=states + acc_names, control_names=controls, input_names=["depth_m"],
-        inputs=[sc.motion.depth], outputs=outputs, n_dynamic=3 * n)
+        inputs=[sc.motion.depth], outputs=outputs, n_dynamic=len(states), quasi_static=qs)
 
 
 #: Vessel columns of trajectory.csv, ahead of the tank columns (a published format).
@@ -150,29 +208,59 @@ VESSEL_COLUMNS = ("x_m", "y_m", "depth_m", "roll_deg", "pitch_deg", "yaw_deg", "
                   "w_mps", "p_degps", "q_degps", "r_degps", "mass_kg", "stern_planes_deg",
                   "bow_planes_deg", "rudder_deg", "propeller_rpm")
 
+#: The published column of each hull state (trajectory.csv) and the factor from the state's SI
+#: unit to the column's: users meet one set of names, in degrees where angles are shown.
+_DEG = units.rad_to_deg(1.0)
+STATE_COLUMNS = {
+    "eta.x_n": ("x_m", 1.0), "eta.y_n": ("y_m", 1.0), "eta.z_n": ("depth_m", 1.0),
+    "eta.phi": ("roll_deg", _DEG), "eta.theta": ("pitch_deg", _DEG), "eta.psi": ("yaw_deg", _DEG),
+    "nu.u": ("u_mps", 1.0), "nu.v": ("v_mps", 1.0), "nu.w": ("w_mps", 1.0),
+    "nu.p": ("p_degps", _DEG), "nu.q": ("q_degps", _DEG), "nu.r": ("r_degps", _DEG),
+}
 
-def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
-    """The 6-DOF hull coupled with its tanks (Font et al. 2011, eq. 14)."""
+
+def column_of(state: str) -> tuple[str, float]:
+    """(column name, factor from the state's SI unit to the column's): a hull state's
+    published column, or a tank state itself (its name is its column: ``MBT3.tank_air_kg``)."""
+    return STATE_COLUMNS.get(state, (state, 1.0))
+
+
+#: Nominal magnitudes of eta (m, m, m, rad, rad, rad) and nu (m/s, rad/s), for scaling.
+ETA_SCALE = (10.0, 10.0, 10.0, 0.1, 0.1, 0.1)
+NU_SCALE = (1.0, 0.1, 0.1, 0.01, 0.01, 0.01)
+#: Where the hull's equations are meant to be used: depth -200 to 2000 m, roll and pitch
+#: within +-1.4 rad (the Euler angles' singularity is at pi/2), speeds a fast boat's.
+ETA_BOUNDS = ((-np.inf, -np.inf, -200.0, -1.4, -1.4, -np.inf),
+              (np.inf, np.inf, 2000.0, 1.4, 1.4, np.inf))
+NU_BOUNDS = ((-10.0, -20.0, -20.0, -2.0, -2.0, -2.0), (40.0, 20.0, 20.0, 2.0, 2.0, 2.0))
+
+
+def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
+                     quasi_static: tuple[str, ...] = ()) -> Model:
+    """The 6-DOF hull coupled with its tanks (Font et al. 2011, eq. 14). Tanks named in
+    ``quasi_static`` (their valves stay shut) have no states: they are in equilibrium with
+    the sea at their flood ports (docs/model.md, *Quasi-static shut tanks*)."""
     sm = smoothing if smoothing is not None else sc.smoothing
-    v = sc.vessel
-    v = dataclasses.replace(v, tanks=sc.tanks)
-    n = len(sc.tanks)
-    x = ca.SX.sym("x", 12 + 3 * n + len(TANK_ACCOUNTS) * n)
-    u = ca.SX.sym("u", 2 * n)
-    w = ca.SX.sym("w", 4)
-    eta, nu, xt = x[0:6], x[6:12], x[12:12 + 3 * n]
-    ports, vents = vessel.port_and_vent_depths(v, eta)
-    ders, accounts, outputs, flows = add_tanks(sc, xt, u, ports, vents, sm)
-    water = [t.volume - fl.air_volume for t, fl in zip(sc.tanks, flows)]
-    eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment, eta, nu, w, water)
+    qs = _check_quasi_static(sc, quasi_static)
+    v, tanks = sc.vessel, sc.tanks
+    states, acc_names, controls = tank_names(sc, qs)
+    n_hull = len(vessel.ETA_NAMES) + len(vessel.NU_NAMES)
+    x = ca.SX.sym("x", n_hull + len(states) + len(acc_names))
+    u = ca.SX.sym("u", 2 * len(tanks))
+    w = ca.SX.sym("w", len(vessel.ACTUATOR_NAMES))
+    eta, nu = x[0:6], x[6:12]
+    ports, vents = vessel.port_and_vent_depths(tanks, eta)
 
     mo = sc.motion
     eta0 = [0.0, 0.0, mo.depth, mo.roll, mo.pitch, mo.heading]
     nu0 = [mo.speed, 0.0, 0.0, 0.0, 0.0, 0.0]
-    port0, _ = vessel.port_and_vent_depths(v, eta0)
+    port0, _ = vessel.port_and_vent_depths(tanks, eta0)
     x0, scale, acc_scale = tank_initial_states(sc, port0)
-    eta_scale = [10.0, 10.0, 10.0, 0.1, 0.1, 0.1]
-    nu_scale = [1.0, 0.1, 0.1, 0.01, 0.01, 0.01]
+    xt = tank_state_expressions(sc, x[n_hull:n_hull + len(states)], qs, x0, ports)
+    ders, accounts, outputs, flows = add_tanks(sc, xt, u, ports, vents, sm)
+    water = [t.volume - fl.air_volume for t, fl in zip(tanks, flows)]
+    eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment, tanks, eta, nu, w,
+                                                         water)
 
     deg = units.rad_to_deg
     outputs.update({
@@ -186,23 +274,23 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Mod
     events = {}
     if sc.stop.depth is not None:
         events["depth_reached"] = eta[2] - sc.stop.depth
-    states, acc_names, controls = tank_names(sc)
     lo, hi = tank_bounds(sc, x0, scale)
-    inf = np.inf
-    eta_lo, eta_hi = [-inf, -inf, -200.0, -1.4, -1.4, -inf], [inf, inf, 2000.0, 1.4, 1.4, inf]
-    nu_lo, nu_hi = [-10.0, -20.0, -20.0, -2.0, -2.0, -2.0], [40.0, 20.0, 20.0, 2.0, 2.0, 2.0]
     return Model(
-        x_lower=np.array(eta_lo + nu_lo + lo), x_upper=np.array(eta_hi + nu_hi + hi),
-        x=x, u=u, w=w, ode=ca.vertcat(*eta_dot, nu_dot, *ders, *accounts),
-        x0=np.array(eta0 + nu0 + x0 + [0.0] * len(acc_names)),
-        x_scale=np.array(eta_scale + nu_scale + scale + acc_scale),
+        x_lower=np.array([*ETA_BOUNDS[0], *NU_BOUNDS[0], *_dynamic(sc, qs, lo)]),
+        x_upper=np.array([*ETA_BOUNDS[1], *NU_BOUNDS[1], *_dynamic(sc, qs, hi)]),
+        x=x, u=u, w=w, ode=ca.vertcat(*eta_dot, nu_dot, *_dynamic(sc, qs, ders), *accounts),
+        x0=np.array(eta0 + nu0 + _dynamic(sc, qs, _per_tank(x0, 3)) + [0.0] * len(acc_names)),
+        x_scale=np.array([*ETA_SCALE, *NU_SCALE, *_dynamic(sc, qs, _per_tank(scale, 3)),
+                          *acc_scale]),
         state_names=[f"eta.{s}" for s in vessel.ETA_NAMES] + [f"nu.{s}" for s in vessel.NU_NAMES]
         + states + acc_names,
         control_names=controls, input_names=list(vessel.ACTUATOR_NAMES),
-        inputs=sc.actuators.as_list(), outputs=outputs, n_dynamic=12 + 3 * n, events=events,
-        vessel_columns=VESSEL_COLUMNS)
+        inputs=sc.actuators.as_list(), outputs=outputs, n_dynamic=n_hull + len(states),
+        events=events, vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
 
 
-def build_model(sc: Scenario, smoothing: tk.Smoothing | None = None) -> Model:
-    """The model the scenario's motion calls for."""
-    return build_free_model(sc, smoothing) if sc.is_free else build_captive_model(sc, smoothing)
+def build_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
+                quasi_static: tuple[str, ...] = ()) -> Model:
+    """The model the scenario's motion calls for; ``quasi_static``: tanks without states."""
+    build = build_free_model if sc.is_free else build_captive_model
+    return build(sc, smoothing, quasi_static)

@@ -13,15 +13,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
 
-def benchmark_module(name: str):
-    """A module of ``benchmarks/`` (not a package: its scripts import each other by name)."""
-    import importlib
-    import sys
-    if str(ROOT / "benchmarks") not in sys.path:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-    return importlib.import_module(name)
-
-
 @pytest.fixture(scope="session")
 def blow_test():
     return load_scenario(SCENARIOS / "blow_test.yaml")
@@ -57,7 +48,6 @@ def free(base, *, depth=100.0, speed=2.0, roll=0.0, pitch=0.0, stern=None, bow=N
     if handedness is not None:
         v = dataclasses.replace(v, propeller=dataclasses.replace(v.propeller, handedness=handedness))
     tanks = tanks if tanks is not None else sc.tanks
-    v = dataclasses.replace(v, tanks=tanks)
     act = sc.actuators
     c = lambda x: Schedule.constant(x)  # noqa: E731
     act = Actuators(

@@ -34,7 +34,7 @@ def self_propulsion_rpm(v, u, rho=1025.0):
 
 
 def test_resistance_is_realistic(rise):
-    """default-vessel.md: ~61 kN at 10 kn once the NPS C_d0 is scaled."""
+    """docs/vessel.md: ~61 kN at 10 kn once the NPS C_d0 is scaled."""
     h = rise.vessel.hydro
     u = 10 * 0.5144
     assert 0.5 * 1025 * h.length ** 2 * h.resistance * u * u == pytest.approx(61e3, rel=0.03)
@@ -69,7 +69,7 @@ def test_a_small_heel_decays_with_the_natural_roll_period(rise):
     I_total = m * v.radii_of_gyration[0] ** 2 \
         - v.hydro.coefficients["K_pdot"] * 0.5 * 1025 * v.hydro.length ** 5
     T = 2 * math.pi * math.sqrt(I_total / (m * G * v.bg))
-    assert T == pytest.approx(12.2, abs=0.2)  # default-vessel.md: 'a free roll period near 12 s'
+    assert T == pytest.approx(12.2, abs=0.2)  # docs/vessel.md: 'a free roll period near 12 s'
     res = sim(free(rise, speed=0.3, roll=2.0, stern=0.0, bow=0.0, rpm=0.0, blow={},
                    handedness="none", duration=40.0, step=0.05, stop_depth=None))
     phi, t = res["roll_deg"], res.t
@@ -115,7 +115,7 @@ def test_propeller_hand_sets_the_side_of_the_heel(rise):
 
 @pytest.mark.parametrize("stern,bow,sign", [(10.0, 0.0, -1), (-10.0, 0.0, 1), (0.0, 10.0, 1)])
 def test_plane_sign_conventions(rise, stern, bow, sign):
-    """Positive stern plane (trailing edge down) pitches bow-down; physics.md 1.1."""
+    """Positive stern plane (trailing edge down) pitches bow-down; docs/model.md"""
     rpm = self_propulsion_rpm(rise.vessel, 3.0)
     res = sim(free(rise, speed=3.0, stern=stern, bow=bow, rpm=rpm, blow={}, handedness="none",
                    duration=10.0, step=0.5, stop_depth=None))
@@ -172,12 +172,12 @@ def test_the_block_solve_of_the_mass_matrix_is_the_linear_solve(rise):
     from subopt.physics import hydrodynamics, mass, rigid_body
 
     v, rho = rise.vessel, rise.environment.sea_density
-    dry = mass.dry_boat(v.mass, v.centre_of_gravity, v.radii_of_gyration, v.tanks, rho)
+    dry = mass.dry_boat(v.mass, v.centre_of_gravity, v.radii_of_gyration, rise.tanks, rho)
     M_A = np.array(hydrodynamics.added_mass_matrix(v.hydro, rho))
     rng = np.random.default_rng(3)
     cases = []
     for fill in (0.0, 0.5, 1.0):
-        m, r_g, I_o = mass.mass_properties(dry, v.tanks, rho, [fill * t.volume for t in v.tanks])
+        m, r_g, I_o = mass.mass_properties(dry, rise.tanks, rho, [fill * t.volume for t in rise.tanks])
         cases.append(np.array(ca.evalf(rigid_body.mass_matrix(m, r_g, I_o))) + M_A)
     for _ in range(5):
         B = rng.normal(size=(6, 6))

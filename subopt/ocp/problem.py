@@ -13,7 +13,6 @@ the re-simulation.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -22,16 +21,13 @@ import numpy as np
 from .. import units
 from ..errors import ScenarioError
 from ..model import Model, build_model
-from ..physics import tanks as tk
-from ..physics import vessel
 from ..scenario.settings import Optimisation, Scenario
 
 DEG = units.RAD_PER_DEG
 #: Integral terms of the objective, in the order of Problem.stage_cost's output.
 INTEGRAL_TERMS = ("roll", "pitch_tracking", "effort")
-# indices of the free hull's states in the model's dynamic states (physics/vessel.py order);
-# ``Problem.at`` gives their positions in the NLP's states
-I_DEPTH, I_ROLL, I_PITCH = 2, 3, 4
+#: The hull's states the objective and the constraints name (``Model.index``).
+DEPTH, ROLL, PITCH = "eta.z_n", "eta.phi", "eta.theta"
 
 
 @dataclass(frozen=True)
@@ -72,8 +68,9 @@ class Problem:
     x_scale: np.ndarray
     x_lower: np.ndarray
     x_upper: np.ndarray
-    state_index: np.ndarray = None
-    """Indices, in the model's dynamic states, of the NLP's states."""
+    state_names: list[str] = field(default_factory=list)
+    """Names of the NLP's states: the model's dynamic states that the objective and the
+    constraints see (``observed_states``)."""
     quasi_static: list = field(default_factory=list)
     """Tanks modelled in equilibrium (no states) in the NLP."""
     terms: dict[str, ca.Function] = field(default_factory=dict)
@@ -82,11 +79,6 @@ class Problem:
     @property
     def nz(self) -> int:
         return len(self.free)
-
-    @property
-    def state_names(self) -> list[str]:
-        """Names of the NLP's states (the model's dynamic states kept in the NLP)."""
-        return [self.model.state_names[j] for j in self.state_index]
 
     def fixed_controls(self, t: float, side: str = "right") -> np.ndarray:
         """The scheduled apertures at time t (the free entries are overwritten by z); at a jump
@@ -100,16 +92,19 @@ class Problem:
         u = self.fixed_controls(t)
         return np.array([u[c.index] for c in self.free])
 
-    def at(self, i_model: int) -> int:
-        """Position in the NLP's states of the model's dynamic state ``i_model`` (I_DEPTH...)."""
-        return int(np.flatnonzero(self.state_index == i_model)[0])
+    def index(self, name: str) -> int:
+        """Position of the state ``name`` (``eta.z_n``) in the NLP's states."""
+        try:
+            return self.state_names.index(name)
+        except ValueError:
+            raise KeyError(f"the NLP has no state {name!r}") from None
 
     def offset_x0(self, roll: float = 0.0, depth: float = 0.0) -> np.ndarray:
         """The initial state (NLP states) with roll [rad] and depth [m] added: the start of a
         re-plan when the boat is not where the plan began."""
         x = np.array(self.x0, dtype=float)
-        x[self.at(I_ROLL)] += roll
-        x[self.at(I_DEPTH)] += depth
+        x[self.index(ROLL)] += roll
+        x[self.index(DEPTH)] += depth
         return x
 
     def inputs(self, t: float) -> np.ndarray:
@@ -132,6 +127,17 @@ def free_controls(sc: Scenario, opt: Optimisation) -> list[FreeControl]:
     return sorted(out, key=lambda c: c.index)
 
 
+def what_solves(sc: Scenario) -> str:
+    """What ``subopt check`` says of the optimisation: its free valves, or why it cannot be
+    solved."""
+    if not sc.is_free:
+        return "simulation only (captive motion)"
+    if not sc.optimisation.valves:
+        return "simulation only (no optimisation section)"
+    names = [c.name for c in free_controls(sc, sc.optimisation)]
+    return f"optimisation of {len(names)} free valve(s) ({', '.join(names)})"
+
+
 def require_free_controls(sc: Scenario, opt: Optimisation,
                           what: str | None = None) -> list[FreeControl]:
     """``free_controls``, refusing none: an NLP without controls is not a problem to solve
@@ -151,67 +157,62 @@ def require_free_controls(sc: Scenario, opt: Optimisation,
                         key="optimisation.valves")
 
 
+def shut_tanks(sc: Scenario, opt: Optimisation, free: list[FreeControl]) -> tuple[str, ...]:
+    """The tanks the NLP models quasi-statically (``quasi_static_shut_tanks``): no valve free
+    and both scheduled shut throughout, so they only follow the sea's pressure."""
+    if not opt.quasi_static_shut_tanks:
+        return ()
+    free_tanks = {c.name.split(".")[0] for c in free}
+    return tuple(t.name for t in sc.tanks if t.name not in free_tanks
+                 and all(s_.is_constant and s_.values[0] == 0.0
+                         for s_ in (sc.valves[t.name].blow, sc.valves[t.name].vent)))
+
+
 def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     opt = opt or sc.optimisation
     if not sc.is_free:
         raise ValueError("an optimal-control problem needs free motion")
-    model = build_model(sc, opt.smoothing)
-    n = model.n_dynamic
     free = require_free_controls(sc, opt)
-    # shut tanks: valves not free and scheduled shut throughout -> quasi-static in the NLP
-    free_tanks = {c.name.split(".")[0] for c in free}
-    qs = [i for i, t in enumerate(sc.tanks) if opt.quasi_static_shut_tanks
-          and t.name not in free_tanks
-          and all(s_.is_constant and s_.values[0] == 0.0
-                  for s_ in (sc.valves[t.name].blow, sc.valves[t.name].vent))]
-    keep = [i for i in range(n) if not (i >= 12 and (i - 12) // 3 in qs)]
-    x = ca.SX.sym("x", len(keep))
-    full = [None] * n
-    for j, i in enumerate(keep):
-        full[i] = x[j]
-    ports, _ = vessel.port_and_vent_depths(dataclasses.replace(sc.vessel, tanks=sc.tanks), x[0:6])
-    for i in qs:
-        t = sc.tanks[i]
-        m_f0, m_b0 = model.x0[12 + 3 * i], model.x0[13 + 3 * i]
-        full[12 + 3 * i] = ca.SX(m_f0)
-        full[13 + 3 * i] = ca.SX(m_b0)
-        full[14 + 3 * i] = tk.quasi_static_pressure(t, sc.environment, m_b0, ports[i])
-    x_dyn = ca.vertcat(*full)
+    qs = shut_tanks(sc, opt, free)
+    model = build_model(sc, opt.smoothing, quasi_static=qs)
+    n = model.n_dynamic
+    x = ca.SX.sym("x", n)
     z = ca.SX.sym("z", len(free))
     uf = ca.SX.sym("u_fixed", model.u.numel())
     parts = [uf[i] for i in range(uf.numel())]
     for k, c in enumerate(free):
         parts[c.index] = z[k]
     u = ca.vertcat(*parts)
+    xfull = ca.vertcat(x, ca.DM.zeros(model.x.numel() - n))   # accounting states: no feedback
     f_full = ca.Function("f_full", [model.x, model.u, model.w], [model.ode])
-    xfull = ca.vertcat(x_dyn, ca.DM.zeros(model.x.numel() - n))
-    xdot = f_full(xfull, u, model.w)[keep]
+    xdot = f_full(xfull, u, model.w)[:n]
+    air_used = ca.Function("air_used", [model.x], [model.outputs["air_used_kg"]])
 
     T, W = opt.horizon, opt.weights
     on = ca.SX.sym("tracking_on")
-    roll_ms = (x_dyn[I_ROLL] / DEG) ** 2 / T
-    pitch_ms = on * ((x_dyn[I_PITCH] - opt.pitch_target) / DEG) ** 2 / T
+    depth, roll, pitch = (x[model.index(name)] for name in (DEPTH, ROLL, PITCH))
+    roll_ms = (roll / DEG) ** 2 / T
+    pitch_ms = on * ((pitch - opt.pitch_target) / DEG) ** 2 / T
     effort = ca.sumsqr(z) / max(len(free), 1) / T
     integrand = ca.vertcat(roll_ms, pitch_ms, effort)   # unweighted, in INTEGRAL_TERMS order
-    m_f = ca.vertcat(*[x_dyn[12 + 3 * i] for i in range(len(sc.tanks))])
-    air_t = (sum(t.bottle_initial_mass for t in sc.tanks) - ca.sum1(m_f)) / 1000.0
-    terminal = W.final_depth * x_dyn[I_DEPTH] + W.air * air_t
+    air_t = air_used(xfull) / 1000.0
+    terminal = W.final_depth * depth + W.air * air_t
     path = []
     if opt.pitch_max is not None:
-        path.append(PathConstraint("pitch", x_dyn[I_PITCH], -np.inf, opt.pitch_max, DEG))
+        path.append(PathConstraint("pitch", pitch, -np.inf, opt.pitch_max, DEG))
     if opt.roll_max is not None:
-        path.append(PathConstraint("roll", x_dyn[I_ROLL], -opt.roll_max, opt.roll_max, DEG))
+        path.append(PathConstraint("roll", roll, -opt.roll_max, opt.roll_max, DEG))
     if opt.depth_min is not None:
-        path.append(PathConstraint("depth", x_dyn[I_DEPTH], opt.depth_min, np.inf, 1.0))
+        path.append(PathConstraint("depth", depth, opt.depth_min, np.inf, 1.0))
 
     # only the states the objective and the constraints see, directly or through the others'
     # dynamics, enter the NLP (the default rise: all but x_n, y_n and psi, which no force
     # depends on). The others are held at their initial values, exact since nothing depends on
     # them; the re-simulation computes them.
-    outputs = [integrand, terminal, x_dyn[I_DEPTH], air_t, *[pc.expr for pc in path]]
+    outputs = [integrand, terminal, depth, air_t, *[pc.expr for pc in path]]
     need = observed_states(xdot, ca.vertcat(*outputs), x)
     xr = ca.SX.sym("x", len(need))
-    x_at = [ca.SX(float(model.x0[i])) for i in keep]
+    x_at = [ca.SX(float(model.x0[i])) for i in range(n)]
     for r, j in enumerate(need):
         x_at[j] = xr[r]
     restrict = ca.Function("restrict", [x, z, uf, model.w, on], [xdot[need], *outputs])
@@ -219,21 +220,20 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
                                                                 model.w, on)
     for pc, e in zip(path, pexpr):
         pc.expr = e
-    x, keep = xr, [keep[j] for j in need]
+    x = xr
     f = ca.Function("f", [x, z, uf, model.w], [xdot], ["x", "z", "u_fixed", "w"], ["xdot"])
     terms = {
         "final_depth": ca.Function("final_depth", [x], [depth]),
         "air": ca.Function("air", [x], [air_t]),
     }
-    prob = Problem(
-        scenario=sc, settings=opt, model=model, nx=len(keep), free=free, f=f,
+    return Problem(
+        scenario=sc, settings=opt, model=model, nx=len(need), free=free, f=f,
         stage_cost=ca.Function("l", [x, z, on], [integrand]),
         terminal_cost=ca.Function("phi", [x], [terminal]),
-        path=path, x0=model.x0[keep], x_scale=model.x_scale[keep], terms=terms,
-        x_lower=model.x_lower[keep], x_upper=model.x_upper[keep], state_index=np.array(keep),
-        quasi_static=[sc.tanks[i].name for i in qs],
+        path=path, x0=model.x0[need], x_scale=model.x_scale[need], terms=terms,
+        x_lower=model.x_lower[need], x_upper=model.x_upper[need],
+        state_names=[model.state_names[j] for j in need], quasi_static=list(qs),
         path_fn=ca.Function("path", [x], [ca.vertcat(*[p.expr for p in path])]))
-    return prob
 
 
 def observed_states(xdot: ca.SX, outputs: ca.SX, x: ca.SX) -> list[int]:
@@ -246,3 +246,29 @@ def observed_states(xdot: ca.SX, outputs: ca.SX, x: ca.SX) -> list[int]:
         new = set(np.flatnonzero(A[sorted(new)].any(0))) - need
         need |= new
     return sorted(int(j) for j in need)
+
+
+@dataclass
+class ControlSchedule:
+    """Piecewise-constant free controls on a grid, the schedule elsewhere: a callable
+    (t, side) -> u for ``simulate``."""
+
+    problem: Problem
+    t_grid: np.ndarray
+    Z: np.ndarray
+
+    @property
+    def breakpoints(self):
+        return tuple(self.t_grid)
+
+    def __call__(self, t: float, side: str = "right") -> np.ndarray:
+        p = self.problem
+        u = p.fixed_controls(t, side)
+        tg = self.t_grid
+        inside = tg[0] <= t < tg[-1] if side == "right" else tg[0] < t <= tg[-1]
+        if inside:
+            k = np.searchsorted(tg, t, side="right" if side == "right" else "left") - 1
+            k = min(max(k, 0), len(self.Z) - 1)
+            for i, c in enumerate(p.free):
+                u[c.index] = self.Z[k, i]
+        return u

@@ -7,7 +7,7 @@ centre of gravity and inertia follow the water in the tanks (``mass.py``).
 State order: eta = (x_n, y_n, z_n, phi, theta, psi) (NED position of the body origin, z_n =
 depth, and Euler angles), nu = (u, v, w, p, q, r) (body velocities), then (m_F, m_B, p_B) per
 tank. Actuators: stern planes delta_s, bow planes delta_b, rudder delta_r [rad] and shaft
-speed n [rev/s]. Sign conventions: physics.md 1.1 (positive stern plane: trailing edge down,
+speed n [rev/s]. Sign conventions: docs/model.md (positive stern plane: trailing edge down,
 bow-down moment; positive rudder: port turning moment).
 """
 from __future__ import annotations
@@ -26,7 +26,8 @@ ACTUATOR_NAMES = ("stern_planes", "bow_planes", "rudder", "shaft_speed")
 
 @dataclass(frozen=True)
 class VesselParams:
-    """A submarine: every number with its unit; sources are in the vessel file."""
+    """A submarine's hull and propeller: every number with its unit; sources are in the vessel
+    file. Its tanks are the scenario's (``Scenario.tanks``), passed to the functions below."""
 
     name: str
     description: str
@@ -42,23 +43,24 @@ class VesselParams:
     """Submerged volume nabla [m^3]: buoyancy B = rho g nabla (constant while submerged)."""
     hydro: hydrodynamics.HydroParams
     propeller: propulsion.PropellerParams
-    tanks: tuple[TankParams, ...]
 
     @property
     def bg(self) -> float:
         return self.centre_of_gravity[2] - self.centre_of_buoyancy[2]
 
 
-def equations_of_motion(v: VesselParams, env: Environment, eta, nu, actuators,
-                        water_volumes, speed_width: float = 1e-2) -> tuple[list, ca.SX, object, ca.SX]:
-    """(eta_dot, nu_dot, m, r_G): kinematics and the solved A(x) nu_dot = f(x, u)."""
+def equations_of_motion(v: VesselParams, env: Environment, tanks: tuple[TankParams, ...], eta,
+                        nu, actuators, water_volumes,
+                        speed_width: float = 1e-2) -> tuple[list, ca.SX, object, ca.SX]:
+    """(eta_dot, nu_dot, m, r_G): kinematics and the solved A(x) nu_dot = f(x, u), with the
+    water volumes [m^3] of ``tanks`` in their order."""
     rho, g = env.sea_density, env.gravity
     phi, theta, psi = eta[3], eta[4], eta[5]
     u, vv, w, p, q, r = (nu[i] for i in range(6))
     ds, db, dr, n = (actuators[i] for i in range(4))
 
-    dry = mass.dry_boat(v.mass, v.centre_of_gravity, v.radii_of_gyration, v.tanks, rho)
-    m, r_g, I_o = mass.mass_properties(dry, v.tanks, rho, water_volumes)
+    dry = mass.dry_boat(v.mass, v.centre_of_gravity, v.radii_of_gyration, tanks, rho)
+    m, r_g, I_o = mass.mass_properties(dry, tanks, rho, water_volumes)
 
     A = rigid_body.mass_matrix(m, r_g, I_o) + hydrodynamics.added_mass_matrix(v.hydro, rho)
     motion = hydrodynamics.Motion(u, vv, w, p, q, r, ds, db, dr)
@@ -75,9 +77,9 @@ def equations_of_motion(v: VesselParams, env: Environment, eta, nu, actuators,
     return eta_dot, nu_dot, m, r_g
 
 
-def port_and_vent_depths(v: VesselParams, eta) -> tuple[list, list]:
+def port_and_vent_depths(tanks: tuple[TankParams, ...], eta) -> tuple[list, list]:
     """Depths of each tank's flood port and vent outlet: hull depth, pitch and roll."""
     depth, phi, theta = eta[2], eta[3], eta[4]
-    ports = [kinematics.point_depth(depth, phi, theta, t.port_position) for t in v.tanks]
-    vents = [kinematics.point_depth(depth, phi, theta, t.vent_outlet_position) for t in v.tanks]
+    ports = [kinematics.point_depth(depth, phi, theta, t.port_position) for t in tanks]
+    vents = [kinematics.point_depth(depth, phi, theta, t.vent_outlet_position) for t in tanks]
     return ports, vents
