@@ -2,29 +2,26 @@
 
 The Python API follows a scenario from its file to results::
 
-    from subopt import load_scenario, simulate, solve
+    from subopt import load_scenario, save, simulate, solve
     sc = load_scenario("scenarios/blow_test.yaml")
     result = simulate(sc)
-    result["MBT2.water_expelled_kg"]
+    result["MBT2.water_expelled_kg"]            # any column of trajectory.csv, by its name
 
     rise = load_scenario("scenarios/emergency_rise.yaml")
-    r = solve(rise)                                  # README, "Python API"
+    r = solve(rise)                              # README, "Python API"
     r.status, r.objective, r.value("MBT3.blow")
-    again = r.replan(roll=0.001, depth=0.1)          # rad, m: an on-board re-plan
+    again = r.replan(roll=0.001, depth=0.1)      # rad, m: an on-board re-plan
+    save(r, "results/my_rise")                   # the folder `subopt solve` writes
 """
 __version__ = "0.1.0"
 
-import os as _os
-
-# One OpenMP thread for MUMPS unless the user says otherwise, set before CasADi loads its
-# solvers. Measured (N = 10 blow-only, another job on the second core): IPOPT's linear algebra
-# took 16.9 s of wall time for 4.1 s of CPU with the default threads, 4.7 s for 4.5 s with one.
-# It also makes the iteration path independent of the machine's load (determinism).
-_os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-from .compare import compare  # noqa: E402
+from .compare import Comparison, compare  # noqa: E402
+from .ocp.result import OptimalResult, Replan  # noqa: E402
 from .ocp.solve import solve  # noqa: E402
+from .ocp.warmstart import WarmStart  # noqa: E402
+from .output import save  # noqa: E402
 from .scenario import load_scenario  # noqa: E402
-from .simulate import simulate  # noqa: E402
+from .simulate import SimulationResult, simulate  # noqa: E402
 
-__all__ = ["load_scenario", "simulate", "solve", "compare", "__version__"]
+__all__ = ["load_scenario", "simulate", "solve", "compare", "save", "WarmStart",
+           "SimulationResult", "OptimalResult", "Replan", "Comparison", "__version__"]

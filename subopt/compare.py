@@ -6,9 +6,12 @@ from the blow-only optimum, so the two differ only by the vents.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
-from .ocp.solve import OptimalResult, solve
-from .ocp.status import USABLE
+from .ocp.result import OptimalResult
+from .ocp.solve import solve
+from .ocp.status import EXIT_CODES, USABLE
+from .ocp.warmstart import WarmStart
 from .scenario.settings import Scenario
 from .simulate import SimulationResult, simulate
 
@@ -16,35 +19,60 @@ COLUMNS = ("objective", "max |roll| 0-T [deg]", "RMS roll 5 s-T [deg]", "max pit
            "time to stop depth [s]", "air used [kg]", "iterations", "solve time [s]", "status")
 
 
-def compare(sc: Scenario, quiet: bool = False,
-            log=print) -> tuple[SimulationResult, OptimalResult, OptimalResult | None]:
-    """The three runs; blow+vent is None when blow-only was interrupted (not run)."""
+@dataclass
+class Comparison:
+    """The three runs of ``compare``; ``both`` is None when blow-only was interrupted."""
+
+    scenario: Scenario
+    standard: SimulationResult
+    blow: OptimalResult
+    both: OptimalResult | None
+
+    @property
+    def optima(self) -> list[tuple[str, OptimalResult]]:
+        return [(n, r) for n, r in (("blow-only", self.blow), ("blow+vent", self.both))
+                if r is not None]
+
+    @property
+    def ok(self) -> bool:
+        return all(r.ok for _, r in self.optima) and self.both is not None
+
+    @property
+    def exit_code(self) -> int:
+        """The worst of the two solves' (an interrupted blow-only: its own)."""
+        return max(r.exit_code for _, r in self.optima) if self.optima else EXIT_CODES["error"]
+
+    def rows(self) -> list[list]:
+        def row(name, r, m):
+            if m is None:
+                return [name] + [None] * (len(COLUMNS) - 1) + ["not run (interrupted)"]
+            return [name, None if r is None else r.objective, m.max_abs_roll_window_deg,
+                    m.rms_roll_after_5s_window_deg, m.max_pitch_deg, m.time_to_stop_depth_s,
+                    m.air_used_kg, None if r is None else r.iterations,
+                    None if r is None else r.solve_time, "-" if r is None else r.status]
+        both = self.both
+        return [row("standard", None, self.blow.metrics.standard),
+                row("blow-only", self.blow, self.blow.metrics.optimal),
+                row("blow+vent", both, None if both is None else both.metrics.optimal)]
+
+    def markdown(self) -> str:
+        return markdown_table(self.rows())
+
+
+def compare(sc: Scenario, quiet: bool = False, log=print) -> Comparison:
+    """The three runs; blow+vent is not run when blow-only was interrupted."""
     standard = simulate(sc)
     opt = sc.optimisation
     if not quiet:
         log("== blow-only")
     blow = solve(sc, dataclasses.replace(opt, controls="blow"), quiet=quiet, standard=standard, log=log)
     if blow.status == "interrupted":
-        return standard, blow, None
+        return Comparison(sc, standard, blow, None)
     if not quiet:
         log("== blow+vent, warm-started from blow-only")
     both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), quiet=quiet, standard=standard,
-                 warm_start=blow if blow.status in USABLE else None, log=log)
-    return standard, blow, both
-
-
-def table_rows(standard: SimulationResult, blow: OptimalResult,
-               both: OptimalResult | None) -> list[list]:
-    def row(name, m, r):
-        if m is None:
-            return [name] + [None] * (len(COLUMNS) - 1) + ["not run (interrupted)"]
-        return [name, None if r is None else r.objective, m["max_abs_roll_window_deg"],
-                m["rms_roll_after_5s_window_deg"], m["max_pitch_deg"], m["time_to_stop_depth_s"],
-                m["air_used_kg"], None if r is None else r.iterations,
-                None if r is None else r.solve_time, "-" if r is None else r.status]
-    return [row("standard", blow.metrics["standard"], None),
-            row("blow-only", blow.metrics["optimal"], blow),
-            row("blow+vent", None if both is None else both.metrics["optimal"], both)]
+                 warm_start=WarmStart.from_result(blow) if blow.status in USABLE else None, log=log)
+    return Comparison(sc, standard, blow, both)
 
 
 def markdown_table(rows: list[list]) -> str:

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402
 
 from . import units  # noqa: E402
-from .results import write_atomic  # noqa: E402
+from .files import write_atomic  # noqa: E402
 
 
 def save(fig: Figure, path: Path, fmt: str = "png") -> Path:
@@ -100,6 +100,18 @@ def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float
     ax[-1].set_xlabel("time [s]")
     fig.suptitle(status_title(f"{title}: {kind} valve apertures", status))
     return fig
+
+
+def comparison_figure(c) -> Figure:
+    """Figure 1 of a comparison: the standard run dashed, the two optima; a run that did not
+    converge carries its status in its label, and the title says so."""
+    def label(name, r):
+        return name if r.ok else f"{name} [{r.status}]"
+    styles = {"blow-only": "-.", "blow+vent": "-"}
+    runs = [("standard", c.standard, "--")] + [(label(n, r), r.resim, styles[n])
+                                              for n, r in c.optima]
+    return motion_figure(runs, f"{c.scenario.name}: comparison",
+                         "converged" if c.ok else "not all converged")
 
 
 def write_solve_figures(r, out_dir: Path, fmt: str = "png") -> list[Path]:

@@ -20,7 +20,8 @@ import casadi as ca
 import numpy as np
 
 from . import interrupt
-from .model import Model, build_model
+from .errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
+from .model import STATE_COLUMNS, Model, build_model
 from .scenario.settings import Scenario
 
 
@@ -40,22 +41,59 @@ class SimulationResult:
     y: dict[str, np.ndarray]
     """Outputs by name (the model's algebraic quantities)."""
     status: str = "completed"
-    """``completed`` (ran to the end), ``stopped`` (a stop event), or ``failed``."""
+    """``completed`` (ran to the end), ``stopped`` (a stop event), ``failed`` or ``interrupted``."""
     message: str = ""
     stats: dict = field(default_factory=dict)
 
+    @property
+    def exit_code(self) -> int:
+        """0 for a run that ended normally (its duration or a stop event), 1 for a failed one,
+        130 for an interrupted one (``errors``)."""
+        if self.status == "interrupted":
+            return EXIT_INTERRUPTED
+        return EXIT_OK if self.status in ("completed", "stopped") else EXIT_FAILED
+
+    def states_at(self, names: list[str], t) -> np.ndarray:
+        """The states ``names`` interpolated linearly at times t: one row per time."""
+        return interp_columns(self.t, self.x, [self.model.index(n) for n in names], t)
+
     def __getitem__(self, name: str) -> np.ndarray:
-        """Any column by name: a state, a control, an input or an output."""
+        """A column by the name trajectory.csv gives it (``roll_deg``, ``MBT3.blow``,
+        ``MBT3.tank_air_kg``), or another output of the model (``MBT3.port_depth_m``): one set
+        of names, in the columns' units. The hull's states are reached by their columns
+        (``eta.phi`` is ``roll_deg``)."""
         m = self.model
-        if name in m.state_names:
-            return self.x[:, m.state_names.index(name)]
-        if name in m.control_names:
-            return self.u[:, m.control_names.index(name)]
-        if name in m.input_names:
-            return self.w[:, m.input_names.index(name)]
         if name in self.y:
             return self.y[name]
-        raise KeyError(name)
+        if name in m.control_names:
+            return self.u[:, m.control_names.index(name)]
+        if name in m.state_names and name not in STATE_COLUMNS:
+            return self.x[:, m.index(name)]
+        if name in STATE_COLUMNS:
+            raise KeyError(f"{name!r} is a model state; its column is "
+                           f"{STATE_COLUMNS[name][0]!r}")
+        raise KeyError(f"no column {name!r}")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """States against time, by name: what one solve hands the next as its initial guess (an
+    NLP's iterate at its nodes and collocation points, ``Nlp.trajectory``)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    """One row per time, one column per name."""
+    names: list[str]
+
+    def states_at(self, names: list[str], t) -> np.ndarray:
+        """The states ``names`` interpolated linearly at times t: one row per time."""
+        return interp_columns(self.t, self.x, [self.names.index(n) for n in names], t)
+
+
+def interp_columns(t_src: np.ndarray, x_src: np.ndarray, columns: list[int], t) -> np.ndarray:
+    t = np.atleast_1d(t)
+    return np.array([np.interp(t, t_src, x_src[:, i]) for i in columns]).reshape(
+        len(columns), len(t)).T
 
 
 def time_grid(duration: float, step: float, breakpoints) -> np.ndarray:

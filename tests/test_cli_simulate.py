@@ -7,7 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from subopt.results import TANK_COLUMNS, results_dir
+from subopt.files import results_dir
+from subopt.output import TANK_COLUMNS
 
 from .conftest import SCENARIOS
 
@@ -71,7 +72,7 @@ def test_results_have_the_modes_of_the_users_other_files(tmp_path):
     import os
     out = tmp_path / "res"
     with results_dir(out) as tmp:
-        from subopt.results import write_atomic
+        from subopt.files import write_atomic
         write_atomic(tmp / "summary.json", "{}")
     mask = os.umask(0)
     os.umask(mask)

@@ -91,7 +91,7 @@ def test_invalid_number_names_the_function_and_time(tmp_path, capsys, monkeypatc
         p = real(sc, opt)
         x, z = ca.SX.sym("x", p.nx), ca.SX.sym("z", p.nz)
         uf, w = ca.SX.sym("uf", p.model.u.numel()), ca.SX.sym("w", p.model.w.numel())
-        nan = ca.if_else(x[p.at(problem_module.I_PITCH)] > np.radians(10.0), np.nan, 0.0)
+        nan = ca.if_else(x[p.index(problem_module.PITCH)] > np.radians(10.0), np.nan, 0.0)
         p.f = ca.Function("f", [x, z, uf, w], [p.f(x, z, uf, w) + nan])
         return p
 

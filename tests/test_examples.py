@@ -31,3 +31,5 @@ def test_the_readme_python_example(monkeypatch):
     status, iterations, shape = lines[2].split(" ", 2)
     assert status == "converged" and 1 <= int(iterations) <= 20 and shape == "(30, 8)"
     assert os.getcwd() == str(ROOT)
+    saved = ROOT / "results" / "api_example"
+    assert (saved / "summary.json").is_file() and (saved / "controls.csv").is_file()

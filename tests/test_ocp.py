@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import subopt.ocp.nlp as nlp_module
-from subopt.ocp.solve import EXIT_CODES, STATUSES, map_status, solve
+from benchmarks import paper_method
+from subopt.ocp.solve import EXIT_CODES, STATUSES, WarmStart, map_status, solve
 
-from .conftest import benchmark_module
 
 pytestmark = pytest.mark.slow
 
@@ -25,7 +25,7 @@ def blow_only(rise):
 @pytest.fixture(scope="module")
 def blow_vent(rise, blow_only):
     return solve(rise, dataclasses.replace(rise.optimisation, controls="blow+vent"), quiet=True,
-                 warm_start=blow_only, standard=blow_only.standard)
+                 warm_start=WarmStart.from_result(blow_only), standard=blow_only.standard)
 
 
 def test_status_vocabulary():
@@ -42,12 +42,12 @@ def test_status_vocabulary():
 def test_the_default_converges_and_cuts_the_roll(blow_only):
     r = blow_only
     assert r.status == "converged", r.solver_status
-    m, s = r.metrics["optimal"], r.metrics["standard"]
+    m, s = r.metrics.optimal, r.metrics.standard
     # the roll on [5 s, 30 s] falls far below the standard's; the peak is the physical initial one
-    assert m["rms_roll_after_5s_window_deg"] < 0.25 * s["rms_roll_after_5s_window_deg"]
-    assert m["max_abs_roll_window_deg"] < 0.6 * s["max_abs_roll_window_deg"]
+    assert m.rms_roll_after_5s_window_deg < 0.25 * s.rms_roll_after_5s_window_deg
+    assert m.max_abs_roll_window_deg < 0.6 * s.max_abs_roll_window_deg
     # the rise is only a little slower (the paper: 'a few seconds')
-    assert m["time_to_stop_depth_s"] < s["time_to_stop_depth_s"] + 3.0
+    assert m.time_to_stop_depth_s < s.time_to_stop_depth_s + 3.0
 
 
 def test_pitch_limit_holds_on_the_resimulation(blow_only):
@@ -55,15 +55,15 @@ def test_pitch_limit_holds_on_the_resimulation(blow_only):
     limit = np.degrees(r.settings.pitch_max)
     on_horizon = r.resim.t <= r.settings.horizon
     assert np.max(r.resim["pitch_deg"][on_horizon]) <= limit + 0.05
-    assert r.metrics["pitch_limit_met_in_window"]
+    assert r.metrics.pitch_limit_met_in_window
 
 
 def test_resimulation_matches_the_nlp(blow_only):
     """The tight-tolerance re-simulation (simulation smoothing, full tank model) stays close
     to the NLP's trajectory (wider smoothing, quasi-static shut tanks)."""
     g = blow_only.gap
-    assert g["max_scaled"] < 0.05
-    assert g["max_abs"]["roll_deg"] < 0.05 and g["max_abs"]["depth_m"] < 0.1
+    assert g.max_scaled < 0.05
+    assert g.max_abs_roll_deg < 0.05 and g.max_abs_depth_m < 0.1
 
 
 def test_blow_and_vent_is_no_worse_than_blow_only(blow_only, blow_vent):
@@ -75,12 +75,19 @@ def test_blow_and_vent_is_no_worse_than_blow_only(blow_only, blow_vent):
     assert np.max(z["MBT2.vent"][early]) > 0.1 and np.max(z["MBT4.vent"][early]) > 0.1
 
 
-def test_the_scaling_changes_the_path_not_the_optimum(rise, blow_only):
+def test_the_scaling_changes_the_path_not_the_optimum(rise, blow_only, monkeypatch):
     """The states are scaled by declared physical magnitudes; with three times those
     magnitudes the solver takes another path to the same optimum. (With no scaling at all
     IPOPT does not converge in 1000 iterations, N = 10 or 30: the reason scaling is on.)"""
     opt = dataclasses.replace(rise.optimisation, controls="blow")
-    r = solve(rise, opt, quiet=True, standard=blow_only.standard, scale_multiplier=3.0)
+    build = nlp_module.build_problem
+
+    def tripled(*args):
+        prob = build(*args)
+        prob.x_scale = 3.0 * prob.x_scale
+        return prob
+    monkeypatch.setattr(nlp_module, "build_problem", tripled)
+    r = solve(rise, opt, quiet=True, standard=blow_only.standard)
     assert r.status == "converged", r.solver_status
     assert r.objective == pytest.approx(blow_only.objective, rel=1e-4)
     np.testing.assert_allclose(r.Z, blow_only.Z, atol=5e-3)
@@ -255,29 +262,6 @@ def test_a_failed_warm_replan_runs_again_with_the_usual_options(blow_only, monke
     r.nlp.warm_solver(False)
 
 
-def test_a_primal_dual_warm_start_from_the_answer_itself_stops_at_once(blow_only):
-    """Re-planned from its own initial state with the answer's multipliers too and a barrier
-    parameter near the answer's (``benchmarks/replan.py``'s ``primal-dual``), IPOPT is at the
-    optimum already: a few iterations, the same objective within the barrier's gap. The
-    answer's slack x multiplier products are its last barrier parameter, below the tolerance,
-    which checks that the study reads the multipliers with IPOPT's sign and scaling."""
-    replan = benchmark_module("replan")
-    r, nlp = blow_only, blow_only.nlp
-    comp = replan.complementarity(nlp, r.iterate)
-    assert 0 < comp["active"] < comp["inequalities"]
-    assert 0 < comp["max_complementarity"] <= r.settings.tolerance
-    nlp.warm_solver(True, ipopt_warm=replan.WARM_STARTS["primal-dual"])
-    try:
-        it = nlp.resolve(np.asarray(nlp.prob.x0, dtype=float), r.iterate)
-        assert it.status == "converged" and it.retried is None
-        assert it.iterations <= 3
-        # not 1e-6: at a barrier parameter of 1e-8 instead of the answer's ~1e-7 the optimum
-        # moves by the barrier's duality gap, up to (inequalities x parameter) (1.6e-5 here)
-        assert float(it.value(nlp.J)) == pytest.approx(r.objective, rel=1e-4)
-    finally:
-        nlp.warm_solver(False)
-
-
 def test_fatrop_replans_warm_in_fewer_iterations(rise):
     """FATROP's warm start (a small barrier parameter) re-plans in fewer iterations than its
     cold solve (measured at N = 30: 68 against 216)."""
@@ -294,7 +278,7 @@ def test_the_paper_method_baseline_has_the_adjoint_gradient(rise):
     """The benchmark's single-shooting baseline (RK45 + adjoint): its gradient equals central
     differences of its objective (measured: 3e-9 relative)."""
     from subopt.ocp.problem import build_problem
-    check_gradient = benchmark_module("paper_method").check_gradient
+    check_gradient = paper_method.check_gradient
     prob = build_problem(rise, dataclasses.replace(rise.optimisation, controls="blow", intervals=5))
     z = np.tile([0.6, 0.3, 0.8, 0.2], 5)
     assert max(check_gradient(prob, z, idx=(0, 3, 9))) < 1e-5
@@ -302,7 +286,7 @@ def test_the_paper_method_baseline_has_the_adjoint_gradient(rise):
 
 def test_blow_vent_directly_and_staged_reach_the_same_optimum(rise):
     """The default begins blow+vent directly (``staged: fallback``); blow-only first was what
-    a prototype needed (ocp-lessons.md). Both must give the same answer."""
+    a prototype needed. Both must give the same answer."""
     opt = dataclasses.replace(rise.optimisation, intervals=10)
     direct = solve(rise, dataclasses.replace(opt, staged="never"), quiet=True)
     staged = solve(rise, dataclasses.replace(opt, staged="always"), quiet=True,
@@ -332,30 +316,13 @@ def test_the_coarse_grid_start_reaches_the_cold_optimum(rise):
 
 
 def test_the_nlp_trajectory_holds_the_states_at_the_nodes(blow_only):
-    """What one pass hands the next (``Nlp.trajectory``): at the grid's nodes, the NLP's node
-    states; the states the NLP leaves out at their initial values; times increasing."""
+    """What one pass hands the next (``Nlp.trajectory``): the NLP's states by name (the next
+    NLP reads the ones it has by name), at the grid's nodes its node states; times
+    increasing."""
     r = blow_only
     tr = r.nlp.trajectory(r.iterate)
     prob = r.nlp.prob
     assert np.all(np.diff(tr.t) > 0) and tr.t[0] == 0.0 and tr.t[-1] == pytest.approx(30.0)
-    at_nodes = np.array([np.interp(r.t_grid, tr.t, tr.x[:, i]) for i in prob.state_index]).T
+    assert tr.names == prob.state_names
+    at_nodes = tr.states_at(prob.state_names, r.t_grid)
     np.testing.assert_allclose(at_nodes, r.X, rtol=1e-9, atol=1e-9)
-    left_out = [i for i in range(prob.model.n_dynamic) if i not in prob.state_index]
-    np.testing.assert_allclose(tr.x[:, left_out], np.tile(prob.model.x0[left_out], (len(tr.t), 1)))
-
-
-def test_the_replan_study_puts_its_grids_side_by_side(tmp_path, capsys):
-    """``benchmarks/replan.py`` with several grids: each grid's nominal solve, its re-plans
-    with both warm starts, and the grids side by side; a re-plan from the nominal state itself
-    is one that stops at once, on every grid."""
-    replan = benchmark_module("replan")
-    out = tmp_path / "replan.json"
-    assert replan.main(["-N", "10,20", "--offsets", "0", "--json", str(out)]) == 0
-    grids = json.loads(out.read_text())["grids"]
-    assert [g["N"] for g in grids] == [10, 20]
-    for g in grids:
-        assert set(g["replans"]) == set(replan.WARM_STARTS)
-        (c,) = g["replans"]["subopt"]
-        assert c["offset"] == 0 and c["status"] == "converged" and c["iterations"] <= 2
-    table = capsys.readouterr().out.split("default warm start (subopt)")[1]
-    assert "| 10 | " in table and "| 20 | " in table

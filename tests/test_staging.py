@@ -26,19 +26,24 @@ def calls(monkeypatch):
     seen = _Calls()
     seen.grids, seen.tolerances, seen.near = [], [], []
 
-    def fake(scenario, opt, warm_start, quiet, standard, log, scale_multiplier, warm=False,
-             near=False):
+    def fake(scenario, opt, warm_start, quiet, standard, log, warm=False):
         seen.append((opt.controls, warm_start is not None))
         seen.grids.append((opt.intervals, warm))
-        seen.near.append(near)
+        seen.near.append(warm_start is not None and warm_start.near)
         seen.tolerances.append(opt.tolerance)
         status = {1: seen.first, 2: seen.second, 3: seen.third}.get(len(seen), "converged")
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
-                               passes=[{"pass": "optimisation", "iterations": 5}])
+                               passes=[{"pass": "optimisation", "iterations": 5}],
+                               t_grid=[0.0], Z=[], control_names=[], iterate=None,
+                               nlp=SimpleNamespace(trajectory=lambda it: None))
 
     monkeypatch.setattr(S, "_solve_once", fake)
     monkeypatch.setattr(S, "_resimulate", lambda r: r)
     return seen
+
+
+#: A warm start from a results folder (another problem's answer).
+A_START = S.WarmStart(t_grid=[0.0, 1.0], Z=[[0.5]], names=["MBT2.blow"], guess=None)
 
 
 def run(rise, staged, controls="blow+vent", warm_start=None, coarse=0, intervals=30):
@@ -90,7 +95,7 @@ def test_never_keeps_the_failure_and_always_stages(rise, calls):
 def test_blow_only_and_warm_starts_are_never_staged(rise, calls):
     calls.first = "limit"
     assert run(rise, "always", controls="blow").status == "limit"
-    assert run(rise, "fallback", warm_start={"any": "start"}).status == "converged"
+    assert run(rise, "fallback", warm_start=A_START).status == "converged"
     assert calls == [("blow", False), ("blow+vent", True)]
 
 
@@ -130,7 +135,7 @@ def test_no_coarse_grid_when_off_or_not_twice_as_coarse(rise, calls, coarse, int
 
 
 def test_no_coarse_grid_for_a_warm_start(rise, calls):
-    run(rise, "fallback", warm_start={"any": "start"}, coarse=10)
+    run(rise, "fallback", warm_start=A_START, coarse=10)
     assert calls.grids == [(30, True)]
 
 
@@ -165,7 +170,7 @@ def test_every_start_from_a_result_uses_the_warm_options(rise, calls):
     """blow+vent from blow-only, and from --warm-start, like the fine grid; but from another
     problem's answer (``IPOPT_WARM``), not the same problem's."""
     run(rise, "always")
-    run(rise, "fallback", warm_start={"any": "start"})
+    run(rise, "fallback", warm_start=A_START)
     assert calls.grids == [(30, False), (30, True), (30, True)]
     assert calls.near == [False, False, False]
 

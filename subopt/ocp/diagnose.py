@@ -13,23 +13,60 @@ Two questions a user asks of a failed solve, answered in summary.json and on the
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
 from .. import units
+from ..model import column_of
 
 TOP = 5
 
 
-def diagnose(nlp, it, top: int = TOP) -> dict:
-    """{"violations": [...], "first_invalid": {...} or None, "nonfinite_variables": n}."""
+@dataclass(frozen=True)
+class Violation:
+    """One violated constraint at the last iterate."""
+
+    constraint: str
+    """What is violated: ``pitch <= 25 deg``, ``continuity of MBT5.tank_air_kg``."""
+    time_s: float
+    amount: float
+    """By how much, in ``unit``."""
+    unit: str
+    scaled: float
+    """By how much as the solver sees it (divided by the constraint's scale) [-]."""
+
+
+@dataclass(frozen=True)
+class FirstInvalid:
+    """Where the first NaN or Inf appears, in time order."""
+
+    function: str
+    """The NLP's own variables, or the model's right-hand side."""
+    time_s: float
+    outputs: tuple[str, ...]
+    """Which of its outputs are not finite (at most five)."""
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Why a solve did not converge, read off its last iterate."""
+
+    violations: tuple[Violation, ...]
+    """The most violated constraints, largest (scaled) first."""
+    first_invalid: FirstInvalid | None
+    nonfinite_variables: int
+    """How many of the NLP's variables are NaN or Inf."""
+
+
+def diagnose(nlp, it, top: int = TOP) -> Diagnosis:
     value = it.value
     x_all = np.array(value(nlp.opti.x), dtype=float).ravel()
-    out = {"nonfinite_variables": int(np.sum(~np.isfinite(x_all))),
-           "violations": _violations(nlp, value, top), "first_invalid": None}
-    if out["nonfinite_variables"] or it.status == "invalid_number":
-        out["first_invalid"] = _first_invalid(nlp, value)
-    return out
+    nonfinite = int(np.sum(~np.isfinite(x_all)))
+    first = _first_invalid(nlp, value) if nonfinite or it.status == "invalid_number" else None
+    return Diagnosis(violations=tuple(_violations(nlp, value, top)), first_invalid=first,
+                     nonfinite_variables=nonfinite)
 
 
 def _evaluate(value, exprs: list) -> list[np.ndarray]:
@@ -42,7 +79,7 @@ def _evaluate(value, exprs: list) -> list[np.ndarray]:
     return np.split(flat, sizes)
 
 
-def _violations(nlp, value, top: int) -> list[dict]:
+def _violations(nlp, value, top: int) -> list[Violation]:
     rows = []
     path_values = _evaluate(value, [row[2] for row in nlp.path_rows])
     for (name, t, _, lo, hi, scale), v in zip(nlp.path_rows, path_values):
@@ -50,10 +87,9 @@ def _violations(nlp, value, top: int) -> list[dict]:
         amount = max(lo - v, v - hi, 0.0) if np.isfinite(v) else np.inf
         if amount / scale > nlp.opt.tolerance:
             unit, f = ("deg", units.rad_to_deg(1.0)) if scale != 1.0 else ("m", 1.0)
-            rows.append({"constraint": f"{name} {'<=' if v > hi else '>='} "
-                                       f"{(hi if v > hi else lo) * f:g} {unit}",
-                         "time_s": float(t), "amount": float(amount * f), "unit": unit,
-                         "scaled": float(amount / scale)})
+            rows.append(Violation(f"{name} {'<=' if v > hi else '>='} "
+                                  f"{(hi if v > hi else lo) * f:g} {unit}",
+                                  float(t), float(amount * f), unit, float(amount / scale)))
     names = nlp.prob.state_names
     defects = [d for ph in nlp.phases for d in ph.defects]
     for (t, _, kind), r in zip(defects, _evaluate(value, [d[1] for d in defects])):
@@ -65,29 +101,25 @@ def _violations(nlp, value, top: int) -> list[dict]:
         if r[i] > nlp.opt.tolerance:
             # collocation residuals are stacked point by point: state = i mod nx
             j = i % len(names)
-            st, unit = names[j], _unit(names[j])
-            # scaled residual x the state's magnitude: the defect in the state's unit
+            column, factor = column_of(names[j])
+            # scaled residual x the state's magnitude: the defect in the column's unit
             # (for collocation, per interval length)
-            rows.append({"constraint": f"{kind} of {st}", "time_s": float(t),
-                         "amount": float(r[i] * nlp.prob.x_scale[j]), "unit": unit,
-                         "scaled": float(r[i])})
-    rows.sort(key=lambda r: -r["scaled"])
+            rows.append(Violation(f"{kind} of {column}", float(t),
+                                  float(r[i] * nlp.prob.x_scale[j] * factor), _unit(column),
+                                  float(r[i])))
+    rows.sort(key=lambda r: -r.scaled)
     return rows[:top]
 
 
-_HULL_UNITS = {"eta.x_n": "m", "eta.y_n": "m", "eta.z_n": "m", "eta.phi": "rad",
-               "eta.theta": "rad", "eta.psi": "rad", "nu.u": "m/s", "nu.v": "m/s", "nu.w": "m/s",
-               "nu.p": "rad/s", "nu.q": "rad/s", "nu.r": "rad/s"}
+_UNITS = {"m": "m", "deg": "deg", "mps": "m/s", "degps": "deg/s", "kg": "kg", "pa": "Pa"}
 
 
-def _unit(state: str) -> str:
-    """The unit of a state, from the hull table or the tank state's name suffix."""
-    if state in _HULL_UNITS:
-        return _HULL_UNITS[state]
-    return {"kg": "kg", "pa": "Pa"}.get(state.rsplit("_", 1)[-1], "-")
+def _unit(column: str) -> str:
+    """The unit of a column, from its name's suffix (``roll_deg``, ``MBT3.tank_pressure_pa``)."""
+    return _UNITS.get(column.rsplit("_", 1)[-1], "-")
 
 
-def _first_invalid(nlp, value) -> dict | None:
+def _first_invalid(nlp, value) -> FirstInvalid | None:
     prob = nlp.prob
     names = prob.state_names
     pts = sorted(((t, x) for ph in nlp.phases for t, x in ph.path_points), key=lambda p: p[0])
@@ -96,29 +128,29 @@ def _first_invalid(nlp, value) -> dict | None:
     for t, xm in pts:
         x = np.array(value(xm), dtype=float).ravel()
         if not np.all(np.isfinite(x)):
-            bad = [names[i] for i in np.flatnonzero(~np.isfinite(x))]
-            return {"function": "NLP variables (states)", "time_s": float(t), "outputs": bad[:5]}
+            bad = [column_of(names[i])[0] for i in np.flatnonzero(~np.isfinite(x))]
+            return FirstInvalid("NLP variables (states)", float(t), tuple(bad[:5]))
         k = int(np.clip(np.searchsorted(tg, t, side="right") - 1, 0, len(Z) - 1))
         z = Z[k] if len(Z) else np.zeros(0)
         if not np.all(np.isfinite(z)):
-            return {"function": "NLP variables (controls)", "time_s": float(t),
-                    "outputs": [c.name for c, v in zip(prob.free, z) if not np.isfinite(v)]}
+            return FirstInvalid("NLP variables (controls)", float(t),
+                                tuple(c.name for c, v in zip(prob.free, z) if not np.isfinite(v)))
         xdot = np.array(prob.f(x, z, prob.fixed_controls(t), prob.inputs(t)), dtype=float).ravel()
         if not np.all(np.isfinite(xdot)):
-            bad = [names[i] for i in np.flatnonzero(~np.isfinite(xdot))]
-            return {"function": "model right-hand side (physics/vessel.py, physics/tanks.py)",
-                    "time_s": float(t), "outputs": [f"d({b})/dt" for b in bad[:5]]}
+            bad = [column_of(names[i])[0] for i in np.flatnonzero(~np.isfinite(xdot))]
+            return FirstInvalid("model right-hand side (physics/vessel.py, physics/tanks.py)",
+                                float(t), tuple(f"d({b})/dt" for b in bad[:5]))
     return None
 
 
-def summary_lines(diagnosis: dict) -> list[str]:
+def summary_lines(diagnosis: Diagnosis | None) -> list[str]:
     """The diagnosis as lines for the terminal."""
-    out = []
-    for v in diagnosis.get("violations", []):
-        out.append(f"  violated: {v['constraint']} at t = {v['time_s']:.2f} s "
-                   f"by {v['amount']:.3g} {v['unit']}")
-    fi = diagnosis.get("first_invalid")
+    if diagnosis is None:
+        return []
+    out = [f"  violated: {v.constraint} at t = {v.time_s:.2f} s by {v.amount:.3g} {v.unit}"
+           for v in diagnosis.violations]
+    fi = diagnosis.first_invalid
     if fi:
-        out.append(f"  first invalid number: {fi['function']} at t = {fi['time_s']:.2f} s "
-                   f"({', '.join(fi['outputs'])})")
+        out.append(f"  first invalid number: {fi.function} at t = {fi.time_s:.2f} s "
+                   f"({', '.join(fi.outputs)})")
     return out

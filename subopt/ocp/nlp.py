@@ -9,15 +9,14 @@ bounds are parameters, so a re-plan from a new state (``Nlp.resolve``) or the fe
 from __future__ import annotations
 
 import time
-from types import SimpleNamespace
-
 import casadi as ca
 import numpy as np
 
 from .. import interrupt
+from .threads import set_solver_threads
 from ..scenario.settings import Optimisation, Scenario
-from ..simulate import SimulationResult
-from .problem import I_DEPTH, INTEGRAL_TERMS, build_problem
+from ..simulate import SimulationResult, Trajectory
+from .problem import DEPTH, INTEGRAL_TERMS, build_problem
 from .status import USABLE, map_status
 from .transcription import Phase, make_transcription
 
@@ -79,11 +78,6 @@ def _last_iterate(opti: ca.Opti):
     return value
 
 
-def interp_states(res: SimulationResult, n: int, t) -> np.ndarray:
-    t = np.atleast_1d(t)
-    return np.array([np.interp(t, res.t, res.x[:, i]) for i in range(n)]).T
-
-
 def _node_times(p: Phase) -> np.ndarray:
     h = [float(x) if not isinstance(x, ca.MX) else None for x in p.durations]
     if any(v is None for v in h):
@@ -97,8 +91,7 @@ class Nlp:
     """The transcribed problem, with the handles the solver layer needs."""
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
-                 quiet: bool = False, log=print, scale_multiplier: float = 1.0,
-                 warm: bool = False, near: bool = False):
+                 quiet: bool = False, log=print, warm: bool = False, near: bool = False):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
         another problem's answer otherwise (``IPOPT_WARM``)."""
@@ -106,7 +99,6 @@ class Nlp:
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.quiet, self.log = quiet, log
         prob = self.prob = build_problem(scenario, opt)
-        prob.x_scale = prob.x_scale * scale_multiplier
         N, T = opt.intervals, opt.horizon
         h = T / N
         self.t_grid = np.linspace(0.0, T, N + 1)
@@ -131,7 +123,7 @@ class Nlp:
             ph2 = tr.transcribe(opti, prob, ph.X[-1], T, [self.T2 / N2] * N2, [h2n] * N2,
                                 "fixed", 0.0)
             opti.subject_to(opti.bounded(1.0, self.T2, 600.0))
-            opti.subject_to(ph2.X[-1][prob.at(I_DEPTH)] == scenario.stop.depth)
+            opti.subject_to(ph2.X[-1][prob.index(DEPTH)] == scenario.stop.depth)
             phases.append(ph2)
 
         # physical state bounds (simple bounds: the solver keeps its iterates inside them)
@@ -155,7 +147,7 @@ class Nlp:
                     if np.isfinite(pc.lower):
                         opti.subject_to(vals[i] >= pc.lower, pc.scale)
         if opt.final_depth_max is not None:
-            opti.subject_to(ph.X[-1][prob.at(I_DEPTH)] <= opt.final_depth_max)
+            opti.subject_to(ph.X[-1][prob.index(DEPTH)] <= opt.final_depth_max)
 
         # control bounds as parameters: the feasibility pass freezes them at the schedule
         self.lo, self.hi = opti.parameter(prob.nz, N), opti.parameter(prob.nz, N)
@@ -190,7 +182,7 @@ class Nlp:
                        or self.compile_info.get("fallback", "").startswith("sx"))
         self._first_stop = _StopAtFirstIterate(opti) if opt.solver == "ipopt" else None
         self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
-        self.warm_solver(warm, ipopt_warm=IPOPT_NEAR if near else IPOPT_WARM)
+        self.warm_solver(warm, near=near)
         self.build_s = time.perf_counter() - t0
 
     # -- inputs --------------------------------------------------------------------------
@@ -203,20 +195,20 @@ class Nlp:
         """The NLP's initial state (dynamic states of the NLP, SI units)."""
         self.opti.set_value(self.p_x0, x0)
 
-    def set_guess(self, src: SimulationResult, z_guess: np.ndarray) -> None:
-        """States from a simulation interpolated onto every node and collocation point;
-        controls per interval (rows)."""
+    def set_guess(self, src: SimulationResult | Trajectory, z_guess: np.ndarray) -> None:
+        """States from a simulation or a trajectory, by name, interpolated onto every node and
+        collocation point; controls per interval (rows)."""
         prob, opti, ph = self.prob, self.opti, self.phase
-        n = prob.model.n_dynamic
+        names = prob.state_names
         for p_ in self.phases:
             tlist = _node_times(p_)
-            xs = interp_states(src, n, tlist)[:, prob.state_index]
+            xs = src.states_at(names, tlist)
             for k, xk in enumerate(p_.X):
                 if not (p_ is not ph and k == 0):
                     opti.set_initial(xk, xs[k])
             for k, xc in enumerate(p_.XC):
                 tc = tlist[k] + p_.tau * (tlist[k + 1] - tlist[k])
-                opti.set_initial(xc, interp_states(src, n, tc)[:, prob.state_index].T)
+                opti.set_initial(xc, src.states_at(names, tc).T)
         if self.T2 is not None:
             opti.set_initial(self.T2, max(self.standard.t[-1] - self.opt.horizon, 1.0))
         for k, z in enumerate(ph.Z):
@@ -235,26 +227,31 @@ class Nlp:
         """Primal start of the next run at the iterate's values."""
         self.opti.set_initial(self.opti.x, it.value(self.opti.x))
 
-    def warm_solver(self, warm: bool = True, ipopt_warm: dict | None = None) -> float:
-        """Switch to the warm-start options for re-plans, or back, and build the solver for
-        them (``build_solver``); returns the time that took [s]. The warm-start options: a
-        barrier parameter near the answer's and, for IPOPT, a start pushed barely inside its
-        bounds (``solver_options``). Measured (blow-only, N = 30, 1 deg and 3 m off): FATROP
-        68 iterations and 3.7 s against 216 and 12.0 s cold. ``ipopt_warm``: IPOPT's
-        warm-start options (``solver_options``): ``IPOPT_NEAR`` (a start from this problem's
-        own answer) unless given: ``IPOPT_WARM`` for another problem's answer, others for a
-        study of warm starts (``benchmarks/replan.py``); a re-plan after a cold retry is back
-        to ``IPOPT_NEAR``."""
+    def warm_solver(self, warm: bool = True, near: bool = True) -> float:
+        """Switch to the warm-start options, or back to the usual ones, and build the solver
+        for them (``build_solver``); returns the time that took [s]. The warm-start options
+        start the barrier parameter near the answer's and, for IPOPT, the iterate barely
+        inside its bounds: ``IPOPT_NEAR`` for a start from this problem's own answer (``near``:
+        a re-plan, the next grid of the ladder), ``IPOPT_WARM`` for another problem's (blow+vent
+        from blow-only, ``--warm-start``). docs/performance.md, *Warm starts*."""
         t0 = time.perf_counter()
-        self.warm = warm
-        self.ipopt_warm = IPOPT_NEAR if ipopt_warm is None else ipopt_warm
-        opts = solver_options(self.opt, self.quiet, self.expand, warm=warm,
-                              ipopt_warm=self.ipopt_warm)
+        self.warm, self.near = warm, near
+        self.use_solver_options(solver_options(self.opt, self.quiet, self.expand, warm=warm,
+                                               ipopt_warm=self.ipopt_warm))
+        return time.perf_counter() - t0
+
+    @property
+    def ipopt_warm(self) -> dict:
+        """IPOPT's warm-start options in force (``warm_solver``)."""
+        return IPOPT_NEAR if self.near else IPOPT_WARM
+
+    def use_solver_options(self, opts: tuple) -> None:
+        """Set nlpsol options (``solver_options``' form) and build the solver for them."""
+        set_solver_threads()
         if self._first_stop is not None:
             opts[1].update(self._first_stop.options)
         self.opti.solver(*opts)
         self.build_solver()
-        return time.perf_counter() - t0
 
     def build_solver(self) -> None:
         """Build the solver now, not at the next run. Opti builds it lazily, at the first solve
@@ -280,7 +277,7 @@ class Nlp:
         warm start fails, the re-plan runs again with the usual options from the same start;
         the answer counts the iterations and time of both (``retried`` names the first one's
         status)."""
-        if not self.warm or self.ipopt_warm is IPOPT_WARM:   # a start from its own answer
+        if not self.warm or not self.near:   # a start from its own answer
             self.warm_solver()
         first = self._resolve_from(x0, previous)
         if first.status in (*USABLE, "interrupted"):
@@ -302,21 +299,17 @@ class Nlp:
     def states(self, it: Iterate) -> np.ndarray:
         return np.array([np.array(it.value(xk)).ravel() for xk in self.phase.X])
 
-    def trajectory(self, it: Iterate) -> SimpleNamespace:
-        """The iterate's states at every node and collocation point of every phase, as a
-        trajectory (``t``, ``x`` over the model's dynamic states; those the NLP leaves out at
-        their initial values): the start of another NLP of the problem, on another grid or
-        with another control set (``set_guess``)."""
+    def trajectory(self, it: Iterate) -> Trajectory:
+        """The iterate's states at every node and collocation point of every phase: the start
+        of another NLP of the problem, on another grid or with another control set
+        (``set_guess``)."""
         prob = self.prob
         pts = sorted(((float(tp), x) for p_ in self.phases for tp, x in p_.path_points),
                      key=lambda p: p[0])
         values = np.array(it.value(ca.horzcat(*[x for _, x in pts])), dtype=float).reshape(
             prob.nx, len(pts))
         t, first = np.unique([tp for tp, _ in pts], return_index=True)   # a node ends an interval
-        n = prob.model.n_dynamic
-        x = np.tile(np.asarray(prob.model.x0[:n], dtype=float), (len(t), 1))
-        x[:, prob.state_index] = values[:, first].T
-        return SimpleNamespace(t=t, x=x)
+        return Trajectory(t=t, x=values[:, first].T, names=list(prob.state_names))
 
     def controls(self, it: Iterate) -> np.ndarray:
         N, nz = self.opt.intervals, self.prob.nz
@@ -355,37 +348,20 @@ class _StopAtFirstIterate(ca.Callback):
 
 
 WARM_MAX_ITER = 200
-"""Iteration cap of a warm re-plan before it is run again cold (measured warm re-plans of the
-default rise: 9-50 iterations at N = 30 and 100)."""
+"""Iteration cap of a warm re-plan before it is run again cold (warm re-plans of the default
+rise take 9-50 iterations at N = 30 and 100)."""
 
-#: IPOPT's warm-start options. Measured on the default rise (N = 30, cold 92 iterations), from
-#: the answer, re-planned 1 deg and 3 m off times -1, 0.3, 3, -3 and 0: the usual options 63,
-#: 51, 51, 117, 77 iterations; these 30, 16, 50, 45, 9 (at N = 100, +1: 24 against 70).
-#: IPOPT's own warm_start_init_point (the multipliers too) was faster on small offsets but
-#: took 515 iterations, or the limit, at -3. ``bound_mult_init_val`` 1e-3 (IPOPT's default 1):
-#: the bound multipliers start nearer their values at a small barrier parameter, so the dual
-#: steps are no longer cut for many iterations. Measured (shared Radau end point), the same
-#: re-plans at N = 30: 15, 11, 24, 24, 16 against 27, 13, 22, 41, 17; at N = 100: 18, 12, 23,
-#: 26, 14 against 38, 14, 26, 44, 20; the fine grid from the coarse one 19 against 23.
+#: IPOPT's warm-start options for a start from another problem's answer (blow+vent from the
+#: blow-only optimum, ``--warm-start``): a small barrier parameter, the start barely inside
+#: its bounds, and the bound multipliers starting near their values at a small barrier
+#: parameter (1e-3, not IPOPT's 1), so that the dual steps are not cut for many iterations.
+#: Their measured effect: docs/performance.md, *Warm re-plans*.
 IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
               "bound_mult_init_val": 1e-3}
 
-#: IPOPT's options for a start from the same problem's answer: a re-plan from another initial
-#: state (``Nlp.resolve``) or the next grid of the ladder. ``mu_init`` 1e-6 / 11, not 1e-6:
-#: at the default ``tol`` of 1e-6, IPOPT's monotone barrier parameter ends at
-#: tol / (barrier_tol_factor + 1) = 1e-6 / 11, so a start at 1e-6 paid a last barrier stage
-#: of about four iterations even from the answer itself. Measured at N = 100
-#: (benchmarks/replan.py, upsets 0, 0.03, 0.3, 1, -1, 3 and -3 times 1 deg and 3 m): 1, 4, 8,
-#: 14, 20, 27 and 33 iterations against 14, 10, 12, 15, 18, 23 and 26, so faster up to the
-#: benchmark's upset and slower on the largest ones. The ladder of grids, the same optima to
-#: 1e-7: N = 50 cold 0.50 s (60 iterations) against 0.62 s (64), N = 100 0.86 s (67) against
-#: 0.96 s (68), N = 200 1.57 s (71) against 1.9-2.0 s (73). 3e-7 re-planned faster still, but
-#: ended three times farther from the optimum (1.3e-4 against 4e-5 in the objective, against
-#: a solve to tol 1e-9); 1e-7 ended at another barrier parameter than a cold solve, and
-#: 1.1e-5 from its optimum at N = 100 (1e-6 / 11: 1e-11); tol / 11 on the coarse grids
-#: (tol 1e-4) took 13 iterations on N = 30 against 9. Not for another problem's answer:
-#: blow+vent from the blow-only optimum (N = 30) took 27 iterations against 16 with
-#: ``IPOPT_WARM``.
+#: ... and for a start from this problem's own answer (a re-plan, the next grid of the
+#: ladder): the barrier parameter where a solve to the default tolerance ends, tol /
+#: (barrier_tol_factor + 1) = 1e-6 / 11, so a start from the answer pays no last barrier stage.
 IPOPT_NEAR = {**IPOPT_WARM, "mu_init": 1e-6 / 11}
 
 
@@ -402,11 +378,8 @@ def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = Fa
                "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
         return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
                            "fatrop": fat})
-    # MUMPS ordering: METIS. Measured at N = 100 (compiled): the feasibility pass (controls
-    # frozen, a square system) took 27.7 s for 7 iterations with AMD (20 s of it in the linear
-    # solves, QAMD alike) and 1.9 s with METIS (PORD, SCOTCH alike; the automatic choice 2.7 s);
-    # the default staged solve 26.9 s and 139 iterations with METIS against 56.3 s and 142 with
-    # AMD. AMD was ahead only on the optimisation passes at N = 50 (4.5 s against 6.5 s).
+    # MUMPS's ordering METIS (mumps_pivot_order 5): 15x faster than AMD on the feasibility
+    # pass's square system (docs/performance.md, *MUMPS's ordering*)
     ipopt = {"max_iter": max_iter, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
              "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",

@@ -7,7 +7,7 @@ variables and constraints and return a ``Phase``. They know nothing of submarine
 
 Variables are declared stage by stage (x_k, then the stage's controls and collocation states,
 then x_k+1, with the gap-closing constraint first), the order FATROP's structure detection
-needs (ocp-lessons.md). For IPOPT, Radau collocation shares its last point with the next node
+needs. For IPOPT, Radau collocation shares its last point with the next node
 (``Collocation.shared_end``): no separate end state and no gap-closing constraint.
 """
 from __future__ import annotations

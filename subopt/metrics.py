@@ -1,0 +1,150 @@
+"""The manoeuvre's numbers, computed once for every kind of run.
+
+A simulation's summary, a solve's metrics (its re-simulation and the standard manoeuvre), the
+comparison table and the terminal lines all read these dataclasses; their field names carry
+their units. Roll and pitch are reported in degrees (the columns ``roll_deg``, ``pitch_deg`` of
+trajectory.csv), everything else in SI.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import units
+
+#: The RMS roll is taken from this time on [s]: the first seconds are the propeller's heel,
+#: which no valve can counter before the tanks have moved water (the paper's Figure 1).
+RMS_ROLL_FROM_S = 5.0
+
+#: A pitch limit counts as met within this margin [deg] of the re-simulation (the NLP holds it
+#: at its nodes and collocation points, the re-simulation between them too).
+PITCH_LIMIT_MARGIN_DEG = 0.05
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """A free run's manoeuvre: the paper's Figure 1 quantities."""
+
+    final_time_s: float
+    """Where the run ended [s]: the duration, or the stop event."""
+    stop_depth_m: float | None
+    """The scenario's stop depth [m], if it has one."""
+    time_to_stop_depth_s: float | None
+    """When the stop depth was reached [s]; None if it was not."""
+    final_depth_m: float
+    max_abs_roll_deg: float
+    """Largest |roll| over the whole run [deg]."""
+    max_pitch_deg: float
+    """Largest pitch (bow up) over the whole run [deg]."""
+    min_pitch_deg: float
+    final_speed_mps: float
+    """Surge speed u at the end [m/s]."""
+    air_used_kg: float
+    """Air taken from all bottles [kg]."""
+    mass_lost_kg: float
+    """Water the tanks expelled, net [kg]: the boat's mass at the start less at the end."""
+    horizon_s: float | None = None
+    """The control window the ``_window`` metrics are taken on [s] (None: no window)."""
+    max_abs_roll_window_deg: float | None = None
+    """Largest |roll| on [0, horizon] [deg]."""
+    rms_roll_after_5s_window_deg: float | None = None
+    """RMS roll on [5 s, horizon] [deg] (``RMS_ROLL_FROM_S``)."""
+    max_pitch_window_deg: float | None = None
+    """Largest pitch on [0, horizon] [deg]."""
+    depth_at_horizon_m: float | None = None
+
+
+def air_used_kg(result, tank) -> float:
+    """Air one tank's bottle gave [kg]: its initial mass less what is left at the end."""
+    return tank.bottle_initial_mass - float(result[f"{tank.name}.bottle_air_kg"][-1])
+
+
+def manoeuvre(result, horizon: float | None = None) -> Metrics:
+    """The metrics of a free run; with ``horizon`` [s], also those on the window [0, horizon]."""
+    sc = result.scenario
+    t, roll, pitch = result.t, result["roll_deg"], result["pitch_deg"]
+    reached = result.status == "stopped" and sc.stop.depth is not None
+    window = {}
+    if horizon is not None:
+        w = t <= horizon + 1e-9
+        late = (t >= RMS_ROLL_FROM_S) & w
+        window = dict(
+            horizon_s=float(horizon),
+            max_abs_roll_window_deg=float(np.max(np.abs(roll[w]))),
+            rms_roll_after_5s_window_deg=(float(np.sqrt(np.mean(roll[late] ** 2)))
+                                          if late.any() else None),
+            max_pitch_window_deg=float(np.max(pitch[w])),
+            depth_at_horizon_m=float(np.interp(horizon, t, result["depth_m"])))
+    return Metrics(
+        final_time_s=float(t[-1]), stop_depth_m=sc.stop.depth,
+        time_to_stop_depth_s=float(t[-1]) if reached else None,
+        final_depth_m=float(result["depth_m"][-1]),
+        max_abs_roll_deg=float(np.max(np.abs(roll))), max_pitch_deg=float(np.max(pitch)),
+        min_pitch_deg=float(np.min(pitch)), final_speed_mps=float(result["u_mps"][-1]),
+        air_used_kg=sum(air_used_kg(result, tk) for tk in sc.tanks),
+        mass_lost_kg=float(result["mass_kg"][0] - result["mass_kg"][-1]), **window)
+
+
+@dataclass(frozen=True)
+class TankTotals:
+    """One tank at the end of a run, with the air-mass balance that checks the integration."""
+
+    bottle_pressure_bar: float
+    bottle_air_kg: float
+    tank_pressure_bar: float
+    tank_air_kg: float
+    water_expelled_kg: float
+    water_expelled_fraction: float
+    """Of the water blowing can expel (the tank volume less the initial pocket) [-]."""
+    vented_air_kg: float
+    blowthrough_air_kg: float
+    air_used_kg: float
+    air_mass_balance_error_kg: float
+    """Air at the end (bottle, tank, vented, blown through) less air at the start [kg]."""
+
+
+def tank_totals(result) -> dict[str, TankTotals]:
+    """Final values per tank, by tank name."""
+    out = {}
+    rho = result.scenario.environment.sea_density
+    for t in result.scenario.tanks:
+        def last(column: str) -> float:
+            return float(result[f"{t.name}.{column}"][-1])
+        m0 = t.bottle_initial_mass + float(result[f"{t.name}.tank_air_kg"][0])
+        total = (last("bottle_air_kg") + last("tank_air_kg") + last("vented_air_kg")
+                 + last("blowthrough_air_kg"))
+        out[t.name] = TankTotals(
+            bottle_pressure_bar=units.pa_to_bar(last("bottle_pressure_pa")),
+            bottle_air_kg=last("bottle_air_kg"),
+            tank_pressure_bar=units.pa_to_bar(last("tank_pressure_pa")),
+            tank_air_kg=last("tank_air_kg"), water_expelled_kg=last("water_expelled_kg"),
+            water_expelled_fraction=last("water_expelled_kg") / (rho * t.max_water_expelled_volume),
+            vented_air_kg=last("vented_air_kg"), blowthrough_air_kg=last("blowthrough_air_kg"),
+            air_used_kg=air_used_kg(result, t), air_mass_balance_error_kg=total - m0)
+    return out
+
+
+@dataclass(frozen=True)
+class SolveMetrics:
+    """A solve's re-simulated optimum beside the standard manoeuvre, and the pitch limit."""
+
+    optimal: Metrics
+    standard: Metrics
+    pitch_limit_deg: float | None
+    pitch_limit_met_in_window: bool
+    """The re-simulated pitch within the limit on the horizon (``PITCH_LIMIT_MARGIN_DEG``)."""
+    pitch_limit_met_whole_run: bool
+    """... and over the whole run, after the horizon too."""
+
+
+def solve_metrics(resim, standard, horizon: float, pitch_max: float | None) -> SolveMetrics:
+    """The metrics of a solve: ``pitch_max`` [rad] is its path constraint (None: none)."""
+    opt, std = manoeuvre(resim, horizon), manoeuvre(standard, horizon)
+    limit = None if pitch_max is None else float(units.rad_to_deg(pitch_max))
+
+    def met(value: float) -> bool:
+        return limit is None or value <= limit + PITCH_LIMIT_MARGIN_DEG
+    return SolveMetrics(optimal=opt, standard=std, pitch_limit_deg=limit,
+                        pitch_limit_met_in_window=met(opt.max_pitch_window_deg),
+                        pitch_limit_met_whole_run=met(opt.max_pitch_deg))

@@ -1,0 +1,227 @@
+"""What a run leaves behind: one call per kind of run writes its results folder, and the lines
+the terminal shows of it.
+
+``save(result, folder)`` writes a simulation (trajectory.csv, summary.json, figures), a solve
+(also controls.csv and the paper's figures) or a comparison (comparison.md, a folder per optimum
+and the overlaid figure). The folder is built beside the target and swapped in whole
+(``files.results_dir``). summary.json is the serialisation of the result's dataclasses, with
+the provenance of the run (software versions, the resolved scenario and its SHA-256).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import platform
+import re
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, plots, units
+from .compare import Comparison
+from .files import (check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
+                    write_json)
+from .metrics import manoeuvre, tank_totals
+from .ocp.diagnose import summary_lines
+from .ocp.result import OptimalResult
+from .ocp.threads import solver_threads
+from .simulate import SimulationResult
+
+#: Per-tank columns of trajectory.csv (a published format: keep these names and this order).
+TANK_COLUMNS = ("blow", "vent", "bottle_pressure_pa", "bottle_air_kg", "tank_pressure_pa",
+                "tank_air_kg", "water_expelled_kg", "vented_air_kg", "blowthrough_air_kg")
+
+FORMATS = ("png", "pdf")
+
+
+# -- the files' contents -------------------------------------------------------------------
+def trajectory_columns(result: SimulationResult) -> list[tuple[str, np.ndarray]]:
+    """The columns of trajectory.csv: t_s, the vessel's columns, then per tank its columns."""
+    cols = [("t_s", result.t)]
+    cols += [(name, result[name]) for name in result.model.vessel_columns]
+    for t in result.scenario.tanks:
+        cols += [(f"{t.name}.{c}", result[f"{t.name}.{c}"]) for c in TANK_COLUMNS]
+    return cols
+
+
+def trajectory_csv(result: SimulationResult) -> str:
+    cols = trajectory_columns(result)
+    return csv_text([c for c, _ in cols], np.column_stack([v for _, v in cols]))
+
+
+def bundled_solver_versions() -> dict[str, str]:
+    """IPOPT's, FATROP's and MUMPS's versions, read off the versioned library files CasADi's
+    wheel ships (libipopt.so.3.14.19, ...): CasADi has no API for them."""
+    import casadi
+    folder = Path(casadi.__file__).parent
+    out = {}
+    for name, lib in (("ipopt", "libipopt"), ("fatrop", "libfatrop"),
+                      ("coinmumps_library", "libcoinmumps")):
+        versions = sorted((m.group(1) for f in folder.glob(f"{lib}.so.*")
+                           if (m := re.fullmatch(rf"{lib}\.so\.(\d+\.\d+\.\d+)", f.name))),
+                          key=lambda v: tuple(map(int, v.split("."))))
+        out[name] = versions[-1] if versions else "unknown (not a versioned file in casadi's folder)"
+    return out
+
+
+def software_versions() -> dict[str, str]:
+    import casadi
+    import matplotlib
+    import yaml
+    out = {"subopt": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
+           "matplotlib": matplotlib.__version__, "pyyaml": yaml.__version__,
+           "python": platform.python_version(), "omp_num_threads": solver_threads()}
+    out.update(bundled_solver_versions())
+    return out
+
+
+def scenario_hash(resolved: dict) -> str:
+    text = json.dumps(jsonable(resolved), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _provenance(scenario) -> dict:
+    resolved = scenario.to_dict()
+    return {"versions": software_versions(), "scenario_sha256": scenario_hash(resolved),
+            "resolved_scenario": resolved}
+
+
+def _asdict(obj):
+    return None if obj is None else dataclasses.asdict(obj)
+
+
+def simulation_summary(result: SimulationResult) -> dict:
+    """summary.json of a simulation."""
+    sc = result.scenario
+    return jsonable({
+        "scenario": sc.name, "source": sc.source, "command": "simulate",
+        "status": result.status, "message": result.message,
+        "duration_s": float(result.t[-1]),
+        "motion": _asdict(manoeuvre(result)) if sc.is_free else None,
+        "tanks": {name: dataclasses.asdict(t) for name, t in tank_totals(result).items()},
+        "integrator": result.stats, **_provenance(sc)})
+
+
+def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
+    """summary.json of a solve: status first, then what was solved and what came out."""
+    st = r.settings
+    return jsonable({
+        "scenario": r.scenario.name, "source": r.scenario.source, "command": command,
+        "status": r.status, "optimal": r.ok, "exit_code": r.exit_code,
+        "diagnosis": _asdict(r.diagnosis),
+        "solver": {"name": st.solver, "status": r.solver_status, "iterations": r.iterations,
+                   "derivatives": st.derivatives, "compiled_library": r.compile_info or None,
+                   "passes": r.passes, "build_time_s": r.build_time, "solve_time_s": r.solve_time},
+        "problem": {"transcription": st.transcription, "scheme": st.scheme, "degree": st.degree,
+                    "intervals": st.intervals, "horizon_s": st.horizon, "controls": st.controls,
+                    "free_controls": r.control_names, "after_horizon": st.after_horizon,
+                    "pitch_max_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)},
+        "objective": r.objective,
+        "objective_terms": _asdict(r.terms),
+        "metrics": _asdict(r.metrics),
+        "after_horizon_phase": r.phase2 or None,
+        "resimulation": {"status": r.resim.status, "message": r.resim.message,
+                         "gap": _asdict(r.gap), "integrator": r.resim.stats},
+        "convergence_history": r.history, **_provenance(r.scenario)})
+
+
+# -- the folders ---------------------------------------------------------------------------
+def _write_simulation(res: SimulationResult, folder: Path, fmt: str, with_plots: bool) -> None:
+    write_atomic(folder / "trajectory.csv", trajectory_csv(res))
+    write_json(folder / "summary.json", simulation_summary(res))
+    if with_plots:
+        plots.write_tank_figures(res, folder, fmt)
+        if res.scenario.is_free:
+            plots.save(plots.motion_figure([(res.scenario.name, res, "-")], res.scenario.name,
+                                           res.status), folder / "motion", fmt)
+
+
+def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
+                 command: str = "solve") -> None:
+    write_atomic(folder / "trajectory.csv", trajectory_csv(r.resim))
+    write_atomic(folder / "controls.csv", controls_csv(r.t_grid, r.Z, r.control_names))
+    write_json(folder / "summary.json", solve_summary(r, command))
+    if with_plots:
+        plots.write_solve_figures(r, folder, fmt)
+
+
+#: The sub-folder of each optimum in a comparison's folder.
+COMPARE_FOLDERS = {"blow": "blow", "blow+vent": "blow_vent"}
+
+
+def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -> None:
+    write_atomic(folder / "comparison.md",
+                 f"# {c.scenario.name}: standard vs blow-only vs blow+vent\n\n" + c.markdown())
+    for name, r in (("blow", c.blow), ("blow+vent", c.both)):
+        if r is None:
+            continue
+        sub = folder / COMPARE_FOLDERS[name]
+        sub.mkdir()
+        _write_solve(r, sub, fmt, with_plots, command="compare")
+    if with_plots:
+        plots.save(plots.comparison_figure(c), folder / "figure1_comparison", fmt)
+
+
+def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Path, *,
+         format: str = "png", plots: bool = True) -> Path:
+    """Write the results folder of a simulation, a solve or a comparison, whole or not at all;
+    returns the folder. A folder of files that are not subopt's results is refused
+    (``files.check_target``), never replaced. ``format``: of the figures, png or pdf;
+    ``plots=False`` writes the data files only."""
+    if format not in FORMATS:
+        raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {format!r}")
+    writer = {SimulationResult: _write_simulation, OptimalResult: _write_solve,
+              Comparison: _write_comparison}.get(type(result))
+    if writer is None:
+        raise TypeError(f"cannot save a {type(result).__name__}: expected a simulation, a "
+                        "solve or a comparison")
+    folder = Path(folder)
+    check_target(folder)
+    with results_dir(folder) as tmp:
+        writer(result, tmp, format, plots)
+    return folder
+
+
+# -- what the terminal shows ---------------------------------------------------------------
+def simulation_lines(res: SimulationResult) -> list[str]:
+    sc = res.scenario
+    line = f"{sc.name}: {res.status} at t = {res.t[-1]:.2f} s"
+    if sc.is_free:
+        m = manoeuvre(res)
+        line += (f"; depth {m.final_depth_m:.1f} m, max |roll| {m.max_abs_roll_deg:.2f} deg, "
+                 f"max pitch {m.max_pitch_deg:.1f} deg, air used {m.air_used_kg:.0f} kg")
+    else:
+        for name, t in tank_totals(res).items():
+            line += (f"; {name}: {t.water_expelled_kg / 1000:.2f} t water expelled, "
+                     f"{t.air_used_kg:.1f} kg air used")
+    return [line] + ([res.message] if res.message else [])
+
+
+def _rounded(v: float | None) -> float | None:
+    return v if v is None else round(v, 1)
+
+
+def solve_lines(r: OptimalResult) -> list[str]:
+    m, s = r.metrics.optimal, r.metrics.standard
+    word = "optimal" if r.ok else f"NOT OPTIMAL ({r.status}: {r.solver_status})"
+    obj = "not a number" if r.objective is None else f"{r.objective:.4g}"
+    g = r.gap
+    return [
+        f"{r.scenario.name} [{r.settings.controls}]: {word} after {r.iterations} iterations, "
+        f"{r.solve_time:.1f} s (build {r.build_time:.1f} s); objective {obj}",
+        *summary_lines(r.diagnosis),
+        f"  max |roll| on [0, {r.settings.horizon:g}] s: {m.max_abs_roll_window_deg:.2f} deg "
+        f"(standard {s.max_abs_roll_window_deg:.2f}); RMS after 5 s: "
+        f"{m.rms_roll_after_5s_window_deg:.3f} (standard {s.rms_roll_after_5s_window_deg:.3f})",
+        f"  max pitch: {m.max_pitch_window_deg:.1f} deg on the horizon, {m.max_pitch_deg:.1f} "
+        f"over the whole run (standard {s.max_pitch_deg:.1f}); time to stop depth: "
+        f"{_rounded(m.time_to_stop_depth_s)} s (standard {_rounded(s.time_to_stop_depth_s)})",
+        f"  re-simulation gap: {g.max_scaled:.3g} (scaled, {g.state} at t = {g.time_s:.1f} s; "
+        f"{g.max_abs_depth_m:.3g} m of depth, {g.max_abs_roll_deg:.3g} deg of roll)",
+    ]
+
+
+def default_folder(scenario, command: str) -> Path:
+    """results/<scenario name>, and results/<name>_compare for a comparison."""
+    return Path("results") / (scenario.name + ("_compare" if command == "compare" else ""))
