@@ -23,9 +23,7 @@ def plain_script(sc, opt, standard, cap_s: float) -> dict:
     N, T, d = opt.intervals, opt.horizon, opt.degree
     h = T / N
     tau, C, D, B = collocation_coefficients(d, opt.scheme)
-    n = prob.model.n_dynamic
-    guess = np.array([np.interp(np.linspace(0, T, N * (d + 1) + 1), standard.t, standard.x[:, i])
-                      for i in range(n)]).T[:, prob.state_index]
+    guess = standard.states_at(prob.state_names, np.linspace(0, T, N * (d + 1) + 1))
     Wv = ca.DM([getattr(opt.weights, k) for k in INTEGRAL_TERMS])
     opti = ca.Opti()
     X = opti.variable(prob.nx, N + 1)

@@ -1,6 +1,6 @@
 """Simulation speed: the stiff CVODES integration of the shipped scenarios.
 
-    python benchmarks/simulate_time.py [--repeat N] [--json FILE]
+    python -m benchmarks.simulate_time [--repeat N] [--json FILE]
 
 Reports the median wall time of each simulation over N repeats (after one warm-up), the
 integrator's segment count, and ratios measured side by side in this run: the exact model
@@ -10,7 +10,7 @@ or stopped at its stop event.
 
 The exact model is not timed on the emergency rise: its shut tanks sit at Delta p = 0, where
 the exact flood-port law has an infinite slope (linearised only below 1e-9 Pa), and CVODES
-crawls (shared/research/default-vessel.md warns of this; it is what the smoothing is for).
+crawls (docs/vessel.md warns of this; it is what the smoothing is for).
 """
 from __future__ import annotations
 
@@ -22,11 +22,10 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from subopt import load_scenario, simulate
+from subopt.physics.tanks import Smoothing
 
-from subopt import load_scenario, simulate  # noqa: E402
-from subopt.physics.tanks import Smoothing  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def timed(sc, repeat: int) -> dict:

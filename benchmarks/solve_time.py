@@ -1,6 +1,6 @@
 """Solve-time benchmark of the default emergency rise, with two baselines side by side.
 
-    python benchmarks/solve_time.py [--quick] [--json FILE] [--check REFERENCE]
+    python -m benchmarks.solve_time [--quick] [--json FILE] [--check REFERENCE]
 
 Every configuration solves ``scenarios/emergency_rise.yaml`` (the default problem: the coarse
 grid first, then blow+vent from its optimum; blow-only first only if blow+vent fails) and
@@ -47,9 +47,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-ROOT = HERE.parent
+ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "emergency_rise.yaml"
 
 # the default configuration is whatever the scenario and Optimisation say; the others vary it
@@ -164,8 +162,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     plan = QUICK if args.quick else FULL
 
-    from plain_script import plain_script
-    from paper_method import PaperMethod
+    from .paper_method import PaperMethod
+    from .plain_script import plain_script
     from subopt.ocp.problem import build_problem
     from subopt.scenario import load_scenario
     from subopt.simulate import simulate

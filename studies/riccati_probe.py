@@ -1,7 +1,7 @@
 """What one interior-point iteration's linear algebra would cost in a solver of our own: the
 collocation states condensed interval by interval, then a Riccati recursion over the nodes.
 
-    python benchmarks/riccati_probe.py [-N 100] [--repeat 50]
+    python -m studies.riccati_probe [-N 100] [--repeat 50]
 
 A probe for the README's *What cheaper iterations could give at N = 100*: IPOPT's MUMPS takes
 about 28 ms an iteration on the default problem at N = 100 (a KKT system of 9,200 rows). This

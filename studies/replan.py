@@ -1,8 +1,8 @@
 """Re-plans against the size of the upset, for two warm starts of IPOPT, and how degenerate
 the optimum they restart from is.
 
-    python benchmarks/replan.py [-N 100] [--offsets 0,0.03,0.3,1,-1,3,-3] [--json FILE]
-    python benchmarks/replan.py -N 30,50,100 --offsets 0,0.03,0.1,0.3,1,-0.1,-1
+    python -m studies.replan [-N 100] [--offsets 0,0.03,0.3,1,-1,3,-3] [--json FILE]
+    python -m studies.replan -N 30,50,100 --offsets 0,0.03,0.1,0.3,1,-0.1,-1
 
 Solves the default emergency rise at N intervals (each N in turn), then re-plans it
 (``Nlp.resolve``) from initial states offset by s x (1 deg more roll, 3 m deeper) for each s,
@@ -39,8 +39,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from solve_time import PERTURB, SCENARIO, machine, perturbed  # noqa: E402
+from benchmarks.solve_time import PERTURB, SCENARIO, machine, perturbed  # noqa: E402
 
 OFFSETS = (0.0, 0.03, 0.3, 1.0, -1.0, 3.0, -3.0)
 PUSH = 1e-9   # how far inside its bounds the warm start is pushed (primal and dual)
@@ -51,6 +50,18 @@ WARM_STARTS = {
                     "warm_start_slack_bound_push": PUSH, "warm_start_slack_bound_frac": PUSH,
                     "warm_start_mult_bound_push": PUSH},
 }
+
+
+def use_warm_options(nlp, ipopt_warm: dict | None) -> None:
+    """Build the NLP's solver with these IPOPT warm-start options (None: subopt's own, as a
+    re-plan uses them), so that ``Nlp.resolve`` re-plans with them."""
+    from subopt.ocp.nlp import solver_options
+    if ipopt_warm is None:
+        nlp.warm_solver(True, near=True)
+        return
+    nlp.warm, nlp.near = True, True
+    nlp.use_solver_options(solver_options(nlp.opt, nlp.quiet, nlp.expand, warm=True,
+                                          ipopt_warm=ipopt_warm))
 
 
 def complementarity(nlp, it) -> dict:
@@ -95,10 +106,10 @@ def replans(N: int, offsets: list[float]) -> dict | None:
     cells: dict[str, list[dict]] = {}
     for name, options in WARM_STARTS.items():
         cells[name] = []
-        r.nlp.warm_solver(True, ipopt_warm=options)
+        use_warm_options(r.nlp, options)
         for s in offsets:
             if not r.nlp.warm:   # a cold retry switched the solver back: this warm start again
-                r.nlp.warm_solver(True, ipopt_warm=options)
+                use_warm_options(r.nlp, options)
             it = r.nlp.resolve(perturbed(r.nlp.prob, s), r.iterate)
             if it.status == "interrupted":
                 raise KeyboardInterrupt

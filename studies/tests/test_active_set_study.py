@@ -4,10 +4,11 @@ README numbers are only as good as its reading of CasADi's NLP."""
 from types import SimpleNamespace
 
 import casadi as ca
+import importlib
+
 import numpy as np
 import pytest
 
-from .conftest import benchmark_module
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +26,7 @@ def toy():
     opti.solver("ipopt", {"print_time": False, "detect_simple_bounds": True},
                 {"print_level": 0, "sb": "yes", "tol": 1e-10})
     opti.solve()
-    newton = benchmark_module("active_set_replan").ActiveSetNewton(
+    newton = importlib.import_module("studies.active_set_replan").ActiveSetNewton(
         SimpleNamespace(opti=opti, p_x0=p))
     return newton, opti
 

@@ -1,13 +1,14 @@
 """The Riccati probe (``benchmarks/riccati_probe.py``) solves the problem it times: its answer
 is the dense KKT solution of the uncondensed problem (node states, controls and interior
 states, the collocation rows as constraints)."""
+import importlib
+
 import numpy as np
 
-from .conftest import benchmark_module
 
 
 def test_the_riccati_step_is_the_dense_kkt_solution():
-    probe = benchmark_module("riccati_probe")
+    probe = importlib.import_module("studies.riccati_probe")
     N, nx, nu, nv = 4, 3, 2, 3
     s = probe.synthetic(N, nx=nx, nu=nu, nv=nv, seed=1)
     X, U, V = probe.step(s)

@@ -1,7 +1,7 @@
 """Re-plans by an active-set Newton method on the NLP IPOPT solves: how far from the answer
 Newton's method converges at all, without a line search.
 
-    python benchmarks/active_set_replan.py [-N 30] [--offsets 0.01,0.03,0.1,0.3,1] [--json FILE]
+    python -m studies.active_set_replan [-N 30] [--offsets 0.01,0.03,0.1,0.3,1] [--json FILE]
 
 Why: a re-plan in 0.2 s at N = 100 leaves room for 2 or 3 iterations of ~50 ms. IPOPT needs 14
 at the benchmark's upset (1 deg more roll, 3 m deeper), most of them to find the new active set
@@ -35,15 +35,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")   # as subopt sets it, before anyt
 import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from replan import nominal  # noqa: E402
-from solve_time import PERTURB, machine, perturbed  # noqa: E402
+from benchmarks.solve_time import PERTURB, machine, perturbed  # noqa: E402
+from studies.replan import nominal  # noqa: E402
 
 OFFSETS = (0.01, 0.03, 0.1, 0.3, 1.0)
 C = 1.0   # the active-set rule's constant, in the scaled problem (--c)
