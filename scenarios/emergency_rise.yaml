@@ -1,5 +1,5 @@
 # The standard emergency rise of Font, Murillo & Garcia (2011), section 4, scenario 1
-# (restated in shared/spec/tank-model.md, last section), on the default generic boat.
+# (restated in docs/model.md, last section), on the default generic boat.
 name: emergency_rise
 description: >-
   Standard emergency rise from 100 m at 2 m/s: stern planes -20 deg, bow planes +20 deg,

@@ -1,9 +1,8 @@
-# The roll instability of small and medium submarines in a buoyant rise (shared/research/
-# physics.md section 1.5; Watt 2007): the standard emergency rise of emergency_rise.yaml on the
+# The roll instability of small and medium submarines in a buoyant rise (Watt 2007; docs/vessel.md): the standard emergency rise of emergency_rise.yaml on the
 # default boat given a sail-like roll coefficient K'vw > 0.
 #
 # A boat heeled by phi while rising sees v w with the sign of phi, so K'vw > 0 is destabilising.
-# Quasi-steady threshold (physics.md 1.5, linearised): (rho/2) L^3 K'vw w^2 > W BG. In this rise
+# Quasi-steady threshold (docs/vessel.md, linearised): (rho/2) L^3 K'vw w^2 > W BG. In this rise
 # the body sees w ~ -0.7 m/s, so with (rho/2) L^3 = 1.758e8 kg and W BG = 1.177e7 N m the
 # threshold is K'vw ~ 0.14. The value 0.2 lies above it (it is NPS's magnitude, 0.19, rounded,
 # with the sail's sign): the propeller's heel of ~3 deg grows to ~30 deg before 10 m depth.

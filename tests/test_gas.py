@@ -25,7 +25,7 @@ def test_choked_flow_equals_the_hand_formula():
     A, p0, T0, pt = 1.5e-3, 250e5, 288.0, 11e5
     hand = A * p0 * math.sqrt(G / (R * T0)) * (2 / (G + 1)) ** ((G + 1) / (2 * (G - 1)))
     assert hand == pytest.approx(89.29, abs=0.05)
-    # physics.md 3.3 writes the same law as m = A p0 / sqrt(T0) * 0.04042 (SI)
+    # docs/vessel.md writes the same law as m = A p0 / sqrt(T0) * 0.04042 (SI)
     assert hand == pytest.approx(A * p0 / math.sqrt(T0) * 0.04042, rel=1e-3)
     m = float(gas.nozzle_mass_flow(A, p0, T0, pt, 1e-3))
     assert m == pytest.approx(hand, rel=1e-5)  # smooth form: 2.3e-6 (docstring)

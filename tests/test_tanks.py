@@ -142,7 +142,7 @@ def test_choked_blow_at_t0_equals_the_hand_formula(blow_test):
     t = blow_test.tanks[0]
     hand = 0.5 * t.blow_throat_area * t.bottle_pressure / np.sqrt(R * t.bottle_temperature) * gas.PSI_CHOKED
     assert res["MBT2.blow_flow_kg_s"][0] == pytest.approx(hand, rel=1e-5)
-    assert hand == pytest.approx(44.6, abs=0.1)  # default-vessel.md: 'about 45 kg/s at half aperture'
+    assert hand == pytest.approx(44.6, abs=0.1)  # docs/vessel.md: 'about 45 kg/s at half aperture'
 
 
 def test_smooth_and_exact_models_agree_on_the_blow_test(blow_test):

@@ -1,12 +1,12 @@
 # A GENERIC 70 m, 3,000 t conventional submarine. It is not any real boat.
 #
 # Hull coefficients: the NPS AUV II set (Healey & Lienard 1993, IEEE JOE 18(3):327-339, as in
-# Fossen's MSS npsauv.m; values copied from shared/research/physics.md section 2.1), scaled
-# consistently with the mass as shared/research/default-vessel.md recommends: every prime is
+# Fossen's MSS npsauv.m), scaled consistently with
+# the mass (docs/vessel.md): every prime is
 # multiplied by m'_target / m'_NPS, so that the hydrodynamic terms keep NPS's ratios to the mass.
-# Mass properties and propeller: Joubert BB2 full-scale data (U. Iowa model, physics.md 2.3, 5.2).
-# Tanks and air system: PLACEHOLDERS derived in physics.md section 3 and recommended in
-# default-vessel.md ("Tanks and air"); no real boat's values.
+# Mass properties and propeller: Joubert BB2 full-scale data (U. Iowa model, docs/vessel.md).
+# Tanks and air system: PLACEHOLDERS sized by hand for a boat of this class
+# (docs/vessel.md, "Tanks and air"); no real boat's values.
 #
 # Body axes: origin at the centre of buoyancy, x forward, y starboard, z down.
 name: generic_70m
@@ -15,18 +15,18 @@ description: >-
   BB2 mass distribution and propeller, placeholder tanks). Not any real boat.
 
 hull:
-  length_m: 70.0                     # default-vessel.md: a 70 m boat
-  mass_kg: 3.0e6                     # default-vessel.md: ~3,000 t submerged, tanks flooded (m_0)
-  centre_of_gravity_m: [0.0, 0.0, 0.4]   # default-vessel.md: BG = 0.4 m, trimmed (G below B)
+  length_m: 70.0                     # docs/vessel.md: a 70 m boat
+  mass_kg: 3.0e6                     # docs/vessel.md: ~3,000 t submerged, tanks flooded (m_0)
+  centre_of_gravity_m: [0.0, 0.0, 0.4]   # docs/vessel.md: BG = 0.4 m, trimmed (G below B)
   centre_of_buoyancy_m: [0.0, 0.0, 0.0]  # origin at the centre of buoyancy
-  radii_of_gyration_m: [3.43, 17.5, 17.5]  # BB2 (physics.md 2.3, 6): k_x = 0.049 L, k_y = k_z = 0.25 L
+  radii_of_gyration_m: [3.43, 17.5, 17.5]  # BB2 (docs/vessel.md): k_x = 0.049 L, k_y = k_z = 0.25 L
   # displacement_m3 defaults to mass_kg / sea density: neutrally buoyant with tanks flooded
 
 hydrodynamics:
-  # m'_target = 3.0e6 / (0.5 * 1025 * 70^3) = 0.01707; m'_NPS = 0.0713 (default-vessel.md).
+  # m'_target = 3.0e6 / (0.5 * 1025 * 70^3) = 0.01707; m'_NPS = 0.0713 (docs/vessel.md).
   # 0.01707 / 0.0713 = 0.2394: every coefficient below and the resistance are multiplied by it.
   coefficient_scale: 0.2394
-  coefficients:                      # NPS AUV II primes, physics.md 2.1 ("db" = both bow planes:
+  coefficients:                      # NPS AUV II primes, docs/vessel.md ("db" = both bow planes:
                                      # twice NPS's per-plane "db/2" value)
     X_pp: 7.0e-3
     X_qq: -1.5e-2
@@ -107,40 +107,40 @@ hydrodynamics:
     N_vw: -2.7e-2
     N_dr: -1.3e-2
   scaled_coefficients:               # given after scaling (not multiplied by coefficient_scale)
-    # Roll added inertia 0.25 I_xx (default-vessel.md: a free roll period near 12 s):
+    # Roll added inertia 0.25 I_xx (docs/vessel.md: a free roll period near 12 s):
     # -0.25 * 3.0e6 * 3.43^2 / (0.5 * 1025 * 70^5) = -1.024e-5.
     K_pdot: -1.024e-5
-    # NPS's K'vw = -0.19 is restoring in a rise; default-vessel.md: K'vw = 0 after scaling for
+    # NPS's K'vw = -0.19 is restoring in a rise; docs/vessel.md: K'vw = 0 after scaling for
     # the default boat (scenarios/roll_instability.yaml gives a sail-like positive value).
     K_vw: 0.0
-  resistance_coefficient: 0.00385    # NPS C_d0 (physics.md 5.1); scaled: ~61 kN at 10 kn (default-vessel.md)
+  resistance_coefficient: 0.00385    # NPS C_d0 (docs/vessel.md); scaled: ~61 kN at 10 kn (docs/vessel.md)
   crossflow:                         # NPS: C_Dy 0.5, C_Dz 0.6 over 10 strips of mean section L/10
-    drag_coefficient_y: 0.5          # (0.53 m at L = 5.3 m, physics.md 2.1): 7 m here
+    drag_coefficient_y: 0.5          # (0.53 m at L = 5.3 m, docs/vessel.md): 7 m here
     drag_coefficient_z: 0.6
     height_m: 7.0
     breadth_m: 7.0
     strips: 10
 
 propeller:
-  # BB2 full-scale open-water polynomials (physics.md 5.2, U. Iowa model), D = 5 m.
+  # BB2 full-scale open-water polynomials (docs/vessel.md, U. Iowa model), D = 5 m.
   # At 150 rpm it absorbs roughly 8-18 MW between 10 and 2 m/s: several times a 3,000 t
-  # diesel-electric boat's motor (default-vessel.md). Its torque (~1.17 MN m at 2 m/s) against
+  # diesel-electric boat's motor (docs/vessel.md). Its torque (~1.17 MN m at 2 m/s) against
   # W BG is what heels the boat in the standard rise.
   diameter_m: 5.0
   kt: [0.4786, -0.3652, -0.0923]
   kq: [0.063982, -0.032470, -0.021064]
-  thrust_deduction: 0.1              # an assumption (default-vessel.md)
-  wake_fraction: 0.0                 # BB2 model takes J on ship speed (physics.md 5.2)
+  thrust_deduction: 0.1              # an assumption (docs/vessel.md)
+  wake_fraction: 0.0                 # BB2 model takes J on ship speed (docs/vessel.md)
   # The paper compensates the roll by blowing more from the starboard tanks, so its boat heeled
-  # starboard down: a left-handed screw (K = +Q) does that (default-vessel.md, physics.md 5.3).
+  # starboard down: a left-handed screw (K = +Q) does that (docs/vessel.md).
   handedness: left
 
-# Six main ballast tanks, 300 m^3 in all, 5 m high (default-vessel.md "Tanks and air",
+# Six main ballast tanks, 300 m^3 in all, 5 m high (docs/vessel.md "Tanks and air",
 # PLACEHOLDERS): centroids +-21-29 m from the centre of buoyancy, +-2 m off the centreline;
 # tanks 2/4 port and 3/5 starboard as in the paper. Bottles 2.5 m^3 (tanks 2-5) and 2.0 m^3
 # (tanks 1, 6) at 250 bar and 288 K; blow throat 1.5e-3 m^2 (44 mm); flood port 0.8 m^2,
 # C_h 0.7, loss 1.5; vent 0.05 m^2, discharge coefficient 0.6; initial air pocket 1 %.
-# The minimum air volume (0.1 m^3) is subopt's choice (tank-model.md, open points).
+# The minimum air volume (0.1 m^3) is subopt's choice (docs/model.md).
 tanks:
   - name: MBT1                     # forward centreline
     centroid_m: [29.0, 0.0, 0.0]

@@ -1,7 +1,7 @@
 """Air as an ideal gas, and isentropic flow through a nozzle.
 
 Reference: Font, Murillo & Garcia (2011), eqs. (1)-(7); restated in
-``shared/spec/tank-model.md`` section 1. Any gas-dynamics text (e.g. Anderson, *Modern
+docs/model.md. Any gas-dynamics text (e.g. Anderson, *Modern
 Compressible Flow*, ch. 5) gives the same mass-flow function.
 """
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """Hydrodynamic forces and moments: coefficient-based Gertler-Hagen / Feldman model.
 
 References: Gertler & Hagen (1967), Feldman (1979), in the form of the NPS AUV II model of
-Healey & Lienard (1993) as implemented in Fossen's MSS ``npsauv.m`` (shared/research/physics.md
-sections 1.3-1.4 and 2.1). Coefficients are primes (nondimensional): a coefficient of a force
+Healey & Lienard (1993) as implemented in Fossen's MSS ``npsauv.m`` (docs/model.md, *The hull*;
+the coefficients of the default boat: docs/vessel.md). Coefficients are primes (nondimensional): a coefficient of a force
 multiplying a product of k velocities/rates and accelerations is made dimensional by
-(rho/2) L^n with n = 4, 3 or 2 for rates^2, velocity*rate and velocity^2 (physics.md table
-1.3); moments take one more power of L. Control-surface terms multiply u^2 delta.
+(rho/2) L^n with n = 4, 3 or 2 for rates^2, velocity*rate and velocity^2 (docs/model.md);
+moments take one more power of L. Control-surface terms multiply u^2 delta.
 
 Added-mass terms (X_udot ... N_rdot) go into the mass matrix (``added_mass_matrix``); all
 other terms are forces here. The rigid-body Coriolis terms are not in the coefficients: they
@@ -13,7 +13,7 @@ come from ``rigid_body.py``. The propeller-loading ("eta") corrections of NPS ar
 they belong to NPS's own propulsion model, replaced here by open-water K_T/K_Q
 (``propulsion.py``).
 
-Crossflow drag is the strip integral of physics.md section 1.3 (Feldman-type), over a hull of
+Crossflow drag is the strip integral of docs/model.md (Feldman-type), over a hull of
 constant section, as in NPS (10 strips of average height and breadth).
 """
 from __future__ import annotations
@@ -55,7 +55,7 @@ ALLOWED = {f"{row}_{t}" for row in ROWS for t in list(_P) + list(_ACC)}
 
 @dataclass(frozen=True)
 class CrossflowParams:
-    """Crossflow drag strips (physics.md 1.3; NPS: C_Dy 0.5, C_Dz 0.6, 10 strips)."""
+    """Crossflow drag strips (docs/model.md; NPS: C_Dy 0.5, C_Dz 0.6, 10 strips)."""
 
     drag_coefficient_y: float = 0.5
     drag_coefficient_z: float = 0.6
@@ -80,7 +80,7 @@ class HydroParams:
     """Primes by name (``X_udot``, ``Z_w``, ``K_vw``, ...); missing ones are zero."""
     resistance: float = 0.0
     """C_d0 [-]: axial resistance X = -(rho/2) L^2 C_d0 u |u| (NPS's C_d0 of its propulsion
-    model, physics.md 5.1, here the resistance alone)."""
+    model, docs/model.md, here the resistance alone)."""
     crossflow: CrossflowParams = field(default_factory=CrossflowParams)
 
 

@@ -1,6 +1,6 @@
 """Weight and buoyancy in body axes.
 
-Reference: physics.md section 1.2 (Fossen 2011, eq. 4.6 with the signs of an applied force):
+Reference: docs/model.md (Fossen 2011, eq. 4.6 with the signs of an applied force):
 with k = R_nb^T e_z = (-s_theta, c_theta s_phi, c_theta c_phi),
     F = (W - B) k,   M = (W r_G - B r_B) x k.
 """

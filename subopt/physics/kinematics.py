@@ -3,7 +3,7 @@
 Reference: Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control* (2011),
 section 2.2, eqs. (2.18) and (2.28)-(2.29). NED frame: x north, y east, z down (depth); body
 axes x forward, y starboard, z down. phi > 0 starboard down, theta > 0 bow up, psi > 0 to
-starboard (shared/research/physics.md section 1.1).
+starboard (docs/model.md, *Axes and signs*).
 """
 from __future__ import annotations
 

@@ -1,13 +1,13 @@
 """Propeller thrust and torque from open-water K_T(J) and K_Q(J).
 
-Reference: physics.md section 5.2 (open-water form), with the BB2 full-scale polynomials of the
+Reference: docs/model.md (open-water form), with the BB2 full-scale polynomials of the
 U. Iowa model (Kim 2021). T = rho n^2 D^4 K_T(J), Q = rho n^2 D^5 K_Q(J), J = V_a / (n D),
 V_a = u (1 - w_t); the hull gets (1 - t) T forward and the torque reaction in roll.
 
 With K(J) = sum_k a_k J^k a polynomial, n^2 K(J) = sum_k a_k n^(2-k) (V_a/D)^k for k <= 2 has no
 division by n, so it stays defined (and smooth) at n = 0.
 
-Handedness (physics.md 5.3): a right-handed screw turns clockwise seen from astern, i.e.
+Handedness (docs/model.md): a right-handed screw turns clockwise seen from astern, i.e.
 positive about +x; the shaft reaction on the hull is K = -Q, rolling it port side down (phi < 0).
 A left-handed screw gives K = +Q (starboard down). ``none`` (e.g. contra-rotating) gives no
 roll moment.

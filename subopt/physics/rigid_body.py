@@ -8,7 +8,7 @@ parametrisation of C_RB eq. (3.60):
 
 where S(a) b = a x b, w = (p, q, r) and I_o is the inertia tensor about the origin. With the
 translational part, m (v_dot + w x v + w_dot x r_g + w x (w x r_g)) = f, which is the X, Y, Z
-rigid-body side of Gertler & Hagen / Feldman (physics.md section 1.2).
+rigid-body side of Gertler & Hagen / Feldman (docs/model.md).
 
 Variable mass (Font et al. 2011, section 2.2): m, r_g and I_o are functions of the water in
 the tanks, taken at each instant ("time-dependent parameters"). The momentum carried away by

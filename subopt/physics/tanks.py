@@ -1,7 +1,7 @@
 """One main ballast tank with its HP air bottle, blow valve, vent valve and flood port.
 
 Reference: Font, Murillo & Garcia (2011), section 2.1, eqs. (6)-(12), restated in
-``shared/spec/tank-model.md``. Where that model leaves a choice open, the choice is made here
+docs/model.md. Where that model leaves a choice open, the choice is made here
 and stated in the docstring of the function that makes it.
 
 States of one tank (the paper's): ``m_F`` bottle air [kg], ``m_B`` tank air [kg],
@@ -30,9 +30,9 @@ class Environment:
     """Sea and atmosphere around the boat."""
 
     sea_density: float = 1025.0
-    """Sea water density rho [kg/m^3] (typical ocean surface water; tank-model.md symbols)."""
+    """Sea water density rho [kg/m^3] (typical ocean surface water; Font et al. 2011, §2)."""
     gravity: float = 9.81
-    """Acceleration of gravity g [m/s^2] (tank-model.md symbols)."""
+    """Acceleration of gravity g [m/s^2] (Font et al. 2011, §2)."""
     atmospheric_pressure: float = 101325.0
     """Atmospheric pressure at the sea surface [Pa] (ISO 2533 standard atmosphere)."""
     water_temperature: float = 288.15
@@ -50,7 +50,7 @@ class Smoothing:
     flood_port_dp: float = 50.0
     """Width [Pa] of the signed square root of the flood port (Bernoulli) and of the
     blow-through gate. 50 Pa is 5 mm of water head; results do not change between 5 and 50 Pa
-    in simulation (shared/research/default-vessel.md, 'Numerics learned on the way')."""
+    in simulation (docs/vessel.md, 'Numerics learned on the way')."""
     nozzle_ratio: float = 1e-3
     """Width in pressure ratio of the choked/subsonic switch and of the zero-flow limit of the
     blow and vent nozzles (r -> 1)."""
@@ -79,7 +79,7 @@ class VentDischarge:
     ``model`` is one of:
 
     * ``"isentropic"``: mu = C_d * psi(Pi), the nozzle function of ``gas.py`` scaled by a
-      discharge coefficient (the default; tank-model.md section 2);
+      discharge coefficient (the default; docs/model.md);
     * ``"polynomial"``: mu = sum_k c_k Pi^k (the paper's least-squares fit, coefficients in
       ascending powers), held at mu(Pi_crit) below the critical ratio;
     * ``"table"``: mu interpolated linearly in a table of (Pi, mu), held at the end values.
@@ -194,7 +194,7 @@ def water_column(p: TankParams, air_volume):
 
 def initial_state(p: TankParams, env: Environment, port_depth: float) -> list[float]:
     """The tank at rest, valves shut, in equilibrium with the sea at its flood port:
-    p_B0 = p_SEA - rho g h_wc0, m_B0 = p_B0 V_B0 / (R T_B), q_B = 0 (tank-model.md)."""
+    p_B0 = p_SEA - rho g h_wc0, m_B0 = p_B0 V_B0 / (R T_B), q_B = 0 (Font et al. 2011, §2; docs/model.md)."""
     h0 = water_column(p, p.initial_air_volume)
     p_b0 = env.sea_pressure(port_depth) - env.sea_density * env.gravity * h0
     m_b0 = p_b0 * p.initial_air_volume / (gas.R_AIR * env.water_temperature)
