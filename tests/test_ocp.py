@@ -66,6 +66,13 @@ def test_resimulation_matches_the_nlp(blow_only):
     assert g.max_abs_roll_deg < 0.05 and g.max_abs_depth_m < 0.1
 
 
+def test_the_objective_is_the_weighted_sum_of_its_reported_terms(blow_only, blow_vent):
+    """summary.json's objective_terms, weighted, are the objective the solver minimised."""
+    for r in (blow_only, blow_vent):
+        assert r.terms.weighted_sum() == pytest.approx(r.objective, rel=1e-9)
+        assert r.terms.roll_deg2 > 0 and r.terms.air_t > 0
+
+
 def test_blow_and_vent_is_no_worse_than_blow_only(blow_only, blow_vent):
     assert blow_vent.status == "converged", blow_vent.solver_status
     assert blow_vent.objective <= blow_only.objective * (1 + 1e-6)

@@ -6,7 +6,7 @@ trajectory.csv (``roll_deg``, ``MBT3.blow``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -162,8 +162,3 @@ class Replan:
     @property
     def ok(self) -> bool:
         return self.status == "converged"
-
-
-def term_names() -> list[str]:
-    """The fields of ``ObjectiveTerms`` that are terms (not the weights)."""
-    return [f.name for f in fields(ObjectiveTerms) if f.name != "weights"]

@@ -23,7 +23,7 @@ from .. import units
 from .yamlio import REQUIRED, Section
 
 #: The kinds of value a key holds.
-KINDS = ("number", "integer", "text", "bool", "vector")
+KINDS = ("number", "integer", "text", "bool", "vector", "numbers")
 
 
 @dataclass(frozen=True)
@@ -56,9 +56,12 @@ class Key:
     default_text: str | None = None
     """The default as the reference shows it, where it is not the field's value."""
     size: int = 3
-    """How many numbers a ``vector`` holds."""
+    """How many numbers a ``vector`` holds, or at most a list of ``numbers``."""
     default: Any = REQUIRED
-    """The default, in SI, of a field whose dataclass has none (a physics parameter set)."""
+    """The default, in SI, of a field whose dataclass has none or another (a physics
+    parameter set)."""
+    required: bool = False
+    """The key must be given, whatever the dataclass's default."""
 
     def __post_init__(self):
         assert self.kind in KINDS, self.kind
@@ -70,6 +73,11 @@ class Key:
             return sec.boolean(name, default)
         if self.kind == "vector":
             return sec.vector(name, self.size, default)
+        if self.kind == "numbers":
+            values = sec.numbers(name, default)
+            if values is not default and len(values) > self.size:
+                raise sec.error(name, f"expected at most {self.size} numbers, got {len(values)}")
+            return values
         if self.kind == "text":
             raw = sec.raw(name, default)
             if self.booleans is not None and isinstance(raw, bool):
@@ -119,7 +127,9 @@ class Key:
         if self.kind == "text":
             return "text"
         if self.kind == "vector":
-            return f"[x, y, z]" if self.size == 3 else f"{self.size} numbers"
+            return "[x, y, z]" if self.size == 3 else f"{self.size} numbers"
+        if self.kind == "numbers":
+            return f"1 to {self.size} numbers"
         lo = f"{self.lo:g}" if self.lo is not None else (
             "> 0" if self.positive else "0" if self.nonnegative else "")
         hi = f"{self.hi:g}" if self.hi is not None else ""
@@ -148,7 +158,9 @@ def declarations(cls, table: dict[str, Key] | None = None) -> dict[str, Key]:
 
 
 def field_default(cls, name: str, key: Key | None = None) -> Any:
-    """A field's default in SI: its dataclass's, else its declaration's (``Key.default``)."""
+    """A field's default in SI: its declaration's (``Key.default``), else its dataclass's."""
+    if key is not None and (key.required or key.default is not REQUIRED):
+        return key.default
     f = next(f for f in dataclasses.fields(cls) if f.name == name)
     if f.default is not dataclasses.MISSING:
         return f.default
@@ -188,6 +200,14 @@ class SectionReader:
                 sec = self.require(path)   # a required key in a missing mapping: say which
             out[name] = default if sec is None else k.read(sec, last, default)
         return out
+
+    def expect(self, path: str, *keys: str) -> None:
+        """Keys of the sub-section at ``path`` that are read by hand, after the declared ones:
+        known from the start, so that a missing declared key is not taken for one of them
+        misspelt."""
+        sec = self.sub(path)
+        if sec is not None:
+            sec.known.update(keys)
 
     def require(self, path: str) -> Section:
         """The sub-section at ``path``, refusing it missing (one line, at its parent)."""

@@ -130,60 +130,42 @@ def read_coefficients(sec: Section, scale: float = 1.0) -> dict[str, float]:
 
 
 def read_vessel(sec: Section, env: Environment) -> VesselParams:
+    """A vessel: its declared keys (``settings.DECLARED``: hull, resistance, crossflow strips,
+    propeller), its coefficients (``coefficient_scale`` times ``coefficients``, then
+    ``scaled_coefficients`` as they are) and the checks across keys. Its ``tanks`` are read by
+    the scenario's loader."""
     name = sec.string("name", "vessel")
     description = sec.string("description", "")
-    hull = sec.section("hull")
-    length = hull.number("length_m", positive=True)
-    mass_kg = hull.number("mass_kg", positive=True)
-    cg = hull.vector("centre_of_gravity_m", 3)
-    cb = hull.vector("centre_of_buoyancy_m", 3, (0.0, 0.0, 0.0))
-    radii = hull.vector("radii_of_gyration_m", 3)
-    if any(k <= 0 for k in radii):
-        raise hull.error("radii_of_gyration_m", f"expected three positive numbers, got {list(radii)}")
-    displacement = hull.number("displacement_m3", mass_kg / env.sea_density, positive=True)
-    hull.finish()
-
-    hyd = sec.section("hydrodynamics")
+    reader = SectionReader(sec)
+    reader.expect("hydrodynamics", "coefficient_scale", "coefficients", "scaled_coefficients")
+    hull = reader.read(VesselParams, keys_of(VesselParams))
+    hydro = reader.read(hydrodynamics.HydroParams, keys_of(hydrodynamics.HydroParams))
+    cross = reader.read(hydrodynamics.CrossflowParams, keys_of(hydrodynamics.CrossflowParams))
+    prop = propulsion.PropellerParams(**reader.read(propulsion.PropellerParams,
+                                                    keys_of(propulsion.PropellerParams)))
+    if any(k <= 0 for k in hull["radii_of_gyration"]):
+        raise reader.sub("hull").error("radii_of_gyration_m", "expected three positive numbers, "
+                                       f"got {list(hull['radii_of_gyration'])}")
+    if hull["displacement"] is None:
+        hull["displacement"] = hull["mass"] / env.sea_density
+    length = hydro["length"]
+    cross["x_aft"] = -0.5 * length if cross["x_aft"] is None else cross["x_aft"]
+    cross["x_fwd"] = 0.5 * length if cross["x_fwd"] is None else cross["x_fwd"]
+    if cross["x_fwd"] <= cross["x_aft"]:
+        raise reader.sub("hydrodynamics.crossflow").error("x_fwd_m", "expected x_fwd_m > x_aft_m")
+    hyd = reader.require("hydrodynamics")
     scale = hyd.number("coefficient_scale", 1.0, positive=True)
     coeffs = read_coefficients(hyd.section("coefficients"), scale)
     scaled = hyd.section("scaled_coefficients", None)
     if scaled is not None:
         coeffs.update(read_coefficients(scaled))
-    resistance = scale * hyd.number("resistance_coefficient", nonnegative=True)
-    cf = hyd.section("crossflow", None)
-    crossflow = hydrodynamics.CrossflowParams()
-    if cf is not None:
-        d = crossflow
-        crossflow = hydrodynamics.CrossflowParams(
-            drag_coefficient_y=cf.number("drag_coefficient_y", d.drag_coefficient_y, nonnegative=True),
-            drag_coefficient_z=cf.number("drag_coefficient_z", d.drag_coefficient_z, nonnegative=True),
-            height=cf.number("height_m", d.height, positive=True),
-            breadth=cf.number("breadth_m", d.breadth, positive=True),
-            x_aft=cf.number("x_aft_m", -0.5 * length),
-            x_fwd=cf.number("x_fwd_m", 0.5 * length),
-            strips=int(cf.number("strips", d.strips, lo=1, hi=200)))
-        cf.finish()
-        if crossflow.x_fwd <= crossflow.x_aft:
-            raise cf.error("x_fwd_m", "expected x_fwd_m > x_aft_m")
-    hyd.finish()
-
-    pr = sec.section("propeller")
-    prop = propulsion.PropellerParams(
-        diameter=pr.number("diameter_m", positive=True),
-        kt=pr.numbers("kt"), kq=pr.numbers("kq"),
-        thrust_deduction=pr.number("thrust_deduction", 0.1, lo=0.0, hi=0.5),
-        wake_fraction=pr.number("wake_fraction", 0.0, lo=0.0, hi=0.5),
-        handedness=pr.string("handedness", "left", propulsion.HANDEDNESS))
-    if len(prop.kt) > 3 or len(prop.kq) > 3:
-        raise pr.error("kt" if len(prop.kt) > 3 else "kq", "expected at most 3 coefficients (a_0 + a_1 J + a_2 J^2)")
-    pr.finish()
     sec.has("tanks")   # read by the scenario's loader, unless the scenario has its own
-    sec.finish()
+    reader.finish()
     return VesselParams(
-        name=name, description=description, mass=mass_kg, centre_of_gravity=cg,
-        centre_of_buoyancy=cb, radii_of_gyration=radii, displacement=displacement,
+        name=name, description=description, **hull,
         hydro=hydrodynamics.HydroParams(length=length, coefficients=coeffs,
-                                        resistance=resistance, crossflow=crossflow),
+                                        resistance=scale * hydro["resistance"],
+                                        crossflow=hydrodynamics.CrossflowParams(**cross)),
         propeller=prop)
 
 
@@ -196,6 +178,7 @@ def read_tank(sec: Section) -> TankParams:
     discharge law and the checks across keys."""
     name = name_like(sec, "name", TANK_NAME, "a tank name of letters, digits, _ and -")
     reader = SectionReader(sec)
+    reader.expect("vent", "discharge")
     values = reader.read(TankParams, keys_of(TankParams))
     vent = reader.require("vent")
     dis = vent.section("discharge", None)

@@ -15,13 +15,28 @@ import sys
 from pathlib import Path
 
 from .declare import Key, field_default
-from .settings import (Environment, FreeMotion, ObjectiveWeights, Optimisation,
+from .settings import (CrossflowParams, Environment, FreeMotion, HydroParams, ObjectiveWeights,
+                       Optimisation, PropellerParams, VesselParams,
                        SimulationSettings, Smoothing, StopConditions, TankParams, keys_of)
 from .yamlio import REQUIRED
 
 #: Keys that are read by hand (a mapping of their own), documented beside the declared ones:
 #: (row of the table, Key).
 HAND_KEYS = {
+    "vessel": [
+        (0, Key("name", "free text; say where the numbers come from (also `description`)",
+                kind="text", default_text="`vessel`")),
+        (8, Key("hydrodynamics.coefficient_scale", "multiplies `coefficients` and "
+                "`resistance_coefficient` (not the crossflow strips)", default_text="1")),
+        (9, Key("hydrodynamics.coefficients", "primes by name, e.g. `X_udot`, `Z_w`, `M_ds`, "
+                "`K_vw` (the row X Y Z K M N, `_`, the term; `db` is both bow planes together); "
+                "those not given are 0", kind="text", default_text="required")),
+        (10, Key("hydrodynamics.scaled_coefficients", "primes given after scaling (not "
+                 "multiplied); they replace those of `coefficients`", kind="text",
+                 default_text="none")),
+        (24, Key("tanks", "as `tanks[i]` above; a scenario's own `tanks` replace them",
+                 kind="text", default_text="none")),
+    ],
     "tanks[i]": [
         (0, Key("name", "unique tank name, used in `valves`, in column names (`NAME.blow`) "
                      "and file names (`tank_NAME.png`): letters, digits, `_` and `-`",
@@ -48,6 +63,7 @@ HAND_KEYS = {
 #: Table name -> the dataclasses whose declared keys it lists, in order.
 TABLES = {
     "environment": [Environment],
+    "vessel": [VesselParams, HydroParams, CrossflowParams, PropellerParams],
     "tanks[i]": [TankParams],
     "motion.initial": [FreeMotion],
     "stop": [StopConditions],

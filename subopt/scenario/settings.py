@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from .. import units
+from ..physics.hydrodynamics import CrossflowParams, HydroParams
+from ..physics.propulsion import HANDEDNESS, PropellerParams
 from ..physics.tanks import Environment, Smoothing, TankParams
 from ..physics.vessel import VesselParams
 from .declare import Key, declarations, setting
@@ -293,6 +295,53 @@ class Scenario:
 #: The keys of the physics layer's parameter sets that a scenario sets directly.
 VENT_TARGETS = ("sea", "atmosphere")
 DECLARED = {
+    VesselParams: {
+        "mass": Key("hull.mass_kg", "m_0: the boat with its tanks at their initial state "
+                    "(flooded)", unit="kg", positive=True),
+        "centre_of_gravity": Key("hull.centre_of_gravity_m", "r_G at m_0, body axes",
+                                 kind="vector", unit="m"),
+        "centre_of_buoyancy": Key("hull.centre_of_buoyancy_m", "r_B (constant while submerged)",
+                                  kind="vector", unit="m", default=(0.0, 0.0, 0.0)),
+        "radii_of_gyration": Key("hull.radii_of_gyration_m", "(k_x, k_y, k_z) about r_G at m_0, "
+                                 "each above 0", kind="vector", unit="m"),
+        "displacement": Key("hull.displacement_m3", "∇: buoyancy ρ g ∇; the default is neutral "
+                            "with the tanks flooded", unit="m³", positive=True, optional=True,
+                            default=None, default_text="mass / ρ"),
+    },
+    HydroParams: {
+        "length": Key("hull.length_m", "reference length L of the prime system", unit="m",
+                      positive=True),
+        "resistance": Key("hydrodynamics.resistance_coefficient", "C_d0: X = −(ρ/2) L² C_d0 "
+                          "u|u|; multiplied by coefficient_scale", nonnegative=True,
+                          required=True),
+    },
+    CrossflowParams: {
+        "drag_coefficient_y": Key("hydrodynamics.crossflow.drag_coefficient_y", "C_Dy of the "
+                                  "strips (NPS)", nonnegative=True),
+        "drag_coefficient_z": Key("hydrodynamics.crossflow.drag_coefficient_z", "C_Dz of the "
+                                  "strips (NPS)", nonnegative=True),
+        "height": Key("hydrodynamics.crossflow.height_m", "section height of every strip",
+                      unit="m", positive=True),
+        "breadth": Key("hydrodynamics.crossflow.breadth_m", "section breadth of every strip",
+                       unit="m", positive=True),
+        "x_aft": Key("hydrodynamics.crossflow.x_aft_m", "body x of the strips' aft end",
+                     unit="m", optional=True, default=None, default_text="−L/2"),
+        "x_fwd": Key("hydrodynamics.crossflow.x_fwd_m", "body x of the strips' forward end, "
+                     "above x_aft_m", unit="m", optional=True, default=None, default_text="L/2"),
+        "strips": Key("hydrodynamics.crossflow.strips", "strips along the hull", kind="integer",
+                      lo=1, hi=200),
+    },
+    PropellerParams: {
+        "diameter": Key("propeller.diameter_m", "D", unit="m", positive=True),
+        "kt": Key("propeller.kt", "K_T(J) = a_0 + a_1 J + a_2 J²", kind="numbers"),
+        "kq": Key("propeller.kq", "K_Q(J) = a_0 + a_1 J + a_2 J²", kind="numbers"),
+        "thrust_deduction": Key("propeller.thrust_deduction", "t: the hull gets (1 − t) T",
+                                lo=0.0, hi=0.5),
+        "wake_fraction": Key("propeller.wake_fraction", "w_t: J = u (1 − w_t) / (n D)", lo=0.0,
+                             hi=0.5),
+        "handedness": Key("propeller.handedness", "`left` (roll moment +Q: starboard down), "
+                          "`right` (−Q) or `none`", kind="text", choices=HANDEDNESS),
+    },
     TankParams: {
         "centroid": Key("centroid_m", "centroid of the tank volume, body axes (x forward, "
                         "y starboard, z down)", kind="vector", unit="m"),
