@@ -2,7 +2,7 @@
 built once into a shared library and cached.
 
 Why the stage and not the NLP: compiling the whole NLP wrote a 29 MB C file that took gcc
-5.4 min at -O1 (docs/notes.md). One stage function with its
+5.4 min at -O1 (docs/notes.md, *Compiling the whole NLP*). One stage function with its
 derivatives is a few MB and compiles in seconds; every interval of every grid calls the same
 library.
 
