@@ -19,7 +19,7 @@ tanks:
     volume_m3: 55.0                # docs/vessel.md: tanks 2-5 of 55 m^3 (300 m^3 in all)
     height_m: 5.0                  # docs/vessel.md: 5 m high
     initial_air_volume_m3: 0.55    # docs/vessel.md: initial air pocket ~1 %
-    minimum_air_volume_m3: 0.1     # subopt choice: vent closes below 0.1 m^3 (spec, open points)
+    minimum_air_volume_m3: 0.1     # subopt choice: vent closes below 0.1 m^3 (docs/model.md, *Tank full*)
     flood_port:
       area_m2: 0.8                 # docs/vessel.md
       effective_area_coefficient: 0.7  # docs/vessel.md

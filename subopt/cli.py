@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 from . import __version__, interrupt
-from .errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError, SuboptError
+from .errors import (EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError,
+                     ScenarioWarning, SuboptError)
 from .scenario.declare import cli_option
 from .scenario.settings import OPTIONS_ON_THE_COMMAND_LINE, Optimisation, keys_of
 
@@ -53,10 +55,23 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _warn(message, category, *args, **kwargs) -> None:
+    """A scenario's warnings as one line each on stderr; others as Python prints them."""
+    if issubclass(category, ScenarioWarning):
+        print(f"warning: {message}", file=sys.stderr)
+    else:
+        _show(message, category, *args, **kwargs)
+
+
+_show = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        with interrupt.handle_signals(raising=True):
+        with interrupt.handle_signals(raising=True), warnings.catch_warnings():
+            warnings.showwarning = _warn
+            warnings.simplefilter("always", ScenarioWarning)
             return _run(args)
     except SuboptError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -95,7 +110,13 @@ def _run(args) -> int:
 
 
 def _check(sc, args) -> int:
-    from .ocp.problem import what_solves
+    """Everything a run would refuse, before it: the file, and for an optimisation the
+    scenario's own run against the horizon and the stop depth (about a second)."""
+    from .ocp.problem import check_against_standard, what_solves
+    from .simulate import simulate
+    if sc.is_free and sc.optimisation.valves:
+        for w in check_against_standard(sc, simulate(sc)):
+            warnings.warn(w, ScenarioWarning)
     hull = f", vessel {sc.vessel.name}" if sc.vessel is not None else ""
     print(f"{args.scenario}: ok: scenario '{sc.name}', {len(sc.tanks)} tank(s) "
           f"({', '.join(t.name for t in sc.tanks)}), "
@@ -117,6 +138,9 @@ def _simulate(sc, args) -> int:
     from .simulate import simulate
     out = _target(sc, args)
     res = simulate(sc)
+    if sc.stop.depth is not None and res.status == "completed":
+        warnings.warn(str(sc.error("stop.depth_m", f"the run does not reach {sc.stop.depth:g} m in "
+                                   f"{res.t[-1]:g} s (simulation.duration_s)")), ScenarioWarning)
     save(res, out, format=args.format, plots=not args.no_plots)
     print("\n".join(simulation_lines(res)))
     print(f"results in {out}/")

@@ -6,6 +6,7 @@ EXIT_OK = 0
 EXIT_FAILED = 1          # a simulation that failed (integrator error), or an internal error
 EXIT_INPUT = 2           # bad scenario file or command line
 EXIT_INTERRUPTED = 130   # SIGINT / SIGTERM
+# solver statuses have their own (ocp/status.py): 3-8
 
 
 # every character str.splitlines() breaks on, shown escaped: an error stays one line even when
@@ -50,3 +51,8 @@ class OutputError(SuboptError):
 
     def __init__(self, message: str):
         super().__init__(one_line(message))
+
+
+class ScenarioWarning(UserWarning):
+    """What a scenario allows but a user should know before the run: one line, located like a
+    ScenarioError (``file:line: key: ...``). The command line prints it as ``warning: ...``."""

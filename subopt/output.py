@@ -110,6 +110,7 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
         "scenario": r.scenario.name, "source": r.scenario.source, "command": command,
         "status": r.status, "optimal": r.ok, "exit_code": r.exit_code,
         "diagnosis": _asdict(r.diagnosis),
+        "inconsistency": r.inconsistency,
         "solver": {"name": st.solver, "status": r.solver_status, "iterations": r.iterations,
                    "derivatives": st.derivatives, "compiled_library": r.compile_info or None,
                    "passes": r.passes, "build_time_s": r.build_time, "solve_time_s": r.solve_time},
@@ -204,7 +205,8 @@ def _rounded(v: float | None) -> float | None:
 
 def solve_lines(r: OptimalResult) -> list[str]:
     m, s = r.metrics.optimal, r.metrics.standard
-    word = "optimal" if r.ok else f"NOT OPTIMAL ({r.status}: {r.solver_status})"
+    why = r.inconsistency if r.status == "inconsistent" else r.solver_status
+    word = "optimal" if r.ok else f"NOT OPTIMAL ({r.status}: {why})"
     obj = "not a number" if r.objective is None else f"{r.objective:.4g}"
     g = r.gap
     return [

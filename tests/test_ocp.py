@@ -4,7 +4,6 @@ Solves take tens of seconds each: they are marked slow (run in CI). One blow-onl
 a 1 s grid is shared by several tests.
 """
 import dataclasses
-import json
 
 import numpy as np
 import pytest

@@ -49,7 +49,8 @@ A_START = S.WarmStart(t_grid=[0.0, 1.0], Z=[[0.5]], names=["MBT2.blow"], guess=N
 def run(rise, staged, controls="blow+vent", warm_start=None, coarse=0, intervals=30):
     opt = dataclasses.replace(rise.optimisation, staged=staged, controls=controls,
                               coarse_intervals=coarse, intervals=intervals)
-    return S.solve(rise, opt, quiet=True, standard=SimpleNamespace(), warm_start=warm_start)
+    standard = SimpleNamespace(status="stopped", t=[0.0, 36.9])   # the rise reaches 10 m
+    return S.solve(rise, opt, quiet=True, standard=standard, warm_start=warm_start)
 
 
 def test_a_converged_direct_solve_is_the_answer(rise, calls):

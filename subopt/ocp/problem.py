@@ -138,6 +138,25 @@ def what_solves(sc: Scenario) -> str:
     return f"optimisation of {len(names)} free valve(s) ({', '.join(names)})"
 
 
+def check_against_standard(sc: Scenario, standard, opt: Optimisation | None = None) -> list[str]:
+    """What the scenario's own run says of its optimisation, before any solve: a horizon that
+    outlasts the rise is refused (the NLP would carry the boat past the stop depth, where the
+    model does not hold, and IPOPT wanders: 4110 iterations on a 60 s horizon against a 40.5 s
+    rise); a stop depth the run never reaches is a warning (no time to the stop depth)."""
+    opt = opt or sc.optimisation
+    if (standard.status == "stopped" and opt.after_horizon == "simulate"
+            and standard.t[-1] < opt.horizon):
+        raise sc.error("optimisation.horizon_s",
+                       f"the scenario's own run reaches the stop depth at {standard.t[-1]:.1f} s, "
+                       f"before the end of the horizon: expected a horizon within the rise, got "
+                       f"{opt.horizon:g}")
+    if sc.stop.depth is not None and standard.status == "completed":
+        return [str(sc.error("stop.depth_m", f"the scenario's own run does not reach "
+                             f"{sc.stop.depth:g} m in {standard.t[-1]:g} s "
+                             "(simulation.duration_s): no time to the stop depth to compare"))]
+    return []
+
+
 def require_free_controls(sc: Scenario, opt: Optimisation,
                           what: str | None = None) -> list[FreeControl]:
     """``free_controls``, refusing none: an NLP without controls is not a problem to solve

@@ -100,6 +100,8 @@ class OptimalResult:
     """Every pass of the solve in the order they ran (``Iterate.record``)."""
     diagnosis: Diagnosis | None = None
     """Why a solve failed (``diagnose.py``); None when it converged."""
+    inconsistency: str | None = None
+    """With status ``inconsistent``: how the re-simulation departs from the NLP."""
     compile_info: dict = field(default_factory=dict)
     nlp: Nlp | None = field(default=None, repr=False)
     """The built NLP, for a re-plan from a new state (``replan``)."""

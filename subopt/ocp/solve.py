@@ -10,16 +10,19 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 
 import numpy as np
 
-from .. import interrupt
+from .. import interrupt, units
+from ..errors import ScenarioWarning
 from ..metrics import solve_metrics
 from ..model import column_of
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
 from .diagnose import diagnose
-from .problem import DEPTH, INTEGRAL_TERMS, PITCH, ROLL, ControlSchedule, Problem
+from .problem import (DEPTH, INTEGRAL_TERMS, PITCH, ROLL, ControlSchedule, Problem,
+                      check_against_standard)
 from .result import ObjectiveTerms, OptimalResult, Replan, ResimGap
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 from .nlp import Nlp
@@ -66,6 +69,8 @@ def _solve(scenario, opt, quiet, warm_start, standard, log) -> OptimalResult:
     fails."""
     standard = standard or simulate(scenario)
     _stop_if_asked("during the standard simulation")
+    for w in check_against_standard(scenario, standard, opt):
+        warnings.warn(w, ScenarioWarning, stacklevel=3)
     args = (quiet, standard, log)
     nc, N = opt.coarse_intervals, opt.intervals
     if warm_start is not None or not nc or N < 2 * nc:
@@ -242,7 +247,28 @@ def _resimulate(res: OptimalResult) -> OptimalResult:
     res.gap = resim_gap(res.nlp.prob, res)
     st = res.settings
     res.metrics = solve_metrics(res.resim, res.standard, st.horizon, st.pitch_max)
+    departs = departures(res)
+    if res.status in USABLE and departs:
+        res.status = "inconsistent"
+        res.inconsistency = "; ".join(departs)
     return res
+
+
+def departures(res: OptimalResult) -> list[str]:
+    """How the re-simulation of the answer departs from the NLP beyond the scenario's
+    tolerances (``optimisation.consistency``), in physical units; empty if it does not."""
+    st, g, out = res.settings, res.gap, []
+    if res.resim.status not in ("completed", "stopped"):
+        out.append(f"the re-simulation {res.resim.status}: {res.resim.message}")
+    if res.resim.t[-1] < st.horizon - 1e-9:
+        out.append(f"the re-simulation ends at {res.resim.t[-1]:g} s, before the horizon")
+    deg = units.rad_to_deg
+    for value, limit, what in ((g.max_abs_depth_m, st.resim_depth_gap, "m of depth"),
+                               (g.max_abs_roll_deg, deg(st.resim_roll_gap), "deg of roll"),
+                               (g.max_abs_pitch_deg, deg(st.resim_pitch_gap), "deg of pitch")):
+        if not value <= limit:   # NaN departs too
+            out.append(f"{value:.3g} {what} off the NLP (tolerance {limit:g})")
+    return out
 
 
 def _finite(v) -> float | None:

@@ -128,7 +128,7 @@ class TankParams:
     """Air pocket V_B0 [m^3] at t = 0, in equilibrium with the sea at the flood port."""
     minimum_air_volume: float
     """Air volume [m^3] below which the vent cannot take more air out: the vent sits at the
-    top of the tank, and the model is singular as m_B -> 0 (spec: 'what the paper leaves open')."""
+    top of the tank, and the model is singular as m_B -> 0 (docs/model.md, *Tank full*)."""
     flood_port_area: float
     """Flood port (outlet hole) area A_h [m^2] (paper eq. 10)."""
     flood_port_effective_area: float
@@ -187,7 +187,7 @@ def water_column(p: TankParams, air_volume):
     The paper writes h_wc = (1 - Dm/Dm_max) H_tk, which gives h_wc = H_tk at t = 0 even though
     the tank holds an air pocket V_B0. For a prismatic tank the water column is
     H_tk * V_water / V_tk; the two agree when V_B0 = 0, and the latter is used here
-    (the spec says the physics decides where it and the paper disagree).
+    (where the paper's form and the physics disagree, the physics decides).
     """
     return p.height * (p.volume - air_volume) / p.volume
 
@@ -265,7 +265,7 @@ def tank_flows(p: TankParams, env: Environment, sm: Smoothing, x: Sequence, u: S
     k_port = p.flood_port_effective_area * p.flood_port_area
     q_bernoulli = k_port * math.sqrt(2.0 / (rho * (1.0 + p.flood_port_loss))) * smooth.signed_sqrt(
         dp, sm.flood_port_dp)
-    # Tank dry (spec, open points): water stops leaving once V_water -> 0 (a gate with compact
+    # Tank dry (docs/model.md, *Blow-through*): water stops leaving once V_water -> 0 (a gate with compact
     # support, exactly shut at 0); inflow is unaffected. A dry tank keeps only the inflow part
     # of the Bernoulli flow, a smooth min(q, 0) whose width is 1 % of the flow at dp = width.
     wet = smooth.gate(V_w, sm.tank_volume)

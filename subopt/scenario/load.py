@@ -7,17 +7,20 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import warnings
 from pathlib import Path
 
 from .. import units
-from ..physics import hydrodynamics, kinematics, propulsion
-from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge, initial_state
+from ..errors import ScenarioWarning
+from ..physics import hydrodynamics, propulsion
+from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
+from . import consistency
 from .declare import SectionReader, read_declared
 from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, FreeMotion,
                        ObjectiveWeights, Optimisation, Scenario, Schedule, SimulationSettings,
                        StopConditions, ValveSchedule, keys_of)
-from .yamlio import REQUIRED, Document, Section, load_document, suggest
+from .yamlio import REQUIRED, Section, format_path, load_document, suggest
 
 MOTIONS = ("captive", "free")
 VENT_MODELS = ("isentropic", "polynomial", "table")
@@ -83,8 +86,12 @@ def load_scenario(path: str | Path) -> Scenario:
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
                         simulation=simulation, smoothing=smoothing, vessel=vessel,
                         actuators=actuators, stop=stop, optimisation=optimisation)
-    check_physics(scenario, doc, tanks_source)
-    return scenario
+    # the tanks' errors at their own file's lines (the vessel file's, when they come from it)
+    found = consistency.check(scenario, doc, tanks_source.doc, tanks_source.path)
+    for w in found:
+        warnings.warn(w, ScenarioWarning, stacklevel=2)
+    return dataclasses.replace(scenario, warnings=tuple(found),
+                               key_lines={format_path(p): n for p, n in doc.lines.items()})
 
 
 def read_vessel_ref(top: Section, base: Path, env: Environment) -> tuple[VesselParams, Section]:
@@ -381,28 +388,3 @@ def check_controls(sec: Section, opt: Optimisation) -> None:
     if opt.controls == "blow" and all(e["blow"] is None for e in opt.valves.values()):
         raise sec.error("controls", "'blow' holds the vents shut, and no blow valve is free in "
                                     "optimisation.valves: expected 'blow+vent', or a free blow valve")
-
-
-def check_physics(s: Scenario, doc: Document, tanks_source: Section) -> None:
-    """Values that are each valid but together physically impossible."""
-    if s.is_free:
-        depth0, phi, theta = s.motion.depth, s.motion.roll, s.motion.pitch
-    else:
-        depth0, phi, theta = s.motion.depth(0.0), 0.0, 0.0
-    for i, t in enumerate(s.tanks):
-        port_depth = float(kinematics.point_depth(depth0, phi, theta, t.port_position))
-        _, _, p_b0 = initial_state(t, s.environment, port_depth)
-        where = tanks_source.path + ("tanks", i)
-        if port_depth - t.height < 0:
-            raise tanks_source.doc.error(where + ("centroid_m",),
-                                         f"the tank is above the sea surface at {depth0:g} m")
-        if t.bottle_pressure <= p_b0:
-            raise tanks_source.doc.error(
-                where + ("bottle", "pressure_bar"),
-                f"the bottle ({units.pa_to_bar(t.bottle_pressure):g} bar) is below the tank "
-                f"pressure at {depth0:g} m ({units.pa_to_bar(p_b0):.2f} bar): it cannot blow")
-    if s.vessel is not None:
-        water = sum(s.environment.sea_density * (t.volume - t.initial_air_volume) for t in s.tanks)
-        if water >= s.vessel.mass:
-            raise tanks_source.error("tanks", f"the tanks' water ({water:.0f} kg) outweighs the "
-                                              f"boat ({s.vessel.mass:.0f} kg)")

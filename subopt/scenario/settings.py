@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from .. import units
+from ..errors import ScenarioError
 from ..physics.hydrodynamics import CrossflowParams, HydroParams
 from ..physics.propulsion import HANDEDNESS, PropellerParams
 from ..physics.tanks import Environment, Smoothing, TankParams
@@ -255,6 +256,16 @@ class Optimisation:
     feasibility_pass: bool = setting(True, key="feasibility_pass", kind="bool",
                                      doc="solve first with the controls frozen at the "
                                      "schedule, then free them from that point")
+    resim_depth_gap: float = setting(1.0, key="consistency.depth_gap_m", unit="m", positive=True,
+                                     doc="a converged answer whose re-simulation departs from "
+                                     "the NLP's depth by more than this at a node is "
+                                     "`inconsistent`")
+    resim_roll_gap: float = setting(units.to_si(0.5, "deg"), key="consistency.roll_gap_deg",
+                                    unit="deg", positive=True, doc="... or from its roll by more "
+                                    "than this")
+    resim_pitch_gap: float = setting(units.to_si(1.0, "deg"), key="consistency.pitch_gap_deg",
+                                     unit="deg", positive=True, doc="... or from its pitch by "
+                                     "more than this")
 
 
 @dataclass(frozen=True)
@@ -278,6 +289,12 @@ class Scenario:
     actuators: Actuators = field(default_factory=Actuators)
     stop: StopConditions = field(default_factory=StopConditions)
     optimisation: Optimisation = field(default_factory=Optimisation)
+    warnings: tuple[str, ...] = field(default=(), compare=False)
+    """What the file allows but a user should know before the run, one line each
+    (``file:line: key: ...``): ``consistency.py``."""
+    key_lines: dict = field(default_factory=dict, compare=False, repr=False)
+    """The line of each key path in the file (``optimisation.horizon_s`` -> 38), for errors
+    found after loading."""
 
     @property
     def is_free(self) -> bool:
@@ -286,7 +303,13 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain data (SI units, defaults filled in, vessel inlined):
         written to summary.json so that a result says exactly what produced it."""
-        return asdict(self)
+        out = asdict(self)
+        out.pop("warnings"), out.pop("key_lines")
+        return out
+
+    def error(self, key: str, message: str) -> ScenarioError:
+        """A ScenarioError at a key of this scenario's file, found after loading."""
+        return ScenarioError(message, self.source, self.key_lines.get(key), key)
 
     def tank(self, name: str) -> TankParams:
         return next(t for t in self.tanks if t.name == name)
