@@ -35,7 +35,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")   # as subopt sets it, before anyt
 import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 

@@ -60,7 +60,7 @@ def use_warm_options(nlp, ipopt_warm: dict | None) -> None:
         nlp.warm_solver(True, near=True)
         return
     nlp.warm, nlp.near = True, True
-    nlp.use_solver_options(solver_options(nlp.opt, nlp.quiet, nlp.expand, warm=True,
+    nlp.use_solver_options(solver_options(nlp.opt, nlp.report.verbose, nlp.expand, warm=True,
                                           ipopt_warm=ipopt_warm))
 
 

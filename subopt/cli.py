@@ -27,6 +27,11 @@ def _output_options(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument("-o", "--output", help=f"results folder (default {default})")
     p.add_argument("--format", choices=FORMATS, default=FORMATS[0], help="figure format")
     p.add_argument("--no-plots", action="store_true", help="write the data files only")
+    loud = p.add_mutually_exclusive_group()
+    loud.add_argument("--quiet", action="store_true",
+                      help="no progress: only errors, warnings and the final summary")
+    loud.add_argument("--verbose", action="store_true",
+                      help="every step of the run, and the solver's own log")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,7 +54,6 @@ def _parser() -> argparse.ArgumentParser:
             if field_name == "controls" and name != "solve":
                 continue
             o.add_argument(*flags, dest=field_name, **cli_option(Optimisation, field_name))
-        o.add_argument("--quiet", action="store_true", help="no solver progress on the terminal")
         if name == "solve":
             o.add_argument("--warm-start", metavar="DIR", help="start from an earlier solve's results")
     return p
@@ -135,9 +139,10 @@ def _target(sc, args) -> Path:
 
 def _simulate(sc, args) -> int:
     from .output import save, simulation_lines
+    from .progress import Reporter
     from .simulate import simulate
     out = _target(sc, args)
-    res = simulate(sc)
+    res = simulate(sc, report=Reporter.of(args.quiet, args.verbose))
     if sc.stop.depth is not None and res.status == "completed":
         warnings.warn(str(sc.error("stop.depth_m", f"the run does not reach {sc.stop.depth:g} m in "
                                    f"{res.t[-1]:g} s (simulation.duration_s)")), ScenarioWarning)
@@ -157,7 +162,7 @@ def _solve(sc, args) -> int:
     require_free_controls(sc, sc.optimisation, "--controls blow")
     out = _target(sc, args)
     warm = WarmStart.from_folder(args.warm_start, sc) if args.warm_start else None
-    r = solve(sc, quiet=args.quiet, warm_start=warm)
+    r = solve(sc, quiet=args.quiet, verbose=args.verbose, warm_start=warm)
     save(r, out, format=args.format, plots=not args.no_plots)
     print("\n".join(solve_lines(r)))
     print(f"results in {out}/" + (" (interrupted: the last iterate)" if r.status == "interrupted" else ""))
@@ -173,7 +178,7 @@ def _compare(sc, args) -> int:
     require_free_controls(sc, dataclasses.replace(sc.optimisation, controls="blow"),
                           "compare's blow-only run")
     out = _target(sc, args)
-    c = compare(sc, quiet=args.quiet)
+    c = compare(sc, quiet=args.quiet, verbose=args.verbose)
     save(c, out, format=args.format, plots=not args.no_plots)
     print(c.markdown())
     print(f"results in {out}/")

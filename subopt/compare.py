@@ -12,6 +12,7 @@ from .ocp.result import OptimalResult
 from .ocp.solve import solve
 from .ocp.status import EXIT_CODES, USABLE
 from .ocp.warmstart import WarmStart
+from .progress import Reporter
 from .scenario.settings import Scenario
 from .simulate import SimulationResult, simulate
 
@@ -59,19 +60,20 @@ class Comparison:
         return markdown_table(self.rows())
 
 
-def compare(sc: Scenario, quiet: bool = False, log=print) -> Comparison:
-    """The three runs; blow+vent is not run when blow-only was interrupted."""
-    standard = simulate(sc)
+def compare(sc: Scenario, quiet: bool = False, verbose: bool = False, log=print) -> Comparison:
+    """The three runs; blow+vent is not run when blow-only was interrupted. Progress as for
+    ``solve``."""
+    report = Reporter.of(quiet, verbose, log)
+    standard = simulate(sc, report=report, label="the scenario's own run")
     opt = sc.optimisation
-    if not quiet:
-        log("== blow-only")
-    blow = solve(sc, dataclasses.replace(opt, controls="blow"), quiet=quiet, standard=standard, log=log)
+    report.step("== blow-only")
+    blow = solve(sc, dataclasses.replace(opt, controls="blow"), standard=standard, report=report)
     if blow.status == "interrupted":
         return Comparison(sc, standard, blow, None)
-    if not quiet:
-        log("== blow+vent, warm-started from blow-only")
-    both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), quiet=quiet, standard=standard,
-                 warm_start=WarmStart.from_result(blow) if blow.status in USABLE else None, log=log)
+    report.step("== blow+vent, warm-started from blow-only")
+    both = solve(sc, dataclasses.replace(opt, controls="blow+vent"), standard=standard,
+                 warm_start=WarmStart.from_result(blow) if blow.status in USABLE else None,
+                 report=report)
     return Comparison(sc, standard, blow, both)
 
 

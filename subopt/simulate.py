@@ -22,6 +22,7 @@ import numpy as np
 from . import interrupt
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 from .model import STATE_COLUMNS, Model, build_model
+from .progress import QUIET, Reporter
 from .scenario.settings import Scenario
 
 
@@ -118,11 +119,13 @@ def make_segment_integrator(model: Model, rtol: float, atol: float) -> ca.Functi
     return ca.integrator("segment", "cvodes", dae, 0.0, 1.0, opts)
 
 
-def simulate(scenario: Scenario, model: Model | None = None, controls=None) -> SimulationResult:
+def simulate(scenario: Scenario, model: Model | None = None, controls=None, *,
+             report: Reporter = QUIET, label: str = "simulation") -> SimulationResult:
     """Simulate the scenario forward in time.
 
     ``controls`` optionally replaces the scenario's valve schedules: a callable
-    (t, side) -> aperture vector (the optimiser's re-simulation uses it).
+    (t, side) -> aperture vector (the optimiser's re-simulation uses it). ``report``: a live
+    line of the simulated time (``progress.Reporter``), named ``label``.
     """
     model = model or build_model(scenario)
     set_ = scenario.simulation
@@ -146,14 +149,16 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None) -> S
     xs = model.x0 / scale
     T, X, U, W = [grid[0]], [xs * scale], [controls(grid[0])], [inputs(grid[0])]
     t0 = time.perf_counter()
+    report.start(label)
     with interrupt.handle_signals():   # a signal stops the loop between two segments
         T, X, U, W, status, message, n_steps = _march(
-            integ, events, grid, controls, inputs, scale, xs, T, X, U, W)
+            integ, events, grid, controls, inputs, scale, xs, T, X, U, W, report)
     wall = time.perf_counter() - t0
+    report.end(f"{status} at t = {T[-1]:.1f} s")
     return _result(scenario, model, set_, T, X, U, W, status, message, n_steps, wall)
 
 
-def _march(integ, events, grid, controls, inputs, scale, xs, T, X, U, W):
+def _march(integ, events, grid, controls, inputs, scale, xs, T, X, U, W, report):
     """Integrate segment by segment until the end of the grid, a stop event, a failure or an
     interruption."""
     status, message, n_steps = "completed", "", 0
@@ -170,6 +175,7 @@ def _march(integ, events, grid, controls, inputs, scale, xs, T, X, U, W):
                                         f"{str(exc).splitlines()[-1][:200]}"
             break
         n_steps += 1
+        report.update(f"t = {b:.1f} of {grid[-1]:g} s")
         hit = None
         for name, g in events:
             if float(g(xb * scale, wb)) <= 0.0 < float(g(xs * scale, wa)):

@@ -53,3 +53,20 @@ def test_no_compiler_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(codegen.shutil, "which", lambda name: None)
     with pytest.raises(codegen.CompileError, match="no C compiler"):
         codegen.compiler()
+
+
+def test_a_compile_is_announced_once_and_a_cached_library_is_not(tmp_path, monkeypatch):
+    """The user waiting for gcc is told before it, with the expected time and where the
+    library goes; a cached library says nothing."""
+    import io
+
+    from subopt.progress import Reporter
+    monkeypatch.setenv("SUBOPT_CACHE_DIR", str(tmp_path))
+    out = io.StringIO()
+    report = Reporter("normal", stream=out)
+    codegen.compiled(_fun(a=5.0), report)
+    codegen.compiled(_fun(a=5.0), report)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("compiling the model for these free valves, "
+                                                   "once: ")
+    assert " s of " in lines[0] and str(tmp_path) in lines[0]

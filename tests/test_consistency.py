@@ -70,8 +70,8 @@ def test_an_inconsistent_scenario_is_refused_at_its_key(tmp_path, capsys, base, 
             continue
         if command == "simulate" and key.startswith("optimisation") and "stop depth at" in message:
             continue   # the scenario's own run is what this check reads: simulate may run it
-        code, _, err = run(capsys, command, path, "--no-plots", "-o", tmp_path / "out") \
-            if command != "check" else run(capsys, command, path)
+        code, _, err = run(capsys, command, path, "--quiet", "--no-plots", "-o",
+                           tmp_path / "out") if command != "check" else run(capsys, command, path)
         assert code == 2, (command, err)
         assert err.count("\n") == 1 and err.startswith(
             f"error: {path}:{line_of(text, start)}: {key}: "), err

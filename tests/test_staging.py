@@ -26,7 +26,7 @@ def calls(monkeypatch):
     seen = _Calls()
     seen.grids, seen.tolerances, seen.near = [], [], []
 
-    def fake(scenario, opt, warm_start, quiet, standard, log, warm=False):
+    def fake(scenario, opt, warm_start, report, standard, warm=False):
         seen.append((opt.controls, warm_start is not None))
         seen.grids.append((opt.intervals, warm))
         seen.near.append(warm_start is not None and warm_start.near)
@@ -38,7 +38,7 @@ def calls(monkeypatch):
                                nlp=SimpleNamespace(trajectory=lambda it: None))
 
     monkeypatch.setattr(S, "_solve_once", fake)
-    monkeypatch.setattr(S, "_resimulate", lambda r: r)
+    monkeypatch.setattr(S, "_resimulate", lambda r, report: r)
     return seen
 
 

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-import subopt.ocp.nlp as nlp_module  # noqa: F401
 from studies import replan as replan_study
 
 pytestmark = pytest.mark.slow

@@ -33,6 +33,11 @@ import casadi as ca
 FLAGS = ("-O1", "-fPIC", "-shared")
 
 
+#: gcc -O1 on the point library, seconds per MB of C (12 s for the default boat's 2.2 MB on the
+#: 2-core CI machine): the compile notice's estimate.
+GCC_S_PER_MB = 5.5
+
+
 class CompileError(RuntimeError):
     """No C compiler, or the compiler failed."""
 
@@ -72,7 +77,8 @@ def source(fun: ca.Function) -> str:
 
 
 def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
-    """fun as an external function from a cached, compiled library; and what it cost.
+    """fun as an external function from a cached, compiled library; and what it cost. ``log``:
+    a ``progress.Reporter``, told before a compile.
 
     Returns (function, info) with info = {"library", "cached", "codegen_s", "compile_s"}.
     """
@@ -86,8 +92,10 @@ def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
     info = {"library": str(lib), "cached": lib.exists(), "codegen_s": codegen_s, "compile_s": 0.0}
     if not lib.exists():
         d.mkdir(parents=True, exist_ok=True)
-        if log:
-            log(f"-- compiling {fun.name()} ({len(src) / 1e6:.1f} MB of C) into {d}")
+        if log is not None:
+            log.notice(f"compiling the model for these free valves, once: {len(src) / 1e6:.1f} "
+                       f"MB of C, about {max(5, round(GCC_S_PER_MB * len(src) / 1e6, -1)):.0f} s "
+                       f"of {cc} (cached in {d})")
         t1 = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=d) as tmp:
             c_file, so_tmp = Path(tmp, "stage.c"), Path(tmp, "stage.so")

@@ -8,17 +8,37 @@ bounds are parameters, so a re-plan from a new state (``Nlp.resolve``) or the fe
 """
 from __future__ import annotations
 
+import os
+import sys
 import time
+from contextlib import contextmanager
 import casadi as ca
 import numpy as np
 
 from .. import interrupt
+from ..progress import QUIET, Reporter
 from .threads import set_solver_threads
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, Trajectory
 from .problem import DEPTH, INTEGRAL_TERMS, build_problem
 from .status import USABLE, map_status
 from .transcription import Phase, make_transcription
+
+
+@contextmanager
+def silenced_stdout():
+    """The process's standard output (file descriptor 1, where IPOPT writes) sent to
+    /dev/null for the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class Iterate:
@@ -91,18 +111,18 @@ class Nlp:
     """The transcribed problem, with the handles the solver layer needs."""
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
-                 quiet: bool = False, log=print, warm: bool = False, near: bool = False):
+                 report: Reporter = QUIET, warm: bool = False, near: bool = False):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
         another problem's answer otherwise (``IPOPT_WARM``)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
-        self.quiet, self.log = quiet, log
+        self.report = report
         prob = self.prob = build_problem(scenario, opt)
         N, T = opt.intervals, opt.horizon
         h = T / N
         self.t_grid = np.linspace(0.0, T, N + 1)
-        tr = self.transcription = make_transcription(opt, None if quiet else log)
+        tr = self.transcription = make_transcription(opt, report)
         # FATROP needs every objective term to couple one stage: carry z_k-1 for the rate term
         carry = opt.solver == "fatrop" and opt.weights.rate > 0
 
@@ -180,7 +200,7 @@ class Nlp:
         self.compile_info = dict(tr.compile_info)
         self.expand = (opt.derivatives == "sx"
                        or self.compile_info.get("fallback", "").startswith("sx"))
-        self._first_stop = _StopAtFirstIterate(opti) if opt.solver == "ipopt" else None
+        self._callback = _IterationCallback(opti) if opt.solver == "ipopt" else None
         self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
         self.warm_solver(warm, near=near)
         self.build_s = time.perf_counter() - t0
@@ -220,8 +240,20 @@ class Nlp:
         return self.z_sched.T.copy()
 
     # -- solving -------------------------------------------------------------------------
-    def run(self) -> Iterate:
-        return Iterate(self.opti, WARM_MAX_ITER if self.warm else self.opt.max_iterations)
+    def run(self, label: str = "solve") -> Iterate:
+        """One solver call from the current start; ``label`` names the pass in the progress."""
+        report, cb = self.report, self._callback
+        report.start(f"N = {self.opt.intervals} {self.opt.controls}, {label}")
+        if cb is not None:
+            cb.begin(report, self.opti)
+        try:
+            it = Iterate(self.opti, WARM_MAX_ITER if self.warm else self.opt.max_iterations)
+        finally:
+            if cb is not None:
+                cb.report = None
+        shown = "" if cb is None else f", objective {cb.objective:.6g}"
+        report.end(f"{it.status} after {it.iterations} iterations{shown}")
+        return it
 
     def start_from(self, it: Iterate) -> None:
         """Primal start of the next run at the iterate's values."""
@@ -236,8 +268,8 @@ class Nlp:
         from blow-only, ``--warm-start``). docs/performance.md, *Warm starts*."""
         t0 = time.perf_counter()
         self.warm, self.near = warm, near
-        self.use_solver_options(solver_options(self.opt, self.quiet, self.expand, warm=warm,
-                                               ipopt_warm=self.ipopt_warm))
+        self.use_solver_options(solver_options(self.opt, self.report.verbose, self.expand,
+                                               warm=warm, ipopt_warm=self.ipopt_warm))
         return time.perf_counter() - t0
 
     @property
@@ -248,8 +280,8 @@ class Nlp:
     def use_solver_options(self, opts: tuple) -> None:
         """Set nlpsol options (``solver_options``' form) and build the solver for them."""
         set_solver_threads()
-        if self._first_stop is not None:
-            opts[1].update(self._first_stop.options)
+        if self._callback is not None:
+            opts[1].update(self._callback.options)
         self.opti.solver(*opts)
         self.build_solver()
 
@@ -257,19 +289,20 @@ class Nlp:
         """Build the solver now, not at the next run. Opti builds it lazily, at the first solve
         after a change of options (the NLP's derivative graphs: 0.45 s at N = 100), and has no
         call to build it alone; so IPOPT is started from the current guess and stopped at its
-        first iterate by an iteration callback (``_StopAtFirstIterate``). FATROP keeps the lazy
-        build (it has no iteration callback)."""
-        if self._first_stop is None:
+        first iterate by an iteration callback (``_IterationCallback``), its own output
+        silenced: its 'stopping as requested' is not a failure. FATROP keeps the lazy build
+        (it has no iteration callback)."""
+        if self._callback is None:
             return
-        if not self.quiet:
-            self.log("-- building the solver: IPOPT starts and is stopped at its first point")
-        self._first_stop.armed = True
+        self.report.step("-- building the solver: IPOPT starts and is stopped at its first point")
+        self._callback.armed = True
         try:
-            self.opti.solve_limited()
+            with silenced_stdout():
+                self.opti.solve_limited()
         except RuntimeError:   # User_Requested_Stop, as meant (or a start it cannot evaluate)
             pass
         finally:
-            self._first_stop.armed = False
+            self._callback.armed = False
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         """Re-plan from a new initial state, starting from the previous answer, with the
@@ -316,20 +349,33 @@ class Nlp:
         return np.array([np.array(it.value(z)).ravel() for z in self.phase.Z]).reshape(N, nz)
 
 
-class _StopAtFirstIterate(ca.Callback):
-    """An IPOPT iteration callback that, while ``armed``, stops the solver at its first
-    iterate (iteration 0): how ``Nlp.build_solver`` makes Opti build the solver without
-    solving. Called at iteration 0 only (``iteration_callback_step``), so a real run pays one
-    call (0.06 ms at N = 100, measured on the callback alone)."""
+class _IterationCallback(ca.Callback):
+    """IPOPT's iteration callback, every iteration: while ``armed`` it stops the solver at its
+    first iterate (how ``Nlp.build_solver`` makes Opti build the solver without solving);
+    otherwise it counts the iterations and gives the live progress line its objective and
+    constraint violation (``progress.Reporter``). Being called every iteration also makes
+    CasADi keep the whole history in the solver's statistics (obj, inf_pr, inf_du, mu), which
+    summary.json records; about 0.1 ms an iteration at N = 100."""
 
     def __init__(self, opti: ca.Opti):
         ca.Callback.__init__(self)
         self.armed = False
+        self.report = None
+        self.iterations, self.objective = 0, float("nan")
+        self._bounds = None
         nx, ng, np_ = opti.nx, opti.ng, opti.np
         # the inputs are nlpsol's outputs: x, f, g, lam_x, lam_g, lam_p
         self._sizes = [(nx, 1), (1, 1), (ng, 1), (nx, 1), (ng, 1), (np_, 1)]
-        self.construct("subopt_stop_at_first_iterate", {})
-        self.options = {"iteration_callback": self, "iteration_callback_step": 10 ** 9}
+        self.construct("subopt_iteration_callback", {})
+        self.options = {"iteration_callback": self, "iteration_callback_step": 1}
+
+    def begin(self, report, opti: ca.Opti) -> None:
+        """A run begins: report to ``report``, with the constraint bounds of its parameters."""
+        self.report, self.iterations, self.objective = report, 0, float("nan")
+        self._bounds = None
+        if report is not None and not report.quiet:
+            self._bounds = (np.array(opti.value(opti.lbg)).ravel(),
+                            np.array(opti.value(opti.ubg)).ravel())
 
     def get_n_in(self):
         return 6
@@ -344,7 +390,17 @@ class _StopAtFirstIterate(ca.Callback):
         return ca.Sparsity.dense(*self._sizes[i])
 
     def eval(self, arg):
-        return [1.0 if self.armed else 0.0]
+        if self.armed:
+            return [1.0]
+        self.objective = float(arg[1])
+        if self.report is not None and self._bounds is not None:
+            g = np.array(arg[2]).ravel()
+            lo, hi = self._bounds
+            viol = float(np.max(np.maximum(lo - g, g - hi), initial=0.0))
+            self.report.update(f"iteration {self.iterations}, objective {self.objective:.6g}, "
+                               f"constraint violation {viol:.1e}")
+        self.iterations += 1
+        return [0.0]
 
 
 WARM_MAX_ITER = 200
@@ -365,24 +421,25 @@ IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
 IPOPT_NEAR = {**IPOPT_WARM, "mu_init": 1e-6 / 11}
 
 
-def solver_options(opt: Optimisation, quiet: bool, expand: bool, warm: bool = False,
+def solver_options(opt: Optimisation, verbose: bool, expand: bool, warm: bool = False,
                    ipopt_warm: dict = IPOPT_NEAR):
-    """nlpsol options. ``warm``: for a start near the answer (a small barrier parameter; IPOPT:
-    the options ``ipopt_warm``), with at most WARM_MAX_ITER iterations."""
+    """nlpsol options. ``verbose``: the solver prints its own log. ``warm``: for a start near
+    the answer (a small barrier parameter; IPOPT: the options ``ipopt_warm``), with at most
+    WARM_MAX_ITER iterations."""
     common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
     max_iter = min(opt.max_iterations, WARM_MAX_ITER) if warm else opt.max_iterations
     if opt.solver == "fatrop":
         # FATROP 1.1.8 has no warm_start_init_point: a warm start is a primal start with a
         # small barrier parameter
         fat = {"max_iter": max_iter, "tol": opt.tolerance,
-               "mu_init": 1e-4 if warm else 0.1, "print_level": 0 if quiet else 5}
+               "mu_init": 1e-4 if warm else 0.1, "print_level": 5 if verbose else 0}
         return ("fatrop", {**common, "structure_detection": "auto", "debug": False,
                            "fatrop": fat})
     # MUMPS's ordering METIS (mumps_pivot_order 5): 15x faster than AMD on the feasibility
     # pass's square system (docs/performance.md, *MUMPS's ordering*)
     ipopt = {"max_iter": max_iter, "tol": opt.tolerance,
              "max_wall_time": opt.max_wall_time, "mu_strategy": "monotone",
-             "print_level": 0 if quiet else 5, "sb": "yes", "linear_solver": "mumps",
+             "print_level": 5 if verbose else 0, "sb": "yes", "linear_solver": "mumps",
              "mumps_pivot_order": 5,
              **(ipopt_warm if warm else {})}
     ipopt.update(opt.solver_options)

@@ -94,8 +94,8 @@ class OptimalResult:
     phase2: dict = field(default_factory=dict)
     """With ``after_horizon: constrain``: ``duration_s`` and ``final_time_s`` of that phase."""
     history: dict = field(default_factory=dict)
-    """The solver's objective and infeasibilities per iteration (``obj``, ``inf_pr``,
-    ``inf_du``) of the last pass."""
+    """The answer's pass, iteration by iteration: ``iteration``, ``obj``, ``inf_pr``, ``inf_du``
+    and ``mu`` (IPOPT's columns; empty for FATROP)."""
     passes: list = field(default_factory=list)
     """Every pass of the solve in the order they ran (``Iterate.record``)."""
     diagnosis: Diagnosis | None = None

@@ -27,26 +27,31 @@ from .result import ObjectiveTerms, OptimalResult, Replan, ResimGap
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 from .nlp import Nlp
 from .warmstart import WarmStart
+from ..progress import Reporter
 
 __all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "OptimalResult", "Replan",
            "ControlSchedule", "WarmStart"]
 
 
 def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bool = False,
-          warm_start: WarmStart | None = None, standard: SimulationResult | None = None,
-          log=print) -> OptimalResult:
+          verbose: bool = False, warm_start: WarmStart | None = None,
+          standard: SimulationResult | None = None, log=print,
+          report: Reporter | None = None) -> OptimalResult:
     """Build and solve the optimal-control problem of the scenario, and re-simulate the answer.
 
     ``settings`` replaces the scenario's optimisation section; ``warm_start`` starts from an
     earlier answer (``WarmStart.from_result``, ``WarmStart.from_folder``) instead of the
     feasibility pass; ``standard``: the scenario's own simulation, if it was already run.
+    Progress (``progress.py``): none if ``quiet``, a live line per pass by default, every step
+    and the solver's own log (through ``log``) if ``verbose``; or the given ``report``.
     """
     opt = settings or scenario.optimisation
     if warm_start is not None and not isinstance(warm_start, WarmStart):
         raise TypeError(f"warm_start: expected a WarmStart (WarmStart.from_result(result) or "
                         f"WarmStart.from_folder(folder, scenario)), got {type(warm_start).__name__}")
     with interrupt.handle_signals():   # a signal stops the run between passes (and IPOPT in one)
-        return _resimulate(_solve(scenario, opt, quiet, warm_start, standard, log))
+        report = report or Reporter.of(quiet, verbose, log)
+        return _resimulate(_solve(scenario, opt, report, warm_start, standard), report)
 
 
 def _stop_if_asked(where: str) -> None:
@@ -63,15 +68,15 @@ COARSENING = 3
 COARSE_TOLERANCE = 1e-4
 
 
-def _solve(scenario, opt, quiet, warm_start, standard, log) -> OptimalResult:
+def _solve(scenario, opt, report, warm_start, standard) -> OptimalResult:
     """Grid continuation (``opt.coarse_intervals``): a coarser grid first (itself started the
     same way), then this grid from its optimum (``_from_result``); this grid cold if either
     fails."""
-    standard = standard or simulate(scenario)
+    standard = standard or simulate(scenario, report=report, label="the scenario's own run")
     _stop_if_asked("during the standard simulation")
     for w in check_against_standard(scenario, standard, opt):
         warnings.warn(w, ScenarioWarning, stacklevel=3)
-    args = (quiet, standard, log)
+    args = (report, standard)
     nc, N = opt.coarse_intervals, opt.intervals
     if warm_start is not None or not nc or N < 2 * nc:
         return _solve_grid(scenario, opt, warm_start, *args)
@@ -79,17 +84,15 @@ def _solve(scenario, opt, quiet, warm_start, standard, log) -> OptimalResult:
     while 2 * COARSENING * n_start <= N:
         n_start *= COARSENING
     label = f"coarse grid, N = {n_start}"
-    if not quiet:
-        log(f"== {label}: the start of N = {N}")
+    report.step(f"== {label}: the start of N = {N}")
     coarse_opt = dataclasses.replace(opt, intervals=n_start,
                                      tolerance=max(opt.tolerance, COARSE_TOLERANCE))
-    coarse = _solve(scenario, coarse_opt, quiet, None, standard, log)
+    coarse = _solve(scenario, coarse_opt, report, None, standard)
     runs = [(coarse, label)]
     if coarse.status == "interrupted":
         return _combined(coarse, runs)
     if coarse.status in USABLE:
-        if not quiet:
-            log(f"== N = {N}, from the coarse optimum")
+        report.step(f"== N = {N}, from the coarse optimum")
         fine = _from_result(scenario, opt, WarmStart.from_result(coarse, near=True), *args)
         if fine.status in (*USABLE, "interrupted"):
             return _combined(fine, runs + [(fine, None)])
@@ -97,16 +100,15 @@ def _solve(scenario, opt, quiet, warm_start, standard, log) -> OptimalResult:
         why = f"N = {N} from the coarse optimum ended {fine.status}"
     else:
         why = f"the coarse grid ended {coarse.status}"
-    if not quiet:
-        log(f"== {why}: N = {N} cold")
+    report.step(f"== {why}: N = {N} cold")
     res = _solve_grid(scenario, opt, None, *args)
     return _combined(res, runs + [(res, None)])
 
 
-def _solve_grid(scenario, opt, warm_start, quiet, standard, log) -> OptimalResult:
+def _solve_grid(scenario, opt, warm_start, report, standard) -> OptimalResult:
     """One grid: from a warm start (``_from_result``), or, for blow+vent, directly or staged
     from blow-only (``opt.staged``)."""
-    args = (quiet, standard, log)
+    args = (report, standard)
     if warm_start is not None:
         return _from_result(scenario, opt, warm_start, *args)
     begins = opt.controls == "blow+vent"
@@ -114,20 +116,18 @@ def _solve_grid(scenario, opt, warm_start, quiet, standard, log) -> OptimalResul
         return _staged(scenario, opt, *args)
     res = _solve_once(scenario, opt, None, *args)
     if begins and opt.staged == "fallback" and res.status not in (*USABLE, "interrupted"):
-        if not quiet:
-            log(f"== blow+vent directly ended {res.status}: again, from the blow-only optimum")
+        report.step(f"== blow+vent directly ended {res.status}: again, from the blow-only optimum")
         return _staged(scenario, opt, *args, direct=res)
     return res
 
 
-def _staged(scenario, opt, quiet, standard, log,
+def _staged(scenario, opt, report, standard,
             direct: OptimalResult | None = None) -> OptimalResult:
     """Blow-only first, then blow+vent from its optimum. ``direct``: the failed direct
     attempt, counted in the answer."""
     before = [(direct, "blow+vent directly")] if direct is not None else []
-    args = (quiet, standard, log)
-    if not quiet:
-        log("== stage 1: blow-only (blow+vent starts from its optimum)")
+    args = (report, standard)
+    report.step("== stage 1: blow-only (blow+vent starts from its optimum)")
     first = _solve_once(scenario, dataclasses.replace(opt, controls="blow"), None, *args)
     if first.status == "interrupted":
         return _combined(first, before + [(first, "blow-only")])
@@ -135,8 +135,7 @@ def _staged(scenario, opt, quiet, standard, log,
     if direct is not None and not ok:
         # blow+vent without a warm start would repeat the direct attempt: its answer stands
         return _combined(direct, before + [(first, "blow-only")])
-    if not quiet:
-        log("== stage 2: blow+vent")
+    report.step("== stage 2: blow+vent")
     if ok:
         res = _from_result(scenario, opt, WarmStart.from_result(first), *args)
     else:
@@ -144,16 +143,15 @@ def _staged(scenario, opt, quiet, standard, log,
     return _combined(res, before + [(first, "blow-only"), (res, None)])
 
 
-def _from_result(scenario, opt, start: WarmStart, quiet, standard, log) -> OptimalResult:
+def _from_result(scenario, opt, start: WarmStart, report, standard) -> OptimalResult:
     """A solve from an earlier answer (a coarse grid, blow-only, ``--warm-start``): with the
     warm-start options (``Nlp.warm_solver``), and if that fails, again from the same start
     with the usual options; both counted."""
-    args = (quiet, standard, log)
+    args = (report, standard)
     res = _solve_once(scenario, opt, start, *args, warm=True)
     if res.status in (*USABLE, "interrupted"):
         return res
-    if not quiet:
-        log(f"== the warm start ended {res.status}: again, with the usual options")
+    report.step(f"== the warm start ended {res.status}: again, with the usual options")
     again = _solve_once(scenario, opt, start, *args)
     return _combined(again, [(res, "warm start"), (again, None)])
 
@@ -174,13 +172,13 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
     return answer
 
 
-def _solve_once(scenario, opt, warm_start: WarmStart | None, quiet, standard, log,
+def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
                 warm: bool = False) -> OptimalResult:
     """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
     whole solve is re-simulated afterwards (``_resimulate``). ``warm``: with the warm-start
     options (``Nlp.warm_solver``), for a start near the answer."""
     near = warm_start is not None and warm_start.near
-    nlp = Nlp(scenario, opt, standard, quiet=quiet, log=log, warm=warm, near=near)
+    nlp = Nlp(scenario, opt, standard, report=report, warm=warm, near=near)
     _stop_if_asked("while the NLP was being built")
     prob, N = nlp.prob, opt.intervals
 
@@ -193,19 +191,15 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, quiet, standard, lo
     passes, t_solve, sol = [], time.perf_counter(), None
     if opt.feasibility_pass and warm_start is None:
         nlp.free_controls(False)
-        if not quiet:
-            log("-- feasibility pass: controls frozen at the schedule (scenario 1)")
-        it = nlp.run()
+        it = nlp.run("feasibility pass")
         passes.append(it.record("feasibility"))
         nlp.start_from(it)
         nlp.free_controls(True)
         if interrupt.requested():   # stopped in the feasibility pass: that is the answer
             sol = it
     if sol is None:
-        if not quiet:
-            log(f"-- optimisation: {prob.nz} free valves, {opt.transcription}, N = {N}, "
-                f"{opt.solver}, derivatives {opt.derivatives}")
-        sol = nlp.run()
+        sol = nlp.run(f"optimisation of {prob.nz} valves" + ("" if warm_start is None
+                                                              else ", warm start"))
         passes.append(sol.record("optimisation"))
     solve_time = time.perf_counter() - t_solve
     sol_stats, status = sol.stats, sol.status
@@ -226,22 +220,22 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, quiet, standard, lo
         terms=_terms(prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X, Z=Z,
         control_names=[c.name for c in prob.free], standard=standard, phase2=phase2,
         passes=passes,
-        history={k: list(map(float, v)) for k, v in
-                 sol_stats.get("iterations", {}).items() if k in ("obj", "inf_pr", "inf_du")})
+        history=_history(sol_stats))
     res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
     if status != "converged":
         res.diagnosis = diagnose(nlp, sol)
     return res
 
 
-def _resimulate(res: OptimalResult) -> OptimalResult:
+def _resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
     """The answer's optimal controls re-simulated over the whole run (the simulation's tight
     tolerances and smoothing, every tank dynamic), and what is measured on that: the gap to the
     NLP's trajectory and the manoeuvre metrics. Only the answer is re-simulated: the passes
     before it start each other from their NLP trajectories."""
     if res.status == "interrupted":
         interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
-    res.resim = simulate(res.scenario, controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z))
+    res.resim = simulate(res.scenario, controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z),
+                         report=report, label="re-simulation of the answer")
     if res.status == "interrupted":
         interrupt.reset()
     res.gap = resim_gap(res.nlp.prob, res)
@@ -268,6 +262,16 @@ def departures(res: OptimalResult) -> list[str]:
                                (g.max_abs_pitch_deg, deg(st.resim_pitch_gap), "deg of pitch")):
         if not value <= limit:   # NaN departs too
             out.append(f"{value:.3g} {what} off the NLP (tolerance {limit:g})")
+    return out
+
+
+def _history(stats: dict) -> dict:
+    """The solver's iterations of the answer's pass: objective, primal and dual
+    infeasibility and barrier parameter, one entry per iteration (IPOPT's log, as lists)."""
+    its = stats.get("iterations", {})
+    out = {k: list(map(float, its[k])) for k in ("obj", "inf_pr", "inf_du", "mu") if k in its}
+    if out:
+        out = {"iteration": list(range(len(next(iter(out.values()))))), **out}
     return out
 
 

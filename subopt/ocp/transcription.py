@@ -172,8 +172,9 @@ class Collocation(_Transcription):
                 return interval
             except CompileError as exc:   # no compiler: the interpreted SX graph, said so
                 self.compile_info = {"fallback": f"sx ({exc})"}
-                if self.log:
-                    self.log(f"-- compiled derivatives unavailable: {exc}; using sx")
+                if self.log is not None:
+                    self.log.notice(f"compiled derivatives unavailable ({exc}): using sx, "
+                                    "slower to build and to run")
         xk, XC = ca.SX.sym("xk", nx), ca.SX.sym("XC", nx, d)
         z, uf = ca.SX.sym("z", nz), ca.SX.sym("uf", prob.model.u.numel())
         w, h, on = ca.SX.sym("w", prob.model.w.numel()), ca.SX.sym("h"), ca.SX.sym("on")
@@ -232,6 +233,7 @@ class MultipleShooting(_Transcription):
 
 
 def make_transcription(settings, log=None) -> Collocation | MultipleShooting:
+    """``log``: a ``progress.Reporter`` for the compile's notice (None: silent)."""
     if settings.transcription == "collocation":
         return Collocation(settings.scheme, settings.degree, settings.derivatives, log,
                            shared_end=settings.solver != "fatrop")
