@@ -25,6 +25,8 @@ class _ArgumentParser(argparse.ArgumentParser):
 def _output_options(p: argparse.ArgumentParser, default: str) -> None:
     from .output import FORMATS
     p.add_argument("-o", "--output", help=f"results folder (default {default})")
+    p.add_argument("--replace", action="store_true",
+                   help="replace a folder that holds another command's results")
     p.add_argument("--format", choices=FORMATS, default=FORMATS[0], help="figure format")
     p.add_argument("--no-plots", action="store_true", help="write the data files only")
     loud = p.add_mutually_exclusive_group()
@@ -43,12 +45,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("scenario")
     s = sub.add_parser("simulate", help="simulate a scenario with its own valve schedules")
     s.add_argument("scenario")
-    _output_options(s, "results/<scenario name>")
+    _output_options(s, "results/<scenario name>/simulate")
     for name, helptext in (("solve", "compute optimal valve schedules (the paper's scenario 2)"),
                            ("compare", "standard vs blow-only vs blow+vent optima")):
         o = sub.add_parser(name, help=helptext)
         o.add_argument("scenario")
-        _output_options(o, "results/<scenario name>" + ("" if name == "solve" else "_compare"))
+        _output_options(o, f"results/<scenario name>/{name}")
         # each option's choices, range and help come from its declaration (settings.py)
         for field_name, flags in OPTIONS_ON_THE_COMMAND_LINE.items():
             if field_name == "controls" and name != "solve":
@@ -133,7 +135,7 @@ def _target(sc, args) -> Path:
     from .files import check_target
     from .output import default_folder
     out = Path(args.output) if args.output else default_folder(sc, args.command)
-    check_target(out)
+    check_target(out, args.command, args.replace)
     return out
 
 
@@ -146,7 +148,7 @@ def _simulate(sc, args) -> int:
     if sc.stop.depth is not None and res.status == "completed":
         warnings.warn(str(sc.error("stop.depth_m", f"the run does not reach {sc.stop.depth:g} m in "
                                    f"{res.t[-1]:g} s (simulation.duration_s)")), ScenarioWarning)
-    save(res, out, format=args.format, plots=not args.no_plots)
+    save(res, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print("\n".join(simulation_lines(res)))
     print(f"results in {out}/")
     return res.exit_code
@@ -163,7 +165,7 @@ def _solve(sc, args) -> int:
     out = _target(sc, args)
     warm = WarmStart.from_folder(args.warm_start, sc) if args.warm_start else None
     r = solve(sc, quiet=args.quiet, verbose=args.verbose, warm_start=warm)
-    save(r, out, format=args.format, plots=not args.no_plots)
+    save(r, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print("\n".join(solve_lines(r)))
     print(f"results in {out}/" + (" (interrupted: the last iterate)" if r.status == "interrupted" else ""))
     return r.exit_code
@@ -179,7 +181,7 @@ def _compare(sc, args) -> int:
                           "compare's blow-only run")
     out = _target(sc, args)
     c = compare(sc, quiet=args.quiet, verbose=args.verbose)
-    save(c, out, format=args.format, plots=not args.no_plots)
+    save(c, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print(c.markdown())
     print(f"results in {out}/")
     return c.exit_code

@@ -16,8 +16,16 @@ from .progress import Reporter
 from .scenario.settings import Scenario
 from .simulate import SimulationResult, simulate
 
-COLUMNS = ("objective", "max |roll| 0-T [deg]", "RMS roll 5 s-T [deg]", "max pitch [deg]",
-           "time to stop depth [s]", "air used [kg]", "iterations", "solve time [s]", "status")
+def columns(horizon: float) -> tuple[str, ...]:
+    """The table's headers, units in each; the window is the horizon [0, T]."""
+    T = f"{horizon:g}"
+    return ("objective [-]", f"max abs roll 0-{T} s [deg]", f"RMS roll 5-{T} s [deg]",
+            f"max pitch 0-{T} s [deg]", "max pitch, run [deg]", "to stop depth [s]",
+            "air [kg]", "iterations", "solve [s]", "status")
+
+
+#: Significant digits of every number in the table.
+DIGITS = 4
 
 
 @dataclass
@@ -44,12 +52,14 @@ class Comparison:
         return max(r.exit_code for _, r in self.optima) if self.optima else EXIT_CODES["error"]
 
     def rows(self) -> list[list]:
+        n = len(columns(self.blow.settings.horizon))
+
         def row(name, r, m):
             if m is None:
-                return [name] + [None] * (len(COLUMNS) - 1) + ["not run (interrupted)"]
+                return [name] + [None] * (n - 1) + ["not run (interrupted)"]
             return [name, None if r is None else r.objective, m.max_abs_roll_window_deg,
-                    m.rms_roll_after_5s_window_deg, m.max_pitch_deg, m.time_to_stop_depth_s,
-                    m.air_used_kg, None if r is None else r.iterations,
+                    m.rms_roll_after_5s_window_deg, m.max_pitch_window_deg, m.max_pitch_deg,
+                    m.time_to_stop_depth_s, m.air_used_kg, None if r is None else r.iterations,
                     None if r is None else r.solve_time, "-" if r is None else r.status]
         both = self.both
         return [row("standard", None, self.blow.metrics.standard),
@@ -57,7 +67,7 @@ class Comparison:
                 row("blow+vent", both, None if both is None else both.metrics.optimal)]
 
     def markdown(self) -> str:
-        return markdown_table(self.rows())
+        return markdown_table(self.rows(), columns(self.blow.settings.horizon))
 
 
 def compare(sc: Scenario, quiet: bool = False, verbose: bool = False, log=print) -> Comparison:
@@ -77,16 +87,23 @@ def compare(sc: Scenario, quiet: bool = False, verbose: bool = False, log=print)
     return Comparison(sc, standard, blow, both)
 
 
-def markdown_table(rows: list[list]) -> str:
+def markdown_table(rows: list[list], headers: tuple[str, ...]) -> str:
+    """The runs side by side, one column each and one quantity a row, so that the table fits
+    a terminal; a markdown table whose columns are padded to one width, numbers to ``DIGITS``
+    significant digits. ``rows``: per run, its name then one value per header."""
     def fmt(v):
         if v is None:
             return "-"
-        if isinstance(v, float):
-            return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+        if isinstance(v, float):   # DIGITS digits, trailing zeros kept (37.00 beside 36.82)
+            return f"{v:#.{DIGITS}g}".rstrip(".") if abs(v) < 10 ** DIGITS else f"{v:.0f}"
         return str(v)
 
-    def line(cells):   # a '|' inside a cell (|roll|) would split it: escape it
-        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
-    sep = "|---" * (len(COLUMNS) + 1) + "|"
-    return "\n".join([line(["run", *COLUMNS]), sep]
-                     + [line([fmt(v) for v in r]) for r in rows]) + "\n"
+    cells = [["quantity", *[str(r[0]) for r in rows]]]
+    cells += [[h, *[fmt(r[1 + j]) for r in rows]] for j, h in enumerate(headers)]
+    cells = [[c.replace("|", "\\|") for c in row] for row in cells]   # '|' inside a cell
+    width = [max(len(row[j]) for row in cells) for j in range(len(cells[0]))]
+
+    def line(row):
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(row, width)) + " |"
+    sep = "|" + "|".join("-" * (w + 2) for w in width) + "|"
+    return "\n".join([line(cells[0]), sep] + [line(r) for r in cells[1:]]) + "\n"

@@ -41,10 +41,25 @@ FILE_MODE, DIR_MODE = 0o666 & ~_MASK, 0o777 & ~_MASK
 RESULT_MARKERS = ("summary.json", "comparison.md")
 
 
-def check_target(final: Path) -> None:
+def results_command(folder: Path) -> str | None:
+    """The command whose results a folder holds (summary.json's ``command``; ``compare`` for
+    comparison.md), or None."""
+    folder = Path(folder)
+    if (folder / "comparison.md").is_file():
+        return "compare"
+    try:
+        command = json.loads((folder / "summary.json").read_text()).get("command")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return str(command) if command else None
+
+
+def check_target(final: Path, command: str | None = None, replace: bool = False) -> None:
     """Refuse a results target whose replacement would destroy something that is not
-    subopt's: a file, or a folder of other files (``-o .`` or ``-o ~/Documents``). Called
-    before the work, so the user does not wait for a refusal, and again by ``results_dir``."""
+    subopt's: a file, or a folder of other files (``-o .`` or ``-o ~/Documents``); and, for a
+    ``command``, a folder of another command's results unless ``replace`` (a simulation must
+    not silently take the place of a solve). Called before the work, so the user does not wait
+    for a refusal, and again by ``results_dir``."""
     final = Path(final)
     base = final.absolute().parent
     while not base.exists():   # the folders to be made: the nearest one there must take them
@@ -60,6 +75,11 @@ def check_target(final: Path) -> None:
         raise OutputError(f"{final}: holds files that are not subopt's results (no "
                           f"{' or '.join(RESULT_MARKERS)}): expected a new folder, an empty one "
                           "or an earlier results folder, which is replaced; nothing was written")
+    other = results_command(final) if final.is_dir() else None
+    if command is not None and other is not None and other != command and not replace:
+        raise OutputError(f"{final}: holds the results of 'subopt {other}', not of 'subopt "
+                          f"{command}': expected another folder, or --replace to replace them; "
+                          "nothing was written")
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
@@ -80,14 +100,14 @@ def write_atomic(path: Path, data: str | bytes) -> None:
 
 
 @contextmanager
-def results_dir(final: Path) -> Iterator[Path]:
+def results_dir(final: Path, command: str | None = None, replace: bool = False) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``final``; on success swap it in for ``final``.
 
     On any exception (an interruption included) the temporary folder is removed and ``final``
     is left as it was. ``final`` must be new, empty or earlier results (``check_target``).
     """
     final = Path(final).resolve()   # '-o .' has no name to put the temporary folder beside
-    check_target(final)
+    check_target(final, command, replace)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".new", dir=final.parent))
     try:

@@ -165,11 +165,12 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
 
 
 def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Path, *,
-         format: str = "png", plots: bool = True) -> Path:
+         format: str = "png", plots: bool = True, replace: bool = False) -> Path:
     """Write the results folder of a simulation, a solve or a comparison, whole or not at all;
     returns the folder. A folder of files that are not subopt's results is refused
-    (``files.check_target``), never replaced. ``format``: of the figures, png or pdf;
-    ``plots=False`` writes the data files only."""
+    (``files.check_target``), never replaced; so is one of another kind of run's results,
+    unless ``replace``. ``format``: of the figures, png or pdf; ``plots=False`` writes the data
+    files only."""
     if format not in FORMATS:
         raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {format!r}")
     writer = {SimulationResult: _write_simulation, OptimalResult: _write_solve,
@@ -177,11 +178,15 @@ def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Pa
     if writer is None:
         raise TypeError(f"cannot save a {type(result).__name__}: expected a simulation, a "
                         "solve or a comparison")
-    folder = Path(folder)
-    check_target(folder)
-    with results_dir(folder) as tmp:
+    folder, command = Path(folder), COMMANDS[type(result)]
+    check_target(folder, command, replace)
+    with results_dir(folder, command, replace) as tmp:
         writer(result, tmp, format, plots)
     return folder
+
+
+#: The command whose results each kind of result is (summary.json's ``command``).
+COMMANDS = {SimulationResult: "simulate", OptimalResult: "solve", Comparison: "compare"}
 
 
 # -- what the terminal shows ---------------------------------------------------------------
@@ -225,5 +230,6 @@ def solve_lines(r: OptimalResult) -> list[str]:
 
 
 def default_folder(scenario, command: str) -> Path:
-    """results/<scenario name>, and results/<name>_compare for a comparison."""
-    return Path("results") / (scenario.name + ("_compare" if command == "compare" else ""))
+    """results/<scenario name>/<command>: each command its own folder, so that one run never
+    takes the place of another kind's."""
+    return Path("results") / scenario.name / command

@@ -78,3 +78,25 @@ def test_results_have_the_modes_of_the_users_other_files(tmp_path):
     os.umask(mask)
     assert out.stat().st_mode & 0o777 == 0o777 & ~mask
     assert (out / "summary.json").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_each_command_has_its_folder_and_does_not_replace_another_commands(tmp_path):
+    """``simulate`` after ``solve`` silently replaced the solve's results (both defaulted to
+    results/<name>/): each command now has its own default folder, and a folder of another
+    command's results is refused (exit 2, one line, untouched) unless --replace."""
+    from subopt.output import default_folder
+    from subopt.scenario import load_scenario
+    sc = load_scenario(SCENARIOS / "blow_test.yaml")
+    assert len({default_folder(sc, c) for c in ("simulate", "solve", "compare")}) == 3
+    solved = tmp_path / "res"
+    solved.mkdir()
+    (solved / "summary.json").write_text('{"command": "solve", "status": "converged"}')
+    args = [sys.executable, "-m", "subopt", "simulate", str(SCENARIOS / "blow_test.yaml"),
+            "--no-plots", "-o", str(solved)]
+    r = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "holds the results of 'subopt solve', not of 'subopt simulate'" in r.stderr
+    assert json.loads((solved / "summary.json").read_text())["command"] == "solve"
+    r = subprocess.run(args + ["--replace"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((solved / "summary.json").read_text())["command"] == "simulate"

@@ -68,11 +68,17 @@ def test_compare_writes_the_table(tmp_path):
     r = run("compare", RISE, "-N", 10, "--quiet", "--no-plots", "-o", out)
     assert r.returncode == 0, r.stdout + r.stderr
     table = (out / "comparison.md").read_text()
-    for row in ("| standard |", "| blow-only |", "| blow+vent |"):
-        assert row in table
+    lines = [ln for ln in table.splitlines() if ln.startswith("|")]
+    # the runs side by side, one quantity a row: it fits a terminal
+    assert re.split(r"\s*\|\s*", lines[0])[1:5] == ["quantity", "standard", "blow-only",
+                                                   "blow+vent"]
+    assert max(map(len, lines)) <= 100
+    # the pitch on the horizon beside the whole run's, units in every header
+    assert any(ln.startswith("| max pitch 0-30 s [deg] ") for ln in lines)
+    assert any(ln.startswith("| max pitch, run [deg] ") for ln in lines)
     # a markdown table: every line has as many cells as the header (|roll| is escaped)
-    cells = [len(re.split(r"(?<!\\)\|", ln)) for ln in table.splitlines() if ln.startswith("|")]
-    assert len(cells) == 5 and len(set(cells)) == 1, table
+    cells = [len(re.split(r"(?<!\\)\|", ln)) for ln in lines]
+    assert len(cells) == 12 and len(set(cells)) == 1, table
     blow = json.loads((out / "blow" / "summary.json").read_text())
     both = json.loads((out / "blow_vent" / "summary.json").read_text())
     assert both["objective"] <= blow["objective"] * (1 + 1e-6)
