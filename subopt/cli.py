@@ -24,7 +24,7 @@ class _ArgumentParser(argparse.ArgumentParser):
 
 def _output_options(p: argparse.ArgumentParser, default: str) -> None:
     from .output import FORMATS
-    p.add_argument("-o", "--output", help=f"results folder (default {default})")
+    p.add_argument("-o", "--output", metavar="DIR", help=f"results folder [default: {default}]")
     p.add_argument("--replace", action="store_true",
                    help="replace a folder that holds another command's results")
     p.add_argument("--format", choices=FORMATS, default=FORMATS[0], help="figure format")
@@ -36,20 +36,50 @@ def _output_options(p: argparse.ArgumentParser, default: str) -> None:
                       help="every step of the run, and the solver's own log")
 
 
+class _Help(argparse.HelpFormatter):
+    """Shows an option's default where it has one worth saying (not a flag's False)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in text:
+            text += " [default: %(default)s]"
+        return text
+
+
+#: Each command's one-line help and its example, shown by --help.
+COMMANDS = {
+    "check": ("validate a scenario file and say what it holds, and whether it can be optimised",
+              "subopt check scenarios/emergency_rise.yaml"),
+    "simulate": ("simulate a scenario with its own valve and actuator schedules",
+                 "subopt simulate scenarios/blow_test.yaml -o results/blow_test"),
+    "solve": ("compute optimal valve schedules (the paper's scenario 2)",
+              "subopt solve scenarios/emergency_rise.yaml -N 100 --controls blow"),
+    "compare": ("the standard manoeuvre, the blow-only and the blow+vent optima side by side",
+                "subopt compare scenarios/emergency_rise.yaml"),
+}
+SCENARIO_HELP = "the scenario file (YAML; its keys: docs/scenario.md)"
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _ArgumentParser(prog="subopt", description="Plan the blowing and venting of submarine "
-                        "ballast tanks.")
+                        "ballast tanks.", epilog="example: " + COMMANDS["solve"][1])
     p.add_argument("--version", action="version", version=f"subopt {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
-    c = sub.add_parser("check", help="validate a scenario file and say what it holds")
-    c.add_argument("scenario")
-    s = sub.add_parser("simulate", help="simulate a scenario with its own valve schedules")
-    s.add_argument("scenario")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser,
+                           metavar="{" + ",".join(COMMANDS) + "}")
+
+    def command(name):
+        helptext, example = COMMANDS[name]
+        return sub.add_parser(name, help=helptext, description=helptext,
+                              epilog=f"example: {example}",
+                              formatter_class=_Help)
+    c = command("check")
+    c.add_argument("scenario", help=SCENARIO_HELP)
+    s = command("simulate")
+    s.add_argument("scenario", help=SCENARIO_HELP)
     _output_options(s, "results/<scenario name>/simulate")
-    for name, helptext in (("solve", "compute optimal valve schedules (the paper's scenario 2)"),
-                           ("compare", "standard vs blow-only vs blow+vent optima")):
-        o = sub.add_parser(name, help=helptext)
-        o.add_argument("scenario")
+    for name in ("solve", "compare"):
+        o = command(name)
+        o.add_argument("scenario", help=SCENARIO_HELP)
         _output_options(o, f"results/<scenario name>/{name}")
         # each option's choices, range and help come from its declaration (settings.py)
         for field_name, flags in OPTIONS_ON_THE_COMMAND_LINE.items():
@@ -73,7 +103,11 @@ _show = warnings.showwarning
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    if not (sys.argv[1:] if argv is None else argv):   # bare 'subopt': the usage and commands
+        parser.print_help()
+        return EXIT_INPUT
+    args = parser.parse_args(argv)
     try:
         with interrupt.handle_signals(raising=True), warnings.catch_warnings():
             warnings.showwarning = _warn

@@ -31,7 +31,7 @@ def status_title(title: str, status: str) -> str:
     return title if status in ("completed", "stopped", "converged") else f"{title}  [{status.upper()}]"
 
 
-def tank_figure(result, tank: str, status: str | None = None) -> Figure:
+def tank_figure(result, tank: str, status: str | None = None, run: str | None = None) -> Figure:
     """Four panels for one tank: bottle pressure, tank pressure, water expelled, air flows."""
     t = result.t
     fig = Figure(figsize=(10, 7))
@@ -51,17 +51,23 @@ def tank_figure(result, tank: str, status: str | None = None) -> Figure:
         a.set_xlabel("time [s]")
     for a in ax.flat:
         a.grid(True, alpha=0.3)
-    fig.suptitle(status_title(f"{result.scenario.name}: tank {tank}", status or result.status))
+    place = tank_place(result.scenario.tank(tank))
+    fig.suptitle(status_title(f"{result.scenario.name}{': ' + run if run else ''}: tank {tank} "
+                              f"({place})", status or result.status))
     return fig
 
 
-def write_tank_figures(result, out_dir: Path, fmt: str = "png", status: str | None = None) -> list[Path]:
-    return [save(tank_figure(result, t.name, status), Path(out_dir) / f"tank_{t.name}", fmt)
+def write_tank_figures(result, out_dir: Path, fmt: str = "png", status: str | None = None,
+                       run: str | None = None) -> list[Path]:
+    return [save(tank_figure(result, t.name, status, run), Path(out_dir) / f"tank_{t.name}", fmt)
             for t in result.scenario.tanks]
 
 
-def motion_figure(runs, title: str, status: str = "completed") -> Figure:
-    """The paper's Figure 1: depth, pitch and roll against time.
+def motion_figure(runs, title: str, status: str = "completed", *, horizon: float | None = None,
+                  pitch_limit_deg: float | None = None,
+                  stop_depth: float | None = None) -> Figure:
+    """The paper's Figure 1: depth, pitch and roll against time, with the optimisation
+    horizon, the pitch limit and the stop depth marked where given.
 
     ``runs`` is a list of (label, result, line style); e.g. the standard manoeuvre dashed and
     the optimal one solid, as in the paper.
@@ -72,32 +78,56 @@ def motion_figure(runs, title: str, status: str = "completed") -> Figure:
         ax[0].plot(res.t, res["depth_m"], style, label=label)
         ax[1].plot(res.t, res["pitch_deg"], style, label=label)
         ax[2].plot(res.t, res["roll_deg"], style, label=label)
+    if stop_depth is not None:
+        ax[0].axhline(stop_depth, color="0.4", ls=":", lw=1.0, label=f"stop depth {stop_depth:g} m")
+    if pitch_limit_deg is not None:
+        ax[1].axhline(pitch_limit_deg, color="tab:red", ls=":", lw=1.0,
+                      label=f"pitch limit {pitch_limit_deg:g} deg (on the horizon)")
+    if horizon is not None:
+        for a in ax:
+            a.axvline(horizon, color="0.6", lw=0.8)
+        ax[2].annotate(f"horizon {horizon:g} s", (horizon, 0), xytext=(3, 3),
+                       textcoords="offset points", xycoords=("data", "axes fraction"),
+                       fontsize=8, color="0.4")
     ax[0].invert_yaxis()
     ax[0].set_ylabel("depth [m]")
-    ax[1].set_ylabel("pitch [deg]")
+    ax[1].set_ylabel("pitch [deg] (+ bow up)")
     ax[2].set_ylabel("roll [deg] (+ starboard down)")
     ax[2].set_xlabel("time [s]")
     for a in ax:
         a.grid(True, alpha=0.3)
-    if len(runs) > 1:
-        ax[0].legend()
+    if len(runs) > 1 or stop_depth is not None:
+        ax[0].legend(fontsize=8)
+    if pitch_limit_deg is not None:
+        ax[1].legend(fontsize=8)
     fig.suptitle(status_title(title, status))
     return fig
 
 
-def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float) -> Figure:
-    """The paper's Figures 2 (blow) and 3 (vent): aperture of each tank against time."""
+def tank_place(tank) -> str:
+    """Where a tank sits, from its centroid: fwd or aft, port, starboard or centreline."""
+    x, y, _ = tank.centroid
+    side = "port" if y < -0.1 else "starboard" if y > 0.1 else "centreline"
+    return f"{'fwd' if x >= 0 else 'aft'} {side}"
+
+
+def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float,
+                 free: tuple[str, ...] = ()) -> Figure:
+    """The paper's Figures 2 (blow) and 3 (vent): aperture of each tank against time. A
+    valve not in ``free`` followed its schedule: its curve says so, not the run's label."""
     fig = Figure(figsize=(9, 2.0 * len(tanks) + 1))
     ax = fig.subplots(len(tanks), 1, sharex=True, squeeze=False)[:, 0]
     for a, tank in zip(ax, tanks):
+        name = f"{tank.name}.{kind}"
         for label, res, style in runs:
-            a.step(res.t, res[f"{tank}.{kind}"], style, where="post", label=label)
-        a.set_ylabel(f"{tank}")
+            shown = label if label == "standard" or name in free else f"{label}: not free (schedule)"
+            a.step(res.t, res[name], style, where="post", label=shown)
+        a.set_ylabel(f"{tank.name} ({tank_place(tank)})\naperture [-]", fontsize=8)
         a.set_ylim(-0.05, 1.05)
         a.axvline(horizon, color="0.6", lw=0.8)
         a.grid(True, alpha=0.3)
-    ax[0].legend(fontsize=8)
-    ax[-1].set_xlabel("time [s]")
+        a.legend(fontsize=7, loc="upper right")
+    ax[-1].set_xlabel("time [s] (grey line: end of the horizon)")
     fig.suptitle(status_title(f"{title}: {kind} valve apertures", status))
     return fig
 
@@ -110,20 +140,36 @@ def comparison_figure(c) -> Figure:
     styles = {"blow-only": "-.", "blow+vent": "-"}
     runs = [("standard", c.standard, "--")] + [(label(n, r), r.resim, styles[n])
                                               for n, r in c.optima]
-    return motion_figure(runs, f"{c.scenario.name}: comparison",
-                         "converged" if c.ok else "not all converged")
+    return motion_figure(runs, f"{c.scenario.name}: standard, blow-only and blow+vent",
+                         "converged" if c.ok else "not all converged", **_marks(c.blow))
+
+
+def _marks(r) -> dict:
+    st = r.settings
+    return {"horizon": st.horizon, "stop_depth": r.scenario.stop.depth,
+            "pitch_limit_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)}
+
+
+#: How each control set names its run.
+RUN_NAMES = {"blow": "blow-only", "blow+vent": "blow+vent"}
 
 
 def write_solve_figures(r, out_dir: Path, fmt: str = "png") -> list[Path]:
-    """Figure 1 (standard dashed, optimal solid), Figures 2-3, tank panels of the optimum."""
-    label = "optimal" if r.status == "converged" else f"{r.status} (not optimal)"
+    """Figure 1 (standard dashed, optimal solid), Figures 2-3, tank panels of the optimum;
+    every title names the run (its control set) and its status."""
+    run = RUN_NAMES.get(r.settings.controls, r.settings.controls)
+    label = f"{run} optimum" if r.ok else f"{run}: {r.status} (not optimal)"
     runs = [("standard", r.standard, "--"), (label, r.resim, "-")]
-    name = r.scenario.name
-    tanks = sorted({c.split(".")[0] for c in r.control_names}, key=[t.name for t in r.scenario.tanks].index)
-    out = [save(motion_figure(runs, name, r.status), Path(out_dir) / "figure1_depth_pitch_roll", fmt)]
-    out.append(save(valve_figure(runs, "blow", tanks, name, r.status, r.settings.horizon),
-                    Path(out_dir) / "figure2_blow", fmt))
-    out.append(save(valve_figure(runs, "vent", tanks, name, r.status, r.settings.horizon),
-                    Path(out_dir) / "figure3_vent", fmt))
-    out += write_tank_figures(r.resim, out_dir, fmt, status=r.status)
+    title = f"{r.scenario.name}: {run} optimum"
+    names = [t.name for t in r.scenario.tanks]
+    tanks = [r.scenario.tanks[i] for i in sorted({names.index(c.split(".")[0])
+                                                  for c in r.control_names})]
+    free = tuple(r.control_names)
+    out = [save(motion_figure(runs, title, r.status, **_marks(r)),
+                Path(out_dir) / "figure1_depth_pitch_roll", fmt)]
+    for n, kind in ((2, "blow"), (3, "vent")):
+        out.append(save(valve_figure(runs, kind, tanks, title, r.status, r.settings.horizon, free),
+                        Path(out_dir) / f"figure{n}_{kind}", fmt))
+    out += write_tank_figures(r.resim, out_dir, fmt, status=r.status,
+                              run=f"{run} optimum, re-simulated")
     return out

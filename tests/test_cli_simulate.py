@@ -100,3 +100,23 @@ def test_each_command_has_its_folder_and_does_not_replace_another_commands(tmp_p
     r = subprocess.run(args + ["--replace"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert json.loads((solved / "summary.json").read_text())["command"] == "simulate"
+
+
+def test_help_describes_every_argument_and_ends_with_an_example(capsys):
+    """Bare 'subopt' prints the usage and the commands; each command's --help describes each
+    argument, shows the defaults worth showing, and ends with an example."""
+    from subopt import cli
+    assert cli.main([]) == 2
+    out = capsys.readouterr().out
+    assert out.startswith("usage: subopt") and all(c in out for c in cli.COMMANDS)
+    for name in cli.COMMANDS:
+        with pytest.raises(SystemExit) as e:
+            cli.main([name, "--help"])
+        assert e.value.code == 0
+        text = capsys.readouterr().out
+        assert text.rstrip().splitlines()[-1] == f"example: {cli.COMMANDS[name][1]}"
+        parser = next(a for a in cli._parser()._actions if a.dest == "command").choices[name]
+        assert all(a.help for a in parser._actions), name
+    text = next(a for a in cli._parser()._actions if a.dest == "command").choices[
+        "solve"].format_help()
+    assert "[default: png]" in text and "[default: the scenario's solver.name]" in text

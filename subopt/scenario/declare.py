@@ -243,7 +243,7 @@ def cli_option(cls, name: str) -> dict:
     choices and help from the declaration. Ranges are checked by ``check`` after parsing, so
     the error names the flag and the bound in one line."""
     k = declarations(cls)[name]
-    doc = k.doc + (f" [{k.unit}]" if k.unit else "")
+    doc = k.doc + (f" [{k.unit}]" if k.unit else "") + f" [default: the scenario's {k.key}]"
     if k.kind == "text":
         return {"choices": k.choices, "help": doc}
     return {"type": int if k.kind == "integer" else float, "help": doc, "metavar": "N"}
