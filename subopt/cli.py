@@ -56,6 +56,9 @@ COMMANDS = {
               "subopt solve scenarios/emergency_rise.yaml -N 100 --controls blow"),
     "compare": ("the standard manoeuvre, the blow-only and the blow+vent optima side by side",
                 "subopt compare scenarios/emergency_rise.yaml"),
+    "export-valves": ("a solve's plan as a scenario's valves: block (time tables), to "
+                      "re-simulate or edit it", "subopt export-valves results/emergency_rise/"
+                      "solve -o plan.yaml"),
 }
 SCENARIO_HELP = "the scenario file (YAML; its keys: docs/scenario.md)"
 
@@ -77,6 +80,11 @@ def _parser() -> argparse.ArgumentParser:
     s = command("simulate")
     s.add_argument("scenario", help=SCENARIO_HELP)
     _output_options(s, "results/<scenario name>/simulate")
+    e = command("export-valves")
+    e.add_argument("folder", help="the results folder of a solve (or compare's blow/ or "
+                   "blow_vent/)")
+    e.add_argument("-o", "--output", metavar="FILE",
+                   help="write the block to FILE (default: print it)")
     for name in ("solve", "compare"):
         o = command(name)
         o.add_argument("scenario", help=SCENARIO_HELP)
@@ -131,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args) -> int:
     from .scenario import load_scenario, with_options
+    if args.command == "export-valves":
+        return _export(args)
     sc = load_scenario(args.scenario)
     if args.command == "check":
         return _check(sc, args)
@@ -147,6 +157,18 @@ def _run(args) -> int:
             raise ScenarioError(f"{OPTIONS_ON_THE_COMMAND_LINE[name][0]} must be {why}")
     sc = with_options(sc, given)
     return _solve(sc, args) if args.command == "solve" else _compare(sc, args)
+
+
+def _export(args) -> int:
+    from .export import valves_yaml
+    from .files import write_atomic
+    text = valves_yaml(args.folder)
+    if args.output:
+        write_atomic(Path(args.output), text)
+        print(f"valves in {args.output}")
+    else:
+        print(text, end="")
+    return EXIT_OK
 
 
 def _check(sc, args) -> int:

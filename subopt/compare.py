@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from . import writers
 from .ocp.result import OptimalResult
 from .ocp.solve import solve
 from .ocp.status import EXIT_CODES, USABLE
@@ -36,6 +37,16 @@ class Comparison:
     standard: SimulationResult
     blow: OptimalResult
     both: OptimalResult | None
+
+    def save(self, folder, **options):
+        """Write this result's folder, as its command does: ``format``, ``plots``,
+        ``replace`` (``output.save``). Returns the folder."""
+        return writers.save(self, folder, **options)
+
+    def plot(self) -> dict:
+        """This result's figures, by the file names the command gives them (matplotlib
+        Figures, not saved)."""
+        return writers.figures(self)
 
     @property
     def optima(self) -> list[tuple[str, OptimalResult]]:

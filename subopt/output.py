@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, plots, units
+from . import __version__, plots, units, writers
 from .compare import Comparison
 from .files import (check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
                     write_json)
@@ -132,10 +132,7 @@ def _write_simulation(res: SimulationResult, folder: Path, fmt: str, with_plots:
     write_atomic(folder / "trajectory.csv", trajectory_csv(res))
     write_json(folder / "summary.json", simulation_summary(res))
     if with_plots:
-        plots.write_tank_figures(res, folder, fmt)
-        if res.scenario.is_free:
-            plots.save(plots.motion_figure([(res.scenario.name, res, "-")], res.scenario.name,
-                                           res.status), folder / "motion", fmt)
+        plots.write(plots.simulation_figures(res), folder, fmt)
 
 
 def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
@@ -144,7 +141,7 @@ def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
     write_atomic(folder / "controls.csv", controls_csv(r.t_grid, r.Z, r.control_names))
     write_json(folder / "summary.json", solve_summary(r, command))
     if with_plots:
-        plots.write_solve_figures(r, folder, fmt)
+        plots.write(plots.solve_figures(r), folder, fmt)
 
 
 #: The sub-folder of each optimum in a comparison's folder.
@@ -161,7 +158,7 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
         sub.mkdir()
         _write_solve(r, sub, fmt, with_plots, command="compare")
     if with_plots:
-        plots.save(plots.comparison_figure(c), folder / "figure1_comparison", fmt)
+        plots.write(plots.comparison_figures(c), folder, fmt)
 
 
 def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Path, *,
@@ -187,6 +184,12 @@ def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Pa
 
 #: The command whose results each kind of result is (summary.json's ``command``).
 COMMANDS = {SimulationResult: "simulate", OptimalResult: "solve", Comparison: "compare"}
+
+# the results' own save() and plot() call these (``writers``: they cannot import this module)
+for _kind, _figures in ((SimulationResult, plots.simulation_figures),
+                        (OptimalResult, plots.solve_figures),
+                        (Comparison, plots.comparison_figures)):
+    writers.register(_kind, save, _figures)
 
 
 # -- what the terminal shows ---------------------------------------------------------------

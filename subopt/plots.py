@@ -57,10 +57,24 @@ def tank_figure(result, tank: str, status: str | None = None, run: str | None = 
     return fig
 
 
-def write_tank_figures(result, out_dir: Path, fmt: str = "png", status: str | None = None,
-                       run: str | None = None) -> list[Path]:
-    return [save(tank_figure(result, t.name, status, run), Path(out_dir) / f"tank_{t.name}", fmt)
-            for t in result.scenario.tanks]
+def tank_figures(result, status: str | None = None, run: str | None = None) -> dict[str, Figure]:
+    return {f"tank_{t.name}": tank_figure(result, t.name, status, run)
+            for t in result.scenario.tanks}
+
+
+def write(figures: dict[str, Figure], out_dir: Path, fmt: str = "png") -> list[Path]:
+    """Each figure to ``out_dir/NAME.fmt``."""
+    return [save(fig, Path(out_dir) / name, fmt) for name, fig in figures.items()]
+
+
+def simulation_figures(res) -> dict[str, Figure]:
+    """A simulation's figures: the tank panels and, for a free hull, Figure 1."""
+    out = tank_figures(res)
+    if res.scenario.is_free:
+        sc = res.scenario
+        out["motion"] = motion_figure([(sc.name, res, "-")], sc.name, res.status,
+                                      stop_depth=sc.stop.depth)
+    return out
 
 
 def motion_figure(runs, title: str, status: str = "completed", *, horizon: float | None = None,
@@ -154,7 +168,7 @@ def _marks(r) -> dict:
 RUN_NAMES = {"blow": "blow-only", "blow+vent": "blow+vent"}
 
 
-def write_solve_figures(r, out_dir: Path, fmt: str = "png") -> list[Path]:
+def solve_figures(r) -> dict[str, Figure]:
     """Figure 1 (standard dashed, optimal solid), Figures 2-3, tank panels of the optimum;
     every title names the run (its control set) and its status."""
     run = RUN_NAMES.get(r.settings.controls, r.settings.controls)
@@ -165,11 +179,13 @@ def write_solve_figures(r, out_dir: Path, fmt: str = "png") -> list[Path]:
     tanks = [r.scenario.tanks[i] for i in sorted({names.index(c.split(".")[0])
                                                   for c in r.control_names})]
     free = tuple(r.control_names)
-    out = [save(motion_figure(runs, title, r.status, **_marks(r)),
-                Path(out_dir) / "figure1_depth_pitch_roll", fmt)]
+    out = {"figure1_depth_pitch_roll": motion_figure(runs, title, r.status, **_marks(r))}
     for n, kind in ((2, "blow"), (3, "vent")):
-        out.append(save(valve_figure(runs, kind, tanks, title, r.status, r.settings.horizon, free),
-                        Path(out_dir) / f"figure{n}_{kind}", fmt))
-    out += write_tank_figures(r.resim, out_dir, fmt, status=r.status,
-                              run=f"{run} optimum, re-simulated")
+        out[f"figure{n}_{kind}"] = valve_figure(runs, kind, tanks, title, r.status,
+                                                r.settings.horizon, free)
+    out.update(tank_figures(r.resim, status=r.status, run=f"{run} optimum, re-simulated"))
     return out
+
+
+def comparison_figures(c) -> dict[str, Figure]:
+    return {"figure1_comparison": comparison_figure(c)}

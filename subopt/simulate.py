@@ -13,13 +13,14 @@ parameter, on the state scaled to order one.
 """
 from __future__ import annotations
 
+import difflib
 import time
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from . import interrupt
+from . import interrupt, writers
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 from .model import STATE_COLUMNS, Model, build_model
 from .progress import QUIET, Reporter
@@ -45,6 +46,16 @@ class SimulationResult:
     """``completed`` (ran to the end), ``stopped`` (a stop event), ``failed`` or ``interrupted``."""
     message: str = ""
     stats: dict = field(default_factory=dict)
+
+    def save(self, folder, **options):
+        """Write this result's folder, as its command does: ``format``, ``plots``,
+        ``replace`` (``output.save``). Returns the folder."""
+        return writers.save(self, folder, **options)
+
+    def plot(self) -> dict:
+        """This result's figures, by the file names the command gives them (matplotlib
+        Figures, not saved)."""
+        return writers.figures(self)
 
     @property
     def exit_code(self) -> int:
@@ -73,7 +84,17 @@ class SimulationResult:
         if name in STATE_COLUMNS:
             raise KeyError(f"{name!r} is a model state; its column is "
                            f"{STATE_COLUMNS[name][0]!r}")
-        raise KeyError(f"no column {name!r}")
+        names = self.columns()
+        close = difflib.get_close_matches(name, names, n=3, cutoff=0.5)
+        hint = f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
+        raise KeyError(f"no column {name!r}{hint}; the columns are: {', '.join(names)}")
+
+    def columns(self) -> list[str]:
+        """Every name ``result[name]`` takes: the outputs (trajectory.csv's columns among them),
+        the valve apertures and the tanks' states."""
+        m = self.model
+        return list(self.y) + list(m.control_names) + [
+            n for n in m.state_names if n not in STATE_COLUMNS and n not in self.y]
 
 
 @dataclass(frozen=True)

@@ -310,3 +310,17 @@ def test_solve_from_python_refuses_a_scenario_with_nothing_free():
     sc = load_scenario(SCENARIOS / "roll_instability.yaml")
     with pytest.raises(ScenarioError, match=r"roll_instability\.yaml: no optimisation section"):
         solve(sc, quiet=True)
+
+
+def test_shipped_scenarios_and_vessels_are_reachable_by_name(tmp_path, monkeypatch):
+    """Installed with the package: 'subopt solve emergency_rise' and 'vessel: generic_70m'
+    from any folder; a path still wins, and a name that is no shipped file says which are."""
+    monkeypatch.chdir(tmp_path)
+    sc = load_scenario("emergency_rise")
+    assert sc.name == "emergency_rise" and sc.source.endswith("emergency_rise.yaml")
+    p = tmp_path / "by_name.yaml"
+    p.write_text("name: by_name\nvessel: generic_70m\nmotion: {type: free, initial: "
+                 "{depth_m: 100.0}}\n")
+    assert load_scenario(p).vessel.name == sc.vessel.name
+    e = error_of("no_such_rise")
+    assert "no such file; or a shipped scenario: blow_test, emergency_rise" in str(e)

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import writers
 from ..metrics import SolveMetrics
 from ..scenario.settings import ObjectiveWeights, Optimisation, Scenario
 from ..simulate import SimulationResult
@@ -114,6 +115,17 @@ class OptimalResult:
     @property
     def exit_code(self) -> int:
         return EXIT_CODES[self.status]
+
+    def save(self, folder, **options):
+        """Write this result's folder, as its command does: ``format``, ``plots``,
+        ``replace`` (``output.save``). Returns the folder."""
+        return writers.save(self, folder, **options)
+
+    def plot(self) -> dict:
+        """This result's figures, by the file names the command gives them (matplotlib
+        Figures, not saved)."""
+        return writers.figures(self)
+
 
     def value(self, name: str) -> np.ndarray:
         """A free control by name (one value per interval), or a column of the re-simulation

@@ -180,7 +180,7 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
     near = warm_start is not None and warm_start.near
     nlp = Nlp(scenario, opt, standard, report=report, warm=warm, near=near)
     _stop_if_asked("while the NLP was being built")
-    prob, N = nlp.prob, opt.intervals
+    prob = nlp.prob
 
     # initial guess: the build set the cold one (the simulated standard manoeuvre, the
     # scheduled controls); a warm start replaces it

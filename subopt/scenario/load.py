@@ -47,9 +47,31 @@ def name_like(sec: Section, key: str, pattern: re.Pattern, what: str,
     return name
 
 
+#: The scenarios and vessels installed with subopt, reachable by name.
+SHIPPED = Path(__file__).resolve().parents[1] / "shipped"
+
+
+def shipped(name: str, folder: Path = SHIPPED) -> Path | None:
+    """A shipped file by its name (``emergency_rise``, ``generic_70m.yaml``), or None: a plain
+    name only, never a path."""
+    if not name or "/" in name or "\\" in name or name.startswith("."):
+        return None
+    for candidate in (folder / name, folder / f"{name}.yaml"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def shipped_names(folder: Path = SHIPPED) -> list[str]:
+    return sorted(p.stem for p in folder.glob("*.yaml"))
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file. Raises ScenarioError (one line) on any problem."""
-    doc = load_document(path)
+    """Load and validate a scenario file, by path or by the name of a shipped one
+    (``emergency_rise``). Raises ScenarioError (one line) on any problem."""
+    if not Path(path).exists() and (found := shipped(str(path))) is not None:
+        path = found
+    doc = load_document(path, hint=f"; or a shipped scenario: {', '.join(shipped_names())}")
     top = Section(doc, (), doc.data)
     name = name_like(top, "name", SCENARIO_NAME, "a name usable as a folder name: letters, "
                      "digits, spaces and _ . , + - ( ), beginning with a letter or digit",
@@ -105,9 +127,12 @@ def read_vessel_ref(top: Section, base: Path, env: Environment) -> tuple[VesselP
         ref = changes.string("file")
     if isinstance(ref, str):
         vpath = Path(ref) if Path(ref).is_absolute() else base / ref
+        if not vpath.exists() and (found := shipped(ref, SHIPPED / "vessels")) is not None:
+            vpath = found   # a shipped vessel by name: vessel: generic_70m
         if not vpath.exists():   # name the scenario and its key, not only the missing file
             where, key = (changes, "file") if changes is not None else (top, "vessel")
-            raise where.error(key, f"no such vessel file {vpath}")
+            names = ", ".join(shipped_names(SHIPPED / "vessels"))
+            raise where.error(key, f"no such vessel file {vpath} (shipped vessels: {names})")
         vdoc = load_document(vpath, shown_as=str(vpath))
         sec = Section(vdoc, (), vdoc.data)
     else:

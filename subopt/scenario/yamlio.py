@@ -71,8 +71,9 @@ def _scalar(node: yaml.ScalarNode) -> Any:
         else yaml.SafeLoader("").construct_object(node)
 
 
-def load_document(path: str | Path, shown_as: str | None = None) -> Document:
-    """Read and parse a YAML file; every failure is a one-line ScenarioError."""
+def load_document(path: str | Path, shown_as: str | None = None, hint: str = "") -> Document:
+    """Read and parse a YAML file; every failure is a one-line ScenarioError (``hint``: what
+    else the user could have meant, for a missing file)."""
     shown = shown_as or str(path)
     p = Path(path)
     if p.is_dir():
@@ -80,7 +81,7 @@ def load_document(path: str | Path, shown_as: str | None = None) -> Document:
     try:
         raw = p.read_bytes()
     except FileNotFoundError:
-        raise ScenarioError("no such file", shown) from None
+        raise ScenarioError("no such file" + hint, shown) from None
     except OSError as exc:
         raise ScenarioError(f"cannot read: {exc.strerror or exc}", shown) from None
     if b"\x00" in raw:
