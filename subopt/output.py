@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, plots, units, writers
+from . import __version__, plots, report, units, writers
 from .compare import Comparison
 from .files import (check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
                     write_json)
@@ -130,18 +130,21 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
 # -- the folders ---------------------------------------------------------------------------
 def _write_simulation(res: SimulationResult, folder: Path, fmt: str, with_plots: bool) -> None:
     write_atomic(folder / "trajectory.csv", trajectory_csv(res))
-    write_json(folder / "summary.json", simulation_summary(res))
-    if with_plots:
-        plots.write(plots.simulation_figures(res), folder, fmt)
+    summary = simulation_summary(res)
+    write_json(folder / "summary.json", summary)
+    pngs = plots.write(plots.simulation_figures(res), folder, fmt) if with_plots else {}
+    write_atomic(folder / "report.html", report.simulation_page(res, summary, pngs))
 
 
 def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
-                 command: str = "solve") -> None:
+                 command: str = "solve") -> dict:
     write_atomic(folder / "trajectory.csv", trajectory_csv(r.resim))
     write_atomic(folder / "controls.csv", controls_csv(r.t_grid, r.Z, r.control_names))
-    write_json(folder / "summary.json", solve_summary(r, command))
-    if with_plots:
-        plots.write(plots.solve_figures(r), folder, fmt)
+    summary = solve_summary(r, command)
+    write_json(folder / "summary.json", summary)
+    pngs = plots.write(plots.solve_figures(r), folder, fmt) if with_plots else {}
+    write_atomic(folder / "report.html", report.solve_page(r, summary, pngs))
+    return summary
 
 
 #: The sub-folder of each optimum in a comparison's folder.
@@ -151,14 +154,15 @@ COMPARE_FOLDERS = {"blow": "blow", "blow+vent": "blow_vent"}
 def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -> None:
     write_atomic(folder / "comparison.md",
                  f"# {c.scenario.name}: standard vs blow-only vs blow+vent\n\n" + c.markdown())
+    summaries = {}
     for name, r in (("blow", c.blow), ("blow+vent", c.both)):
         if r is None:
             continue
         sub = folder / COMPARE_FOLDERS[name]
         sub.mkdir()
-        _write_solve(r, sub, fmt, with_plots, command="compare")
-    if with_plots:
-        plots.write(plots.comparison_figures(c), folder, fmt)
+        summaries[name] = _write_solve(r, sub, fmt, with_plots, command="compare")
+    pngs = plots.write(plots.comparison_figures(c), folder, fmt) if with_plots else {}
+    write_atomic(folder / "report.html", report.comparison_page(c, c.markdown(), pngs, summaries))
 
 
 def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Path, *,

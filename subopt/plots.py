@@ -5,6 +5,7 @@ tonnes; the conversions go through ``subopt.units``.
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -16,13 +17,16 @@ from . import units  # noqa: E402
 from .files import write_atomic  # noqa: E402
 
 
-def save(fig: Figure, path: Path, fmt: str = "png") -> Path:
-    """Save atomically (render to memory, then write through a temporary file)."""
-    import io
+def render(fig: Figure, fmt: str = "png") -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def save(fig: Figure, path: Path, fmt: str = "png") -> Path:
+    """Save atomically (render to memory, then write through a temporary file)."""
     out = Path(path).with_suffix("." + fmt)
-    write_atomic(out, buf.getvalue())
+    write_atomic(out, render(fig, fmt))
     return out
 
 
@@ -62,9 +66,15 @@ def tank_figures(result, status: str | None = None, run: str | None = None) -> d
             for t in result.scenario.tanks}
 
 
-def write(figures: dict[str, Figure], out_dir: Path, fmt: str = "png") -> list[Path]:
-    """Each figure to ``out_dir/NAME.fmt``."""
-    return [save(fig, Path(out_dir) / name, fmt) for name, fig in figures.items()]
+def write(figures: dict[str, Figure], out_dir: Path, fmt: str = "png") -> dict[str, bytes]:
+    """Each figure to ``out_dir/NAME.fmt``; returns each one's PNG (the same bytes when the
+    format is png), for the report."""
+    pngs = {}
+    for name, fig in figures.items():
+        data = render(fig, fmt)
+        write_atomic(Path(out_dir) / f"{name}.{fmt}", data)
+        pngs[name] = data if fmt == "png" else render(fig, "png")
+    return pngs
 
 
 def simulation_figures(res) -> dict[str, Figure]:

@@ -1,0 +1,200 @@
+"""report.html: one self-contained page per run, to look at rather than read.
+
+The scenario, the status and what it means, the metrics on the horizon and over the whole
+run, the figures (embedded as PNG: no network, no other file), the solver's passes, history and
+timings, and the provenance. The page checks itself when it loads: it counts the figures that
+rendered and the tables, and any script error, in ``data-`` attributes of its body, which the
+browser test reads (``tests/test_report.py``).
+"""
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import json
+
+from .ocp.status import EXIT_CODES
+
+#: What each status means, for the page's banner.
+MEANINGS = {
+    "converged": "the solver met its tolerance: an optimum of the problem as posed",
+    "acceptable": "only the solver's looser 'acceptable' tolerances were met: not an optimum",
+    "limit": "stopped at the iteration or time limit: the last iterate, not an optimum",
+    "infeasible": "the constraints cannot be met: the least infeasible point, not a plan",
+    "invalid_number": "a function gave NaN or Inf: the last finite iterate, not a plan",
+    "error": "the solver failed: the last iterate, not a plan",
+    "inconsistent": "the solver converged, but the re-simulation of its answer departs from "
+                    "the NLP beyond the tolerance: not to be trusted as optimal",
+    "interrupted": "stopped by Ctrl-C or SIGTERM: the last iterate, not a plan",
+    "completed": "the simulation ran to its duration",
+    "stopped": "the simulation reached its stop event",
+    "failed": "the integrator could not continue",
+    "not all converged": "at least one of the optima did not converge",
+}
+GOOD = ("converged", "completed", "stopped")
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1{margin-bottom:0}.sub{color:#666;margin-top:.2em}
+.status{padding:.6em 1em;border-radius:6px;margin:1em 0;font-weight:600}
+.good{background:#e6f4ea;border:1px solid #8bc79b}.bad{background:#fdecea;border:1px solid #e6958d}
+table{border-collapse:collapse;margin:.5em 0 1.5em}td,th{border:1px solid #ccc;padding:.25em .6em;
+text-align:right}th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}
+figure{margin:1em 0}img{max-width:100%;border:1px solid #ddd}figcaption{color:#555;font-size:.9em}
+details{margin:1em 0}code{font-size:.9em}
+"""
+
+_CHECK = """
+<script>
+window.addEventListener("error", () => { document.body.dataset.errors =
+  String(Number(document.body.dataset.errors || 0) + 1); });
+window.addEventListener("load", () => {
+  const imgs = [...document.images];
+  document.body.dataset.figures = String(imgs.filter(i => i.complete && i.naturalWidth > 0).length);
+  document.body.dataset.figuresExpected = String(imgs.length);
+  document.body.dataset.tables = String(document.querySelectorAll("table").length);
+});
+</script>
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _num(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:#.4g}".rstrip(".") if abs(v) < 1e4 else f"{v:.0f}"
+    return _e(v)
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    head = "".join(f"<th>{_e(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{_num(c)}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+#: Field-name suffixes and the units they stand for.
+_UNITS = {"_deg": "deg", "_s": "s", "_m": "m", "_kg": "kg", "_mps": "m/s", "_deg2": "deg²",
+          "_t": "t", "_per_s2": "1/s²", "_bar": "bar"}
+
+
+def label(name: str) -> str:
+    """A field name for people: ``max_pitch_window_deg`` -> ``max pitch window [deg]``."""
+    for suffix, unit in sorted(_UNITS.items(), key=lambda kv: -len(kv[0])):
+        if name.endswith(suffix):
+            return f"{name[:-len(suffix)].replace('_', ' ')} [{unit}]"
+    return name.replace("_", " ")
+
+
+def _metrics_rows(runs: list[tuple[str, object]]) -> tuple[list[str], list[list]]:
+    """Metrics side by side: one row per quantity, one column per run."""
+    fields = [f.name for f in dataclasses.fields(runs[0][1])]
+    rows = [[label(f), *[getattr(m, f) for _, m in runs]] for f in fields
+            if any(getattr(m, f) is not None for _, m in runs)]
+    return ["quantity", *[name for name, _ in runs]], rows
+
+
+def _figures(pngs: dict[str, bytes]) -> str:
+    if not pngs:
+        return "<p>Figures were not drawn (<code>--no-plots</code>).</p>"
+    out = []
+    for name, data in pngs.items():
+        src = "data:image/png;base64," + base64.b64encode(data).decode()
+        out.append(f'<figure><img alt="{_e(name)}" src="{src}">'
+                   f"<figcaption>{_e(name)}.png</figcaption></figure>")
+    return "".join(out)
+
+
+def page(title: str, status: str, sections: list[tuple[str, str]], summary: dict) -> str:
+    """The page: a title, the status banner, the sections (heading, HTML), the provenance."""
+    cls = "good" if status in GOOD else "bad"
+    meaning = MEANINGS.get(status, "")
+    code = EXIT_CODES.get(status)
+    banner = (f'<div class="status {cls}">{_e(status.upper())}: {_e(meaning)}'
+              + (f" (exit code {code})" if code is not None else "") + "</div>")
+    body = "".join(f"<h2>{_e(h)}</h2>{content}" for h, content in sections)
+    versions = summary.get("versions", {})
+    prov = table(["software", "version"], [[k, v] for k, v in versions.items()])
+    prov += (f"<p>Scenario SHA-256: <code>{_e(summary.get('scenario_sha256'))}</code>; "
+             f"source <code>{_e(summary.get('source'))}</code>.</p>")
+    resolved = json.dumps(summary.get("resolved_scenario"), indent=1)
+    prov += f"<details><summary>The resolved scenario (SI)</summary><pre>{_e(resolved)}</pre></details>"
+    return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>"
+            f"<style>{_STYLE}</style></head><body>{_CHECK}<h1>{_e(title)}</h1>"
+            f"<p class='sub'>{_e(summary.get('command'))} of {_e(summary.get('scenario'))}</p>"
+            f"{banner}{body}<h2>Provenance</h2>{prov}</body></html>\n")
+
+
+def simulation_page(res, summary: dict, pngs: dict[str, bytes]) -> str:
+    sc = res.scenario
+    sections = [("Scenario", f"<p>{_e(sc.description or sc.name)}</p>"
+                 + (f"<p>{_e(res.message)}</p>" if res.message else ""))]
+    if summary.get("motion"):
+        from .metrics import manoeuvre
+        head, rows = _metrics_rows([("run", manoeuvre(res))])
+        sections.append(("The manoeuvre", table(head, rows)))
+    tanks = summary["tanks"]
+    cols = list(next(iter(tanks.values())))
+    sections.append(("Tanks at the end", table(["tank", *[label(c) for c in cols]],
+                                               [[n, *t.values()] for n, t in tanks.items()])))
+    sections.append(("Figures", _figures(pngs)))
+    return page(f"{sc.name}: simulation", res.status, sections, summary)
+
+
+def _solve_sections(r, summary: dict) -> list[tuple[str, str]]:
+    m = r.metrics
+    head, rows = _metrics_rows([("standard", m.standard), ("optimum", m.optimal)])
+    out = [("Metrics (re-simulated; the horizon's window and the whole run)", table(head, rows))]
+    if r.inconsistency:
+        out.append(("Why it is inconsistent", f"<p>{_e(r.inconsistency)}</p>"))
+    if r.diagnosis is not None:
+        v = [[x.constraint, x.time_s, x.amount, x.unit] for x in r.diagnosis.violations]
+        out.append(("Diagnosis", table(["violated", "t [s]", "by", "unit"], v) if v else
+                    "<p>No constraint violated beyond the tolerance.</p>"))
+    terms = dataclasses.asdict(r.terms) if r.terms else {}
+    weights = terms.pop("weights", {})
+    w_of = type(r.terms).WEIGHT_OF if r.terms else {}
+    out.append(("Objective", f"<p>{_num(r.objective)}: the weighted sum of its terms</p>" + table(
+        ["term", "value", "weight"],
+        [[label(k), v, weights.get(w_of.get(k))] for k, v in terms.items()])))
+    g = summary["resimulation"]["gap"]
+    out.append(("Re-simulation gap, at the grid's nodes",
+                table(["quantity", "value"], [[label(k), v] for k, v in g.items()])))
+    passes = summary["solver"]["passes"]
+    out.append(("Solver passes", table(
+        ["pass", "stage", "status", "iterations", "wall [s]", "derivatives [s]"],
+        [[p["pass"], p.get("stage") or "–", p["status"], p["iterations"], p["wall_s"],
+          p["derivative_s"]] for p in passes])
+        + f"<p>Build {_num(r.build_time)} s, solve {_num(r.solve_time)} s, "
+          f"{r.iterations} iterations in all.</p>"))
+    h = r.history
+    if h:
+        out.append(("Convergence of the final pass", "<details><summary>"
+                    f"{len(h['obj'])} iterations</summary>" + table(
+                        ["iteration", "objective", "primal infeasibility", "dual infeasibility",
+                         "barrier"],
+                        [list(row) for row in zip(h["iteration"], h["obj"], h["inf_pr"],
+                                                  h["inf_du"], h.get("mu", [None] * len(h["obj"])))])
+                    + "</details>"))
+    return out
+
+
+def solve_page(r, summary: dict, pngs: dict[str, bytes]) -> str:
+    sections = _solve_sections(r, summary)
+    sections.insert(1, ("Figures", _figures(pngs)))
+    run = {"blow": "blow-only"}.get(r.settings.controls, r.settings.controls)
+    return page(f"{r.scenario.name}: {run} optimum", r.status, sections, summary)
+
+
+def comparison_page(c, table_md: str, pngs: dict[str, bytes], summaries: dict) -> str:
+    runs = [("standard", c.blow.metrics.standard)] + [(n, r.metrics.optimal) for n, r in c.optima]
+    head, rows = _metrics_rows(runs)
+    sections = [("Metrics (re-simulated)", table(head, rows)), ("Figures", _figures(pngs))]
+    first = next(iter(summaries.values()))
+    status = "converged" if c.ok else "not all converged"
+    return page(f"{c.scenario.name}: standard, blow-only and blow+vent", status, sections, first)
