@@ -6,6 +6,7 @@ tonnes; the conversions go through ``subopt.units``.
 from __future__ import annotations
 
 import io
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -18,9 +19,16 @@ from .files import write_atomic  # noqa: E402
 
 
 def render(fig: Figure, fmt: str = "png") -> bytes:
+    """The figure as bytes. Its margins are set where it is made (``_margins``): a 'tight'
+    bounding box draws every figure twice (2.5 s against 1.4 s for a solve's nine)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
+    fig.savefig(buf, format=fmt, dpi=120)
     return buf.getvalue()
+
+
+def _margins(fig: Figure, left: float = 0.1, top: float = 0.9, hspace: float = 0.25) -> Figure:
+    fig.subplots_adjust(left=left, right=0.97, top=top, bottom=0.08, hspace=hspace, wspace=0.3)
+    return fig
 
 
 def save(fig: Figure, path: Path, fmt: str = "png") -> Path:
@@ -38,7 +46,7 @@ def status_title(title: str, status: str) -> str:
 def tank_figure(result, tank: str, status: str | None = None, run: str | None = None) -> Figure:
     """Four panels for one tank: bottle pressure, tank pressure, water expelled, air flows."""
     t = result.t
-    fig = Figure(figsize=(10, 7))
+    fig = _margins(Figure(figsize=(10, 7)), left=0.08, top=0.92)
     ax = fig.subplots(2, 2, sharex=True)
     ax[0, 0].plot(t, units.pa_to_bar(result[f"{tank}.bottle_pressure_pa"]))
     ax[0, 0].set_ylabel("bottle pressure [bar]")
@@ -69,12 +77,14 @@ def tank_figures(result, status: str | None = None, run: str | None = None) -> d
 def write(figures: dict[str, Figure], out_dir: Path, fmt: str = "png") -> dict[str, bytes]:
     """Each figure to ``out_dir/NAME.fmt``; returns each one's PNG (the same bytes when the
     format is png), for the report."""
-    pngs = {}
-    for name, fig in figures.items():
+    def one(item):
+        name, fig = item
         data = render(fig, fmt)
         write_atomic(Path(out_dir) / f"{name}.{fmt}", data)
-        pngs[name] = data if fmt == "png" else render(fig, "png")
-    return pngs
+        return name, data if fmt == "png" else render(fig, "png")
+    # two threads: Agg draws partly outside Python's lock (1.4 s against 1.9 s for nine)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(pool.map(one, figures.items()))
 
 
 def simulation_figures(res) -> dict[str, Figure]:
@@ -96,7 +106,7 @@ def motion_figure(runs, title: str, status: str = "completed", *, horizon: float
     ``runs`` is a list of (label, result, line style); e.g. the standard manoeuvre dashed and
     the optimal one solid, as in the paper.
     """
-    fig = Figure(figsize=(8, 8))
+    fig = _margins(Figure(figsize=(8, 8)), left=0.11, top=0.93)
     ax = fig.subplots(3, 1, sharex=True)
     for label, res, style in runs:
         ax[0].plot(res.t, res["depth_m"], style, label=label)
@@ -139,7 +149,8 @@ def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float
                  free: tuple[str, ...] = ()) -> Figure:
     """The paper's Figures 2 (blow) and 3 (vent): aperture of each tank against time. A
     valve not in ``free`` followed its schedule: its curve says so, not the run's label."""
-    fig = Figure(figsize=(9, 2.0 * len(tanks) + 1))
+    fig = _margins(Figure(figsize=(9, 2.0 * len(tanks) + 1)), left=0.12,
+                   top=1.0 - 0.6 / (2.0 * len(tanks) + 1))
     ax = fig.subplots(len(tanks), 1, sharex=True, squeeze=False)[:, 0]
     for a, tank in zip(ax, tanks):
         name = f"{tank.name}.{kind}"

@@ -68,3 +68,15 @@ def test_progress_modes(tmp_path):
     for run in (normal, quiet, verbose):
         text = run.stdout + run.stderr
         assert "requested by user" not in text and "Traceback" not in text
+
+
+@pytest.mark.slow
+def test_the_end_to_end_benchmark_reports_every_phase(tmp_path, capsys):
+    from benchmarks import end_to_end
+    out = tmp_path / "e2e.json"
+    assert end_to_end.main(["-N", "10", "--repeat", "1", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    phases = data["phases_median_s"]
+    assert {"standard_run_s", "build_s", "solver_s", "resimulation_s", "write_s"} <= set(phases)
+    assert all(v >= 0 for v in phases.values()) and data["command_wall_s"] > phases["solver_s"]
+    assert "ratio command wall / solver:" in capsys.readouterr().out
