@@ -125,8 +125,16 @@ def time_grid(duration: float, step: float, breakpoints) -> np.ndarray:
     return np.array(sorted(ts))
 
 
-def make_segment_integrator(model: Model, rtol: float, atol: float) -> ca.Function:
-    """CVODES over normalised time s in [0, 1]; p = [u_a, u_b, w_a, w_b, length]."""
+#: Output samples one integrator call covers where the controls stay linear (no breakpoint
+#: inside): CVODES keeps its steps across them instead of starting afresh at each sample, 5x
+#: faster on the standard rise (0.72 s against 0.14 s for 37 s of rise).
+CHUNK = 10
+
+
+def make_segment_integrator(model: Model, rtol: float, atol: float,
+                            outputs: int = 1) -> ca.Function:
+    """CVODES over normalised time s in [0, 1]; p = [u_a, u_b, w_a, w_b, length]; the states at
+    ``outputs`` equally spaced times (s = 1/outputs, ..., 1)."""
     nu, nw = model.u.numel(), model.w.numel()
     xs = ca.SX.sym("xs", model.x.numel())
     ua, ub = ca.SX.sym("ua", nu), ca.SX.sym("ub", nu)
@@ -137,7 +145,8 @@ def make_segment_integrator(model: Model, rtol: float, atol: float) -> ca.Functi
     rhs = length * f(xs * scale, ua + s * (ub - ua), wa + s * (wb - wa)) / scale
     dae = {"x": xs, "p": ca.vertcat(ua, ub, wa, wb, length), "t": s, "ode": rhs}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000, "linear_solver": "csparse"}
-    return ca.integrator("segment", "cvodes", dae, 0.0, 1.0, opts)
+    grid = 1.0 if outputs == 1 else [k / outputs for k in range(1, outputs + 1)]
+    return ca.integrator("segment" if outputs == 1 else "chunk", "cvodes", dae, 0.0, grid, opts)
 
 
 def simulate(scenario: Scenario, model: Model | None = None, controls=None, *,
@@ -164,6 +173,9 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None, *,
 
     grid = time_grid(set_.duration, set_.output_step, breaks)
     integ = make_segment_integrator(model, set_.relative_tolerance, set_.absolute_tolerance)
+    chunk = make_segment_integrator(model, set_.relative_tolerance, set_.absolute_tolerance,
+                                    CHUNK)
+    breaks = {round(b, 9) for b in breaks}
     scale = model.x_scale
     events = [(name, ca.Function(name, [model.x, model.w], [g])) for name, g in model.events.items()]
 
@@ -173,44 +185,68 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None, *,
     report.start(label)
     with interrupt.handle_signals():   # a signal stops the loop between two segments
         T, X, U, W, status, message, n_steps = _march(
-            integ, events, grid, controls, inputs, scale, xs, T, X, U, W, report)
+            (integ, chunk), breaks, events, grid, controls, inputs, scale, xs, T, X, U, W,
+            report)
     wall = time.perf_counter() - t0
     report.end(f"{status} at t = {T[-1]:.1f} s")
     return _result(scenario, model, set_, T, X, U, W, status, message, n_steps, wall)
 
 
-def _march(integ, events, grid, controls, inputs, scale, xs, T, X, U, W, report):
-    """Integrate segment by segment until the end of the grid, a stop event, a failure or an
-    interruption."""
-    status, message, n_steps = "completed", "", 0
-    for a, b in zip(grid[:-1], grid[1:]):
+def _run(grid, i: int, breaks: set) -> int:
+    """How many segments from grid[i] on one call covers: CHUNK equal ones with no breakpoint
+    inside (the controls linear across them), else 1."""
+    if i + CHUNK >= len(grid):
+        return 1
+    h = grid[i + 1] - grid[i]
+    if any(abs(grid[i + j + 1] - grid[i + j] - h) > 1e-9 for j in range(CHUNK)):
+        return 1
+    return 1 if any(grid[i + j] in breaks for j in range(1, CHUNK)) else CHUNK
+
+
+def _march(integrators, breaks, events, grid, controls, inputs, scale, xs, T, X, U, W, report):
+    """Integrate up to the end of the grid, a stop event, a failure or an interruption: a chunk
+    of CHUNK samples at a time where the controls stay linear, else one segment; a stop event
+    is located in the segment where it happens."""
+    integ, chunk = integrators
+    status, message, n_steps, i, n = "completed", "", 0, 0, len(grid) - 1
+    while i < n:
+        k = _run(grid, i, breaks)
+        a, b = grid[i], grid[i + k]
         ua, ub = controls(a, "right"), controls(b, "left")
         wa, wb = inputs(a, "right"), inputs(b, "left")
         if interrupt.requested():
             status, message = "interrupted", f"interrupted ({interrupt.requested()}) at t = {a:.3f} s"
             break
         try:
-            xb = _step(integ, xs, ua, ub, wa, wb, b - a)
+            states = _step(chunk if k > 1 else integ, xs, ua, ub, wa, wb, b - a).reshape(len(xs), k)
         except RuntimeError as exc:
             status, message = "failed", f"integrator failed between t = {a:.3f} s and {b:.3f} s: " \
                                         f"{str(exc).splitlines()[-1][:200]}"
             break
-        n_steps += 1
         report.update(f"t = {b:.1f} of {grid[-1]:g} s")
-        hit = None
-        for name, g in events:
-            if float(g(xb * scale, wb)) <= 0.0 < float(g(xs * scale, wa)):
-                hit = name
-        if hit is not None:
-            g = dict(events)[hit]
-            theta, xb = _locate(integ, g, xs, ua, ub, wa, wb, b - a, scale)
-            b = a + theta * (b - a)
-            ub, wb = ua + theta * (ub - ua), wa + theta * (wb - wa)
-            status, message = "stopped", f"stop event '{hit}' at t = {b:.3f} s"
-        xs = xb
-        T.append(b), X.append(xs * scale), U.append(ub), W.append(wb)
+        hit, t_prev, u_prev, w_prev = None, a, ua, wa
+        for j in range(k):
+            t_j = grid[i + j + 1]
+            u_j, w_j = (ub, wb) if j == k - 1 else (controls(t_j, "left"), inputs(t_j, "left"))
+            xb = states[:, j]
+            n_steps += 1
+            for name, g in events:
+                if float(g(xb * scale, w_j)) <= 0.0 < float(g(xs * scale, w_prev)):
+                    hit = name
+            if hit is not None:
+                g = dict(events)[hit]
+                theta, xb = _locate(integ, g, xs, u_prev, u_j, w_prev, w_j, t_j - t_prev, scale)
+                t_j = t_prev + theta * (t_j - t_prev)
+                u_j, w_j = u_prev + theta * (u_j - u_prev), w_prev + theta * (w_j - w_prev)
+                status, message = "stopped", f"stop event '{hit}' at t = {t_j:.3f} s"
+            xs = xb
+            T.append(t_j), X.append(xs * scale), U.append(u_j), W.append(w_j)
+            if hit is not None:
+                break
+            t_prev, u_prev, w_prev = t_j, u_j, w_j
         if hit is not None:
             break
+        i += k
     return T, X, U, W, status, message, n_steps
 
 

@@ -189,3 +189,18 @@ def test_the_block_solve_of_the_mass_matrix_is_the_linear_solve(rise):
                                    atol=1e-12 * np.max(np.abs(x)))
         np.testing.assert_allclose(np.array(ca.evalf(rigid_body.inverse3(ca.DM(A[3:, 3:])))),
                                    np.linalg.inv(A[3:, 3:]), rtol=1e-10, atol=1e-14)
+
+
+def test_chunked_integration_is_the_segment_by_segment_one(rise, monkeypatch):
+    """Ten output samples a call (``simulate.CHUNK``) where the controls stay linear gives the
+    rise of one call a sample: the same trajectory within the integrator's tolerance, the same
+    stop time."""
+    import subopt.simulate as S
+    chunked = S.simulate(rise)
+    monkeypatch.setattr(S, "CHUNK", 1)
+    single = S.simulate(rise)
+    assert chunked.status == single.status == "stopped"
+    assert chunked.t[-1] == pytest.approx(single.t[-1], abs=1e-6)
+    np.testing.assert_allclose(chunked.t, single.t, atol=1e-9)
+    for col, tol in (("depth_m", 1e-5), ("roll_deg", 1e-5), ("MBT3.tank_air_kg", 1e-3)):
+        np.testing.assert_allclose(chunked[col], single[col], atol=tol, err_msg=col)
