@@ -195,7 +195,8 @@ def test_chunked_integration_is_the_segment_by_segment_one(rise, monkeypatch):
     """Ten output samples a call (``simulate.CHUNK``) where the controls stay linear gives the
     rise of one call a sample: the same trajectory within the integrator's tolerance, the same
     stop time."""
-    import subopt.simulate as S
+    import importlib
+    S = importlib.import_module("subopt.simulate")   # the module, not subopt.simulate()
     chunked = S.simulate(rise)
     monkeypatch.setattr(S, "CHUNK", 1)
     single = S.simulate(rise)
