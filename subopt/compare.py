@@ -30,7 +30,7 @@ DIGITS = 4
 
 
 @dataclass
-class Comparison:
+class Comparison(writers.Saveable):
     """The three runs of ``compare``; ``both`` is None when blow-only was interrupted."""
 
     scenario: Scenario
@@ -38,15 +38,6 @@ class Comparison:
     blow: OptimalResult
     both: OptimalResult | None
 
-    def save(self, folder, **options):
-        """Write this result's folder, as its command does: ``format``, ``plots``,
-        ``replace`` (``output.save``). Returns the folder."""
-        return writers.save(self, folder, **options)
-
-    def plot(self) -> dict:
-        """This result's figures, by the file names the command gives them (matplotlib
-        Figures, not saved)."""
-        return writers.figures(self)
 
     @property
     def optima(self) -> list[tuple[str, OptimalResult]]:

@@ -28,7 +28,7 @@ from .scenario.settings import Scenario
 
 
 @dataclass
-class SimulationResult:
+class SimulationResult(writers.Saveable):
     """A simulated run: samples of states, controls, inputs and outputs against time."""
 
     scenario: Scenario
@@ -47,15 +47,6 @@ class SimulationResult:
     message: str = ""
     stats: dict = field(default_factory=dict)
 
-    def save(self, folder, **options):
-        """Write this result's folder, as its command does: ``format``, ``plots``,
-        ``replace`` (``output.save``). Returns the folder."""
-        return writers.save(self, folder, **options)
-
-    def plot(self) -> dict:
-        """This result's figures, by the file names the command gives them (matplotlib
-        Figures, not saved)."""
-        return writers.figures(self)
 
     @property
     def exit_code(self) -> int:

@@ -33,3 +33,17 @@ def save(result: Any, folder, **options):
 def figures(result: Any) -> dict:
     """The result's figures, by file name (matplotlib Figures, not saved)."""
     return _lookup(_PLOT, result)(result)
+
+
+class Saveable:
+    """``save()`` and ``plot()`` for a kind of result."""
+
+    def save(self, folder, **options):
+        """Write this result's folder, as its command does: ``format``, ``plots``,
+        ``replace`` (``output.save``). Returns the folder."""
+        return save(self, folder, **options)
+
+    def plot(self) -> dict:
+        """This result's figures, by the file names the command gives them (matplotlib
+        Figures, not saved)."""
+        return figures(self)

@@ -142,10 +142,10 @@ def test_sigterm_during_a_solve_saves_the_last_iterate(tmp_path):
     (out / "stale.txt").write_text("an earlier run")
     p = subprocess.Popen([sys.executable, "-u", "-m", "subopt", "solve", str(RISE), "-N", "30",
                           "--controls", "blow", "--solver", "ipopt", "--derivatives", "sx",
-                          "--no-plots", "-o", str(out)],
+                          "--no-plots", "--verbose", "-o", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    for line in p.stdout:
-        if line.startswith("-- optimisation"):
+    for line in p.stdout:   # --verbose: the steps and IPOPT's log, on stdout
+        if line.startswith("-- N = ") and ", optimisation" in line:
             break
     # a few iterations in
     for _, line in zip(range(25), p.stdout):

@@ -180,11 +180,11 @@ def test_the_solver_is_built_with_the_nlp_and_the_first_run_is_unchanged(rise, m
 
     opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
     standard = solve(rise, dataclasses.replace(opt, max_iterations=1), quiet=True).standard
-    built = Nlp(rise, opt, standard, quiet=True)
+    built = Nlp(rise, opt, standard)
     assert not built.opti.advanced.solver_dirty()
     first = built.run()
     monkeypatch.setattr(Nlp, "build_solver", lambda self: None)
-    lazy = Nlp(rise, opt, standard, quiet=True)
+    lazy = Nlp(rise, opt, standard)
     assert lazy.opti.advanced.solver_dirty()
     again = lazy.run()
     assert first.status == again.status == "converged"

@@ -64,7 +64,7 @@ class ResimGap:
 
 
 @dataclass
-class OptimalResult:
+class OptimalResult(writers.Saveable):
     """A solve: status, the NLP's answer, and its re-simulation over the whole run."""
 
     scenario: Scenario
@@ -116,15 +116,6 @@ class OptimalResult:
     def exit_code(self) -> int:
         return EXIT_CODES[self.status]
 
-    def save(self, folder, **options):
-        """Write this result's folder, as its command does: ``format``, ``plots``,
-        ``replace`` (``output.save``). Returns the folder."""
-        return writers.save(self, folder, **options)
-
-    def plot(self) -> dict:
-        """This result's figures, by the file names the command gives them (matplotlib
-        Figures, not saved)."""
-        return writers.figures(self)
 
 
     def value(self, name: str) -> np.ndarray:
