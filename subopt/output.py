@@ -162,7 +162,7 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
         sub.mkdir()
         summaries[name] = _write_solve(r, sub, fmt, with_plots, command="compare")
     pngs = plots.write(plots.comparison_figures(c), folder, fmt) if with_plots else {}
-    write_atomic(folder / "report.html", report.comparison_page(c, c.markdown(), pngs, summaries))
+    write_atomic(folder / "report.html", report.comparison_page(c, pngs, summaries))
 
 
 def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Path, *,

@@ -191,7 +191,7 @@ def solve_page(r, summary: dict, pngs: dict[str, bytes]) -> str:
     return page(f"{r.scenario.name}: {run} optimum", r.status, sections, summary)
 
 
-def comparison_page(c, table_md: str, pngs: dict[str, bytes], summaries: dict) -> str:
+def comparison_page(c, pngs: dict[str, bytes], summaries: dict) -> str:
     runs = [("standard", c.blow.metrics.standard)] + [(n, r.metrics.optimal) for n, r in c.optima]
     head, rows = _metrics_rows(runs)
     sections = [("Metrics (re-simulated)", table(head, rows)), ("Figures", _figures(pngs))]
