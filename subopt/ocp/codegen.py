@@ -12,9 +12,11 @@ constraint Jacobian), ``adj1_F`` (one reverse sweep: the Lagrangian gradient) an
 ``jac_adj1_F`` (its Jacobian: the Lagrangian Hessian). Measured: without ``jac_adj1_F`` the
 MX Hessian cannot be built.
 
-The cache key is the SHA-256 of the generated C source, the compiler command and the CasADi
-version: the source is a function of the model (vessel, tanks, smoothing widths), so an edited
-scenario gets a new library and an unchanged one reuses the old, whatever its file name.
+The cache key is the SHA-256 of the function's CasADi serialisation (a function of the model:
+vessel, tanks, smoothing widths; 2 ms to make), what the library holds, the compiler command
+and the CasADi version: an edited scenario gets a new library and an unchanged one reuses the
+old, whatever its file name. The C source is generated only for a library to build (0.3 s a
+grid, which every NLP paid when the key was the source's hash).
 """
 from __future__ import annotations
 
@@ -32,6 +34,10 @@ import casadi as ca
 #: long to compile as -O1 for 0-5 % (measured on the default boat's point function).
 FLAGS = ("-O1", "-fPIC", "-shared")
 
+
+#: What ``source`` puts in a library (the function and the derivatives the NLP asks of it):
+#: part of the cache key, to be changed with ``source``.
+LIBRARY_FORMAT = "F, jac_F, adj1_F, jac_adj1_F (1)"
 
 #: gcc -O1 on the point library, seconds per MB of C (12 s for the default boat's 2.2 MB on the
 #: 2-core CI machine): the compile notice's estimate.
@@ -83,14 +89,15 @@ def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
     Returns (function, info) with info = {"library", "cached", "codegen_s", "compile_s"}.
     """
     t0 = time.perf_counter()
-    src = source(fun)
     cc = compiler()
-    key = hashlib.sha256("\0".join([src, cc, *FLAGS, ca.__version__]).encode()).hexdigest()[:20]
+    key = hashlib.sha256("\0".join([fun.serialize(), LIBRARY_FORMAT, cc, *FLAGS,
+                                    ca.__version__]).encode()).hexdigest()[:20]
     d = cache_dir()
     lib = d / f"{fun.name()}_{key}.so"
-    codegen_s = time.perf_counter() - t0
-    info = {"library": str(lib), "cached": lib.exists(), "codegen_s": codegen_s, "compile_s": 0.0}
+    info = {"library": str(lib), "cached": lib.exists(), "codegen_s": 0.0, "compile_s": 0.0}
     if not lib.exists():
+        src = source(fun)   # only for a library to build: 0.3 s for the default boat's
+        info["codegen_s"] = time.perf_counter() - t0
         d.mkdir(parents=True, exist_ok=True)
         if log is not None:
             log.notice(f"compiling the model for these free valves, once: {len(src) / 1e6:.1f} "
