@@ -89,16 +89,20 @@ def compare(sc: Scenario, quiet: bool = False, verbose: bool = False, log=print)
     return Comparison(sc, standard, blow, both)
 
 
+def number(v) -> str:
+    """A value as the tables show it: floats to DIGITS significant digits, trailing zeros
+    kept (37.00 beside 36.82), whole numbers from 10**DIGITS on."""
+    if isinstance(v, float):
+        return f"{v:#.{DIGITS}g}".rstrip(".") if abs(v) < 10 ** DIGITS else f"{v:.0f}"
+    return str(v)
+
+
 def markdown_table(rows: list[list], headers: tuple[str, ...]) -> str:
     """The runs side by side, one column each and one quantity a row, so that the table fits
     a terminal; a markdown table whose columns are padded to one width, numbers to ``DIGITS``
     significant digits. ``rows``: per run, its name then one value per header."""
     def fmt(v):
-        if v is None:
-            return "-"
-        if isinstance(v, float):   # DIGITS digits, trailing zeros kept (37.00 beside 36.82)
-            return f"{v:#.{DIGITS}g}".rstrip(".") if abs(v) < 10 ** DIGITS else f"{v:.0f}"
-        return str(v)
+        return "-" if v is None else number(v)
 
     cells = [["quantity", *[str(r[0]) for r in rows]]]
     cells += [[h, *[fmt(r[1 + j]) for r in rows]] for j, h in enumerate(headers)]

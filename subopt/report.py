@@ -13,6 +13,8 @@ import dataclasses
 import html
 import json
 
+from .compare import number
+from .metrics import Metrics
 from .ocp.status import EXIT_CODES
 
 #: What each status means, for the page's banner.
@@ -67,9 +69,7 @@ def _num(v) -> str:
         return "–"
     if isinstance(v, bool):
         return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:#.4g}".rstrip(".") if abs(v) < 1e4 else f"{v:.0f}"
-    return _e(v)
+    return _e(number(v))
 
 
 def table(header: list[str], rows: list[list]) -> str:
@@ -134,9 +134,8 @@ def simulation_page(res, summary: dict, pngs: dict[str, bytes]) -> str:
     sc = res.scenario
     sections = [("Scenario", f"<p>{_e(sc.description or sc.name)}</p>"
                  + (f"<p>{_e(res.message)}</p>" if res.message else ""))]
-    if summary.get("motion"):
-        from .metrics import manoeuvre
-        head, rows = _metrics_rows([("run", manoeuvre(res))])
+    if summary.get("motion"):   # the summary's metrics, not computed again
+        head, rows = _metrics_rows([("run", Metrics(**summary["motion"]))])
         sections.append(("The manoeuvre", table(head, rows)))
     tanks = summary["tanks"]
     cols = list(next(iter(tanks.values())))

@@ -324,3 +324,12 @@ def test_shipped_scenarios_and_vessels_are_reachable_by_name(tmp_path, monkeypat
     assert load_scenario(p).vessel.name == sc.vessel.name
     e = error_of("no_such_rise")
     assert "no such file; or a shipped scenario: blow_test, emergency_rise" in str(e)
+
+
+def test_a_partial_nlp_smoothing_keeps_the_nlps_other_widths(tmp_path):
+    """optimisation.smoothing giving one width keeps the NLP's defaults (2000 Pa, 2 m^3) for
+    the others, as documented, not the simulation's (50 Pa, 0.02 m^3)."""
+    p = write(tmp_path, rise_yaml() + "  smoothing: {flood_port_dp_pa: 1000.0}\n")
+    sm = load_scenario(p).optimisation.smoothing
+    assert sm.flood_port_dp == 1000.0 and sm.tank_volume == 2.0
+    assert load_scenario(p).smoothing.tank_volume == 0.02   # the simulation's own stay

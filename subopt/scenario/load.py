@@ -330,12 +330,15 @@ def read_simulation(sec: Section | None) -> SimulationSettings:
 
 
 def read_smoothing(sec: Section | None, defaults: Smoothing | None = None) -> Smoothing:
-    """The smoothing widths; ``mode: exact`` is the non-smooth model (all widths zero)."""
+    """The smoothing widths, a key left out taking its width in ``defaults`` (the
+    simulation's unless given: the NLP's for ``optimisation.smoothing``); ``mode: exact`` is
+    the non-smooth model (all widths zero)."""
+    defaults = defaults or Smoothing()
     if sec is None:
-        return defaults or Smoothing()
+        return defaults
     mode = sec.string("mode", "smooth", SMOOTHING_MODES)
     reader = SectionReader(sec)
-    out = Smoothing(**reader.read(Smoothing, keys_of(Smoothing), Smoothing()))
+    out = Smoothing(**reader.read(Smoothing, keys_of(Smoothing), defaults))
     reader.finish()
     return Smoothing.exact() if mode == "exact" else out
 
