@@ -14,7 +14,7 @@ from . import __version__, interrupt
 from .errors import (EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError,
                      ScenarioWarning, SuboptError)
 from .scenario.declare import cli_option
-from .scenario.settings import OPTIONS_ON_THE_COMMAND_LINE, Optimisation, keys_of
+from .scenario.settings import OPTIONS_ON_THE_COMMAND_LINE, MpcSettings, Optimisation, keys_of
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -56,6 +56,9 @@ COMMANDS = {
               "subopt solve scenarios/emergency_rise.yaml -N 100 --controls blow"),
     "compare": ("the standard manoeuvre, the blow-only and the blow+vent optima side by side",
                 "subopt compare scenarios/emergency_rise.yaml"),
+    "mpc": ("the closed loop: re-plan every interval from the measured state of a plant that "
+            "differs from the model (faults, coefficients, disturbances, noise)",
+            "subopt mpc scenarios/mpc/bottle_failure.yaml --scheme rti"),
     "export-valves": ("a solve's plan as a scenario's valves: block (time tables), to "
                       "re-simulate or edit it", "subopt export-valves results/emergency_rise/"
                       "solve -o plan.yaml"),
@@ -85,6 +88,10 @@ def _parser() -> argparse.ArgumentParser:
                    "blow_vent/)")
     e.add_argument("-o", "--output", metavar="FILE",
                    help="write the block to FILE (default: print it)")
+    m = command("mpc")
+    m.add_argument("scenario", help=SCENARIO_HELP)
+    _output_options(m, "results/<scenario name>/mpc")
+    m.add_argument("--scheme", **cli_option(MpcSettings, "scheme"))
     for name in ("solve", "compare"):
         o = command(name)
         o.add_argument("scenario", help=SCENARIO_HELP)
@@ -149,6 +156,8 @@ def _run(args) -> int:
     if not sc.is_free:
         raise ScenarioError("optimisation needs free motion (motion.type: free) and a vessel",
                             args.scenario, key="motion")
+    if args.command == "mpc":
+        return _mpc(sc, args)
     given = {k: getattr(args, k, None) for k in OPTIONS_ON_THE_COMMAND_LINE}
     for name, value in given.items():   # the ranges of the declarations, as for the file
         why = None if value is None or isinstance(value, str) else \
@@ -239,6 +248,25 @@ def _compare(sc, args) -> int:
     c = compare(sc, quiet=args.quiet, verbose=args.verbose)
     save(c, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print(c.markdown())
+    print(f"results in {out}/")
+    return c.exit_code
+
+
+def _mpc(sc, args) -> int:
+    from .closedloop import run_closed_loop
+    from .ocp.problem import require_free_controls
+    from .output import closed_loop_lines, save
+    from .progress import Reporter
+    require_free_controls(sc, sc.optimisation)
+    if sc.optimisation.after_horizon == "constrain":
+        raise ScenarioError("the closed loop re-plans the horizon only: expected "
+                            "after_horizon: simulate", sc.source,
+                            sc.key_lines.get("optimisation.after_horizon"),
+                            "optimisation.after_horizon")
+    out = _target(sc, args)
+    c = run_closed_loop(sc, args.scheme, report=Reporter.of(args.quiet, args.verbose))
+    save(c, out, format=args.format, plots=not args.no_plots, replace=args.replace)
+    print("\n".join(closed_loop_lines(c)))
     print(f"results in {out}/")
     return c.exit_code
 

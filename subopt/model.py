@@ -235,11 +235,30 @@ ETA_BOUNDS = ((-np.inf, -np.inf, -200.0, -1.4, -1.4, -np.inf),
 NU_BOUNDS = ((-10.0, -20.0, -20.0, -2.0, -2.0, -2.0), (40.0, 20.0, 20.0, 2.0, 2.0, 2.0))
 
 
+#: The disturbance inputs of a plant's model (``build_free_model(disturbances=...)``): the
+#: ``Disturbance`` field of each, and where it enters tau_ext = (X, Y, Z, K, M, N).
+DISTURBANCE_INPUTS = {"heave_force_N": ("heave_force", 2), "roll_moment_Nm": ("roll_moment", 3),
+                      "pitch_moment_Nm": ("pitch_moment", 4)}
+
+
+def disturbance_schedules(disturbances) -> list[Schedule]:
+    """One ``hold`` schedule per entry of DISTURBANCE_INPUTS: the sum of the disturbances
+    acting at each time."""
+    ts = sorted({0.0} | {b for d in disturbances for b in (d.start, d.end) if np.isfinite(b)})
+    out = []
+    for name, (attr, _) in DISTURBANCE_INPUTS.items():
+        vals = [sum(getattr(d, attr) for d in disturbances if d.start <= t < d.end) for t in ts]
+        out.append(Schedule(tuple(ts), tuple(vals), "hold") if len(ts) > 1
+                   else Schedule.constant(vals[0]))
+    return out
+
+
 def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
-                     quasi_static: tuple[str, ...] = ()) -> Model:
+                     quasi_static: tuple[str, ...] = (), disturbances: tuple = ()) -> Model:
     """The 6-DOF hull coupled with its tanks (Font et al. 2011, eq. 14). Tanks named in
     ``quasi_static`` (their valves stay shut) have no states: they are in equilibrium with
-    the sea at their flood ports (docs/model.md, *Quasi-static shut tanks*)."""
+    the sea at their flood ports (docs/model.md, *Quasi-static shut tanks*). ``disturbances``
+    (a closed loop's plant): external force and moments, as inputs after the actuators."""
     sm = smoothing if smoothing is not None else sc.smoothing
     qs = _check_quasi_static(sc, quasi_static)
     v, tanks = sc.vessel, sc.tanks
@@ -247,8 +266,15 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     n_hull = len(vessel.ETA_NAMES) + len(vessel.NU_NAMES)
     x = ca.SX.sym("x", n_hull + len(states) + len(acc_names))
     u = ca.SX.sym("u", 2 * len(tanks))
-    w = ca.SX.sym("w", len(vessel.ACTUATOR_NAMES))
+    n_dist = len(DISTURBANCE_INPUTS) if disturbances else 0
+    w = ca.SX.sym("w", len(vessel.ACTUATOR_NAMES) + n_dist)
     eta, nu = x[0:6], x[6:12]
+    external = None
+    if n_dist:
+        parts = [ca.SX(0)] * 6
+        for k, (_, j) in enumerate(DISTURBANCE_INPUTS.values()):
+            parts[j] = w[len(vessel.ACTUATOR_NAMES) + k]
+        external = ca.vertcat(*parts)
     ports, vents = vessel.port_and_vent_depths(tanks, eta)
 
     mo = sc.motion
@@ -260,7 +286,7 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     ders, accounts, outputs, flows = add_tanks(sc, xt, u, ports, vents, sm)
     water = [t.volume - fl.air_volume for t, fl in zip(tanks, flows)]
     eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment, tanks, eta, nu, w,
-                                                         water)
+                                                         water, external=external)
 
     deg = units.rad_to_deg
     outputs.update({
@@ -284,13 +310,17 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
                           *acc_scale]),
         state_names=[f"eta.{s}" for s in vessel.ETA_NAMES] + [f"nu.{s}" for s in vessel.NU_NAMES]
         + states + acc_names,
-        control_names=controls, input_names=list(vessel.ACTUATOR_NAMES),
-        inputs=sc.actuators.as_list(), outputs=outputs, n_dynamic=n_hull + len(states),
+        control_names=controls,
+        input_names=list(vessel.ACTUATOR_NAMES) + (list(DISTURBANCE_INPUTS) if n_dist else []),
+        inputs=sc.actuators.as_list() + (disturbance_schedules(disturbances) if n_dist else []),
+        outputs=outputs, n_dynamic=n_hull + len(states),
         events=events, vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
 
 
 def build_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
-                quasi_static: tuple[str, ...] = ()) -> Model:
-    """The model the scenario's motion calls for; ``quasi_static``: tanks without states."""
-    build = build_free_model if sc.is_free else build_captive_model
-    return build(sc, smoothing, quasi_static)
+                quasi_static: tuple[str, ...] = (), disturbances: tuple = ()) -> Model:
+    """The model the scenario's motion calls for; ``quasi_static``: tanks without states;
+    ``disturbances``: external forces on a free hull (a closed loop's plant)."""
+    if not sc.is_free:
+        return build_captive_model(sc, smoothing, quasi_static)
+    return build_free_model(sc, smoothing, quasi_static, disturbances)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, plots, report, units, writers
+from .closedloop import ClosedLoopResult
 from .compare import Comparison
 from .files import (check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
                     write_json)
@@ -127,6 +128,41 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
         "convergence_history": r.history, **_provenance(r.scenario)})
 
 
+def closed_loop_summary(c: ClosedLoopResult) -> dict:
+    """summary.json of a closed loop: the three runs' metrics on the same plant, the latency
+    of the re-plans and their fallbacks."""
+    sc = c.scenario
+    return jsonable({
+        "scenario": sc.name, "source": sc.source, "command": "mpc",
+        "status": c.status, "message": c.message, "exit_code": c.exit_code,
+        "scheme": c.scheme, "interval_s": c.interval_s, "horizon": sc.mpc.horizon,
+        "knows_faults": sc.mpc.knows_faults,
+        "runs": {name: _asdict(m) for name, m in c.metrics.items()},
+        "latency_s": c.latency(), "fallbacks": c.fallbacks, "replans": len(c.steps),
+        "wall_s": c.wall_s,
+        "plant": {"status": c.closed.status if c.closed else None,
+                  "message": c.closed.message if c.closed else None,
+                  "faults": [dataclasses.asdict(f) for f in sc.plant.faults],
+                  "stuck_apertures": c.held},
+        "open_loop_plan": {"status": c.plan.status, "objective": c.plan.objective,
+                           "iterations": c.plan.iterations},
+        **_provenance(sc)})
+
+
+def steps_csv(c: ClosedLoopResult) -> str:
+    """steps.csv: one row per re-plan."""
+    import csv
+    import io
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["t_s", "status", "iterations", "wall_s", "fallback", "prepare_s", "objective"])
+    for st in c.steps:
+        w.writerow([f"{st.t_s:.10g}", st.status, st.iterations, f"{st.wall_s:.6g}",
+                    str(st.fallback).lower(), f"{st.prepare_s:.6g}",
+                    "" if st.objective is None else f"{st.objective:.10g}"])
+    return buf.getvalue()
+
+
 # -- the folders ---------------------------------------------------------------------------
 def _write_simulation(res: SimulationResult, folder: Path, fmt: str, with_plots: bool) -> None:
     write_atomic(folder / "trajectory.csv", trajectory_csv(res))
@@ -165,7 +201,22 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
     write_atomic(folder / "report.html", report.comparison_page(c, pngs, summaries))
 
 
-def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Path, *,
+def _write_closed_loop(c: ClosedLoopResult, folder: Path, fmt: str, with_plots: bool) -> None:
+    summary = closed_loop_summary(c)
+    if c.closed is not None:
+        write_atomic(folder / "trajectory.csv", trajectory_csv(c.closed))
+        write_atomic(folder / "open_loop_trajectory.csv", trajectory_csv(c.open_loop))
+        write_atomic(folder / "controls.csv", controls_csv(c.t_grid, c.applied,
+                                                           c.plan.control_names))
+    write_atomic(folder / "steps.csv", steps_csv(c))
+    write_json(folder / "summary.json", summary)
+    pngs = (plots.write(plots.closed_loop_figures(c), folder, fmt)
+            if with_plots and c.closed is not None else {})
+    write_atomic(folder / "report.html", report.closed_loop_page(c, summary, pngs))
+
+
+def save(result: SimulationResult | OptimalResult | Comparison | ClosedLoopResult,
+         folder: str | Path, *,
          format: str = "png", plots: bool = True, replace: bool = False) -> Path:
     """Write the results folder of a simulation, a solve or a comparison, whole or not at all;
     returns the folder. A folder of files that are not subopt's results is refused
@@ -175,7 +226,7 @@ def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Pa
     if format not in FORMATS:
         raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {format!r}")
     writer = {SimulationResult: _write_simulation, OptimalResult: _write_solve,
-              Comparison: _write_comparison}.get(type(result))
+              Comparison: _write_comparison, ClosedLoopResult: _write_closed_loop}.get(type(result))
     if writer is None:
         raise TypeError(f"cannot save a {type(result).__name__}: expected a simulation, a "
                         "solve or a comparison")
@@ -187,12 +238,14 @@ def save(result: SimulationResult | OptimalResult | Comparison, folder: str | Pa
 
 
 #: The command whose results each kind of result is (summary.json's ``command``).
-COMMANDS = {SimulationResult: "simulate", OptimalResult: "solve", Comparison: "compare"}
+COMMANDS = {SimulationResult: "simulate", OptimalResult: "solve", Comparison: "compare",
+            ClosedLoopResult: "mpc"}
 
 # the results' own save() and plot() call these (``writers``: they cannot import this module)
 for _kind, _figures in ((SimulationResult, plots.simulation_figures),
                         (OptimalResult, plots.solve_figures),
-                        (Comparison, plots.comparison_figures)):
+                        (Comparison, plots.comparison_figures),
+                        (ClosedLoopResult, plots.closed_loop_figures)):
     writers.register(_kind, save, _figures)
 
 
@@ -240,3 +293,24 @@ def default_folder(scenario, command: str) -> Path:
     """results/<scenario name>/<command>: each command its own folder, so that one run never
     takes the place of another kind's."""
     return Path("results") / scenario.name / command
+
+
+def closed_loop_lines(c: ClosedLoopResult) -> list[str]:
+    """The terminal's summary of a closed loop: status, RMS roll and pitch of each run on the
+    plant, latency."""
+    word = "completed" if c.ok else f"{c.status.upper()}"
+    out = [f"{c.scenario.name} [mpc, {c.scheme}, every {c.interval_s:g} s]: {word}: {c.message}"]
+    if not c.metrics:
+        return out
+    T = c.scenario.optimisation.horizon
+    for name, m in c.metrics.items():
+        out.append(f"  {name.replace('_', ' '):>12}: RMS roll on [5, {T:g}] s "
+                   f"{m.rms_roll_after_5s_window_deg:.3f} deg, max |roll| "
+                   f"{m.max_abs_roll_window_deg:.2f} deg, max pitch {m.max_pitch_window_deg:.1f} "
+                   f"deg on the horizon ({m.max_pitch_deg:.1f} whole run), time to stop depth "
+                   f"{_rounded(m.time_to_stop_depth_s)} s")
+    lat = c.latency()
+    out.append(f"  latency: median {lat['median'] * 1e3:.0f} ms, p95 {lat['p95'] * 1e3:.0f} ms, "
+               f"max {lat['max'] * 1e3:.0f} ms for an interval of {c.interval_s:g} s; "
+               f"{c.fallbacks} fallbacks; {c.wall_s:.1f} s in all")
+    return out

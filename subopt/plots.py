@@ -210,3 +210,51 @@ def solve_figures(r) -> dict[str, Figure]:
 
 def comparison_figures(c) -> dict[str, Figure]:
     return {"figure1_comparison": comparison_figure(c)}
+
+
+#: How each closed-loop run is drawn: its label and line style.
+CLOSED_LOOP_RUNS = {"closed_loop": ("closed loop", "-"), "open_loop": ("open-loop plan", "-."),
+                    "standard": ("standard", "--")}
+
+
+def closed_loop_figures(c) -> dict[str, Figure]:
+    """A closed loop (``closedloop.ClosedLoopResult``): Figure 1 of the three runs on the same
+    plant, the apertures the valves delivered (faults included) in closed loop against the
+    open-loop plan, and each re-plan's latency against the interval."""
+    sc, st = c.scenario, c.scenario.optimisation
+    runs = [(CLOSED_LOOP_RUNS[n][0], r, CLOSED_LOOP_RUNS[n][1]) for n, r in
+            (("closed_loop", c.closed), ("open_loop", c.open_loop), ("standard", c.standard))]
+    title = f"{sc.name}: closed loop ({c.scheme}) on the plant"
+    marks = {"horizon": st.horizon, "stop_depth": sc.stop.depth,
+             "pitch_limit_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)}
+    out = {"figure1_closed_loop": motion_figure(runs, title, c.status, **marks)}
+    names = [t.name for t in sc.tanks]
+    free = tuple(c.plan.control_names)
+    tanks = [sc.tanks[i] for i in sorted({names.index(n.split(".")[0]) for n in free})]
+    for kind in ("blow", "vent"):
+        out[f"applied_{kind}"] = valve_figure(runs[:2], kind, tanks,
+                                              f"{sc.name}: delivered in closed loop", c.status,
+                                              st.horizon, free)
+    out["latency"] = latency_figure(c)
+    return out
+
+
+def latency_figure(c) -> Figure:
+    """Each re-plan's latency (and, for RTI, its preparation) against the interval."""
+    fig = _margins(Figure(figsize=(8, 4)), left=0.11, top=0.88)
+    ax = fig.subplots()
+    t = [s.t_s for s in c.steps]
+    ax.plot(t, [s.wall_s for s in c.steps], "o-", ms=3, label="latency (measurement to controls)")
+    if any(s.prepare_s for s in c.steps):
+        ax.plot(t, [s.prepare_s for s in c.steps], "s:", ms=3, label="preparation (before it)")
+    bad = [s for s in c.steps if s.fallback]
+    if bad:
+        ax.plot([s.t_s for s in bad], [s.wall_s for s in bad], "rx", label="fallback")
+    ax.axhline(c.interval_s, color="tab:red", ls=":", lw=1.0, label=f"interval {c.interval_s:g} s")
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("wall time [s]")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.suptitle(status_title(f"{c.scenario.name}: re-plan latency ({c.scheme})", c.status))
+    return fig

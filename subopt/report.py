@@ -28,6 +28,8 @@ MEANINGS = {
     "inconsistent": "the solver converged, but the re-simulation of its answer departs from "
                     "the NLP beyond the tolerance: not to be trusted as optimal",
     "interrupted": "stopped by Ctrl-C or SIGTERM: the last iterate, not a plan",
+    "fallback": "the closed loop ran to its end, but some re-plans failed and the previous "
+                "plan was applied in their place (steps.csv)",
     "completed": "the simulation ran to its duration",
     "stopped": "the simulation reached its stop event",
     "failed": "the integrator could not continue",
@@ -197,3 +199,19 @@ def comparison_page(c, pngs: dict[str, bytes], summaries: dict) -> str:
     first = next(iter(summaries.values()))
     status = "converged" if c.ok else "not all converged"
     return page(f"{c.scenario.name}: standard, blow-only and blow+vent", status, sections, first)
+
+
+def closed_loop_page(c, summary: dict, pngs: dict[str, bytes]) -> str:
+    """A closed loop: the three runs on the same plant, the latency, the figures."""
+    runs = [(name.replace("_", " "), c.metrics[name]) for name in c.metrics]
+    head, rows = _metrics_rows(runs)
+    lat = summary["latency_s"]
+    sections = [
+        ("Scenario", f"<p>{_e(c.scenario.description or c.scenario.name)}</p><p>{_e(c.message)}</p>"),
+        ("Metrics on the plant (the horizon's window and the whole run)", table(head, rows)),
+        ("Re-plans", f"<p>Scheme <code>{_e(c.scheme)}</code>, every {_num(c.interval_s)} s: "
+         f"{len(c.steps)} re-plans, {c.fallbacks} fallbacks.</p>" + table(
+             ["latency", "median [s]", "p95 [s]", "max [s]"],
+             [["re-plan", lat["median"], lat["p95"], lat["max"]]])),
+        ("Figures", _figures(pngs))]
+    return page(f"{c.scenario.name}: closed loop ({c.scheme})", c.status, sections, summary)

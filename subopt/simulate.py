@@ -148,39 +148,94 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None, *,
     (t, side) -> aperture vector (the optimiser's re-simulation uses it). ``report``: a live
     line of the simulated time (``progress.Reporter``), named ``label``.
     """
-    model = model or build_model(scenario)
-    set_ = scenario.simulation
-    schedules = [(scenario.valves[t.name].blow, scenario.valves[t.name].vent) for t in scenario.tanks]
-    if controls is None:
-        def controls(t: float, side: str = "right") -> np.ndarray:
-            return np.array([s(t, side) for pair in schedules for s in pair])
-        breaks = [b for pair in schedules for s in pair for b in s.breakpoints]
-    else:
-        breaks = list(getattr(controls, "breakpoints", ()))
-    breaks += [b for s in model.inputs for b in s.breakpoints]
+    sim = Simulator(scenario, model)
+    sim.advance(controls, scenario.simulation.duration, report=report, label=label)
+    return sim.result()
 
-    def inputs(t: float, side: str = "right") -> np.ndarray:
-        return np.array([s(t, side) for s in model.inputs])
 
-    grid = time_grid(set_.duration, set_.output_step, breaks)
-    integ = make_segment_integrator(model, set_.relative_tolerance, set_.absolute_tolerance)
-    chunk = make_segment_integrator(model, set_.relative_tolerance, set_.absolute_tolerance,
-                                    CHUNK)
-    breaks = {round(b, 9) for b in breaks}
-    scale = model.x_scale
-    events = [(name, ca.Function(name, [model.x, model.w], [g])) for name, g in model.events.items()]
+def scheduled_controls(scenario: Scenario):
+    """The scenario's own valve schedules as a callable (t, side) -> apertures, with their
+    breakpoints."""
+    schedules = [(scenario.valves[t.name].blow, scenario.valves[t.name].vent)
+                 for t in scenario.tanks]
 
-    xs = model.x0 / scale
-    T, X, U, W = [grid[0]], [xs * scale], [controls(grid[0])], [inputs(grid[0])]
-    t0 = time.perf_counter()
-    report.start(label)
-    with interrupt.handle_signals():   # a signal stops the loop between two segments
-        T, X, U, W, status, message, n_steps = _march(
-            (integ, chunk), breaks, events, grid, controls, inputs, scale, xs, T, X, U, W,
-            report)
-    wall = time.perf_counter() - t0
-    report.end(f"{status} at t = {T[-1]:.1f} s")
-    return _result(scenario, model, set_, T, X, U, W, status, message, n_steps, wall)
+    def controls(t: float, side: str = "right") -> np.ndarray:
+        return np.array([s(t, side) for pair in schedules for s in pair])
+    controls.breakpoints = tuple(b for pair in schedules for s in pair for b in s.breakpoints)
+    return controls
+
+
+class Simulator:
+    """The scenario's model integrated piece by piece (``advance``), each piece with its own
+    controls: one run for ``simulate``, one control interval at a time for a closed loop's
+    plant. The samples are the output step's grid from t = 0, plus every breakpoint."""
+
+    def __init__(self, scenario: Scenario, model: Model | None = None):
+        self.scenario, self.model = scenario, model or build_model(scenario)
+        set_, model = scenario.simulation, self.model
+        self._integ = make_segment_integrator(model, set_.relative_tolerance,
+                                              set_.absolute_tolerance)
+        self._chunk = make_segment_integrator(model, set_.relative_tolerance,
+                                              set_.absolute_tolerance, CHUNK)
+        self._events = [(name, ca.Function(name, [model.x, model.w], [g]))
+                        for name, g in model.events.items()]
+        self._input_breaks = [b for s in model.inputs for b in s.breakpoints]
+        self.xs = model.x0 / model.x_scale
+        self.T, self.X, self.U, self.W = [], [], [], []
+        self.status, self.message, self.n_steps, self.wall_s = "completed", "", 0, 0.0
+
+    @property
+    def t(self) -> float:
+        return self.T[-1] if self.T else 0.0
+
+    @property
+    def x(self) -> np.ndarray:
+        """The current state (SI units)."""
+        return self.xs * self.model.x_scale
+
+    @property
+    def running(self) -> bool:
+        """Neither stopped by an event nor failed nor interrupted."""
+        return self.status == "completed"
+
+    def inputs(self, t: float, side: str = "right") -> np.ndarray:
+        return np.array([s(t, side) for s in self.model.inputs])
+
+    def advance(self, controls, until: float, *, report: Reporter = QUIET,
+                label: str = "simulation") -> str:
+        """Integrate from the current time to ``until`` (at most the run's duration) with
+        ``controls`` (a callable (t, side) -> apertures, with optional ``breakpoints``; None:
+        the scenario's schedules), unless the run has ended; returns the status."""
+        if controls is None:
+            controls = scheduled_controls(self.scenario)
+        until = min(until, self.scenario.simulation.duration)
+        if not self.running or until <= self.t + 1e-12:
+            return self.status
+        breaks = list(getattr(controls, "breakpoints", ())) + self._input_breaks
+        grid = time_grid(self.scenario.simulation.duration, self.scenario.simulation.output_step,
+                         breaks)
+        a = self.t
+        grid = np.array([a] + [g for g in grid if a + 1e-9 < g < until - 1e-9] + [until])
+        if not self.T:
+            self.T, self.X = [a], [self.x]
+            self.U, self.W = [controls(a)], [self.inputs(a)]
+        t0 = time.perf_counter()
+        report.start(label)
+        with interrupt.handle_signals():   # a signal stops the loop between two segments
+            *_, status, message, n_steps = _march(
+                (self._integ, self._chunk), {round(b, 9) for b in breaks}, self._events, grid,
+                controls, self.inputs, self.model.x_scale, self.xs, self.T, self.X, self.U,
+                self.W, report)
+        self.wall_s += time.perf_counter() - t0
+        self.xs = self.X[-1] / self.model.x_scale
+        self.status, self.message = status, message
+        self.n_steps += n_steps
+        report.end(f"{status} at t = {self.t:.1f} s")
+        return status
+
+    def result(self) -> SimulationResult:
+        return _result(self.scenario, self.model, self.scenario.simulation, self.T, self.X,
+                       self.U, self.W, self.status, self.message, self.n_steps, self.wall_s)
 
 
 def _run(grid, i: int, breaks: set) -> int:

@@ -111,10 +111,14 @@ class Nlp:
     """The transcribed problem, with the handles the solver layer needs."""
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
-                 report: Reporter = QUIET, warm: bool = False, near: bool = False):
+                 report: Reporter = QUIET, warm: bool = False, near: bool = False,
+                 moving: bool = False):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
-        another problem's answer otherwise (``IPOPT_WARM``)."""
+        another problem's answer otherwise (``IPOPT_WARM``). ``moving``: a closed loop's NLP,
+        whose stages are parameters (``set_stages``): each interval's duration, fixed valves,
+        actuators and tracking flag, and whether each path point is constrained; at their
+        defaults it is the same problem."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.report = report
@@ -130,8 +134,21 @@ class Nlp:
         self.p_x0 = opti.parameter(prob.nx)
         x0 = opti.variable(prob.nx)
         opti.subject_to(x0 == self.p_x0, ca.DM(prob.x_scale))
-        ph = self.phase = tr.transcribe(opti, prob, x0, 0.0, [h] * N, [h] * N, "free",
-                                        opt.pitch_tracking_from, carry_controls=carry)
+        self.moving = moving
+        durations, stage_inputs = [h] * N, None
+        if moving:
+            if opt.after_horizon == "constrain":
+                raise ValueError("a moving window has no after-horizon phase")
+            nu, nw = prob.model.u.numel(), prob.model.w.numel()
+            self.p_h, self.p_on = opti.parameter(N), opti.parameter(N)
+            self.p_uf, self.p_w = opti.parameter(nu, N), opti.parameter(nw, N)
+            durations = [self.p_h[k] for k in range(N)]
+
+            def stage_inputs(k):
+                return self.p_uf[:, k], self.p_w[:, k], self.p_on[k]
+        ph = self.phase = tr.transcribe(opti, prob, x0, 0.0, durations, [h] * N, "free",
+                                        opt.pitch_tracking_from, carry_controls=carry,
+                                        stage_inputs=stage_inputs)
         phases = self.phases = [ph]
         self.T2 = None
         if opt.after_horizon == "constrain":
@@ -157,15 +174,22 @@ class Nlp:
 
         # path constraints at every node and collocation point of every phase
         self.path_rows = []   # (name, nominal time, MX value, lower, upper, display factor)
+        n_points = sum(len(p_.path_points) for p_ in phases)
+        self.p_relax = opti.parameter(n_points) if moving else None
+        j = 0
         for p_ in phases:
             for tp, xk in p_.path_points:
                 vals = prob.path_fn(xk)
+                relax = self.p_relax[j] if moving else None
+                j += 1
                 for i, pc in enumerate(prob.path):
                     self.path_rows.append((pc.name, tp, vals[i], pc.lower, pc.upper, pc.scale))
                     if np.isfinite(pc.upper):
-                        opti.subject_to(vals[i] <= pc.upper, pc.scale)
+                        up = vals[i] if relax is None else vals[i] - relax
+                        opti.subject_to(up <= pc.upper, pc.scale)
                     if np.isfinite(pc.lower):
-                        opti.subject_to(vals[i] >= pc.lower, pc.scale)
+                        down = vals[i] if relax is None else vals[i] + relax
+                        opti.subject_to(down >= pc.lower, pc.scale)
         if opt.final_depth_max is not None:
             opti.subject_to(ph.X[-1][prob.index(DEPTH)] <= opt.final_depth_max)
 
@@ -196,6 +220,10 @@ class Nlp:
         self.hi_free = np.array([[c.upper] * N for c in prob.free]).reshape(prob.nz, N)
         self.z_sched = np.array([prob.scheduled_z(t) for t in self.t_grid[:-1]]).T.reshape(prob.nz, N)
         opti.set_value(self.p_x0, prob.x0)
+        if moving:
+            self.path_times = np.array([float(tp) for p_ in phases for tp, _ in p_.path_points])
+            self.set_stages(np.full(N, h), *self.scheduled_stages(self.t_grid[:-1]),
+                            np.zeros(n_points))
         self.free_controls(True)
         self.compile_info = dict(tr.compile_info)
         self.expand = (opt.derivatives == "sx"
@@ -210,6 +238,32 @@ class Nlp:
         """Free the controls within their bounds, or freeze them at the schedule."""
         self.opti.set_value(self.lo, self.lo_free if free else self.z_sched)
         self.opti.set_value(self.hi, self.hi_free if free else self.z_sched)
+
+    def scheduled_stages(self, times: np.ndarray) -> tuple:
+        """(u_fixed, w, tracking on) of stages starting at ``times``, from the scenario's
+        schedules: the moving window's stage parameters (``set_stages``)."""
+        prob = self.prob
+        uf = np.array([prob.fixed_controls(t) for t in times]).T
+        w = np.array([prob.inputs(t) for t in times]).T
+        on = np.array([1.0 if t >= self.opt.pitch_tracking_from else 0.0 for t in times])
+        return uf, w, on
+
+    def set_stages(self, h, uf, w, on, relax) -> None:
+        """A moving NLP's stage parameters: each interval's duration [s] (0: an interval of
+        the past, which carries its start state unchanged and adds nothing to the objective),
+        fixed valves (columns), actuators (columns) and tracking flag, and each path point's
+        relaxation (0: constrained; large: not, the measured start and the past)."""
+        opti = self.opti
+        opti.set_value(self.p_h, h)
+        opti.set_value(self.p_uf, uf)
+        opti.set_value(self.p_w, w)
+        opti.set_value(self.p_on, on)
+        opti.set_value(self.p_relax, relax)
+
+    def set_bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """The free controls' bounds per interval (rows: controls, columns: intervals)."""
+        self.opti.set_value(self.lo, lo)
+        self.opti.set_value(self.hi, hi)
 
     def set_initial_state(self, x0: np.ndarray) -> None:
         """The NLP's initial state (dynamic states of the NLP, SI units)."""

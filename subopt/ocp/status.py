@@ -11,17 +11,20 @@ status             meaning                                              exit cod
 ``error``          any other solver failure                             7
 ``inconsistent``   converged, but its re-simulation departs from the    8
                    NLP beyond the stated tolerance (``consistency``)
+``fallback``       a closed loop (``subopt mpc``) ran to its end, but   9
+                   some re-plan failed and the previous plan was applied
 ``interrupted``    stopped by Ctrl-C or SIGTERM (the last iterate)      130
 =================  ===================================================  =========
 """
 from __future__ import annotations
 
 STATUSES = ("converged", "acceptable", "limit", "infeasible", "invalid_number", "error",
-            "inconsistent", "interrupted")
+            "inconsistent", "fallback", "interrupted")
 USABLE = ("converged", "acceptable")
 """Statuses whose answer a next step may start from (a staged solve, a re-plan, compare)."""
 EXIT_CODES = {"converged": 0, "acceptable": 3, "limit": 4, "infeasible": 5,
-              "invalid_number": 6, "error": 7, "inconsistent": 8, "interrupted": 130}
+              "invalid_number": 6, "error": 7, "inconsistent": 8, "fallback": 9,
+              "interrupted": 130}
 
 _IPOPT = {
     "Solve_Succeeded": "converged",

@@ -79,10 +79,12 @@ class _Transcription:
 
     def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
                    nominal_h: list, controls: str, tracking_from: float,
-                   carry_controls: bool = False) -> Phase:
+                   carry_controls: bool = False, stage_inputs=None) -> Phase:
         """Declare the phase stage by stage. ``carry_controls``: also carry the previous
         interval's controls as states (``Phase.ZP``), so a rate penalty stays stage-wise (FATROP
-        needs every objective term to couple one stage only)."""
+        needs every objective term to couple one stage only). ``stage_inputs``: k -> (u_fixed,
+        w, tracking on) of stage k, where they are parameters (a closed loop's moving window);
+        by default the schedules at the stage's nominal time."""
         F = self.stage_function(prob)
         X, Z, ZP, XC, points, defects = [x_start], [], [], [], [], []
         scale = ca.DM(prob.x_scale)
@@ -93,8 +95,11 @@ class _Transcription:
             xc = self._collocation_states(opti, prob)
             xn = opti.variable(prob.nx)
             zp = opti.variable(prob.nz) if free and carry_controls and k < len(durations) - 1 else None
-            uf, w = prob.fixed_controls(t), prob.inputs(t)
-            on = 1.0 if t >= tracking_from else 0.0
+            if stage_inputs is None:
+                uf, w = prob.fixed_controls(t), prob.inputs(t)
+                on = 1.0 if t >= tracking_from else 0.0
+            else:
+                uf, w, on = stage_inputs(k)
             res, x_end, q = self._stage(F, X[-1], xc, xn, z, uf, w, h, on)
             if x_end is not None:
                 opti.subject_to(xn == x_end, scale)   # gap closing first

@@ -50,10 +50,12 @@ class VesselParams:
 
 
 def equations_of_motion(v: VesselParams, env: Environment, tanks: tuple[TankParams, ...], eta,
-                        nu, actuators, water_volumes,
-                        speed_width: float = 1e-2) -> tuple[list, ca.SX, object, ca.SX]:
+                        nu, actuators, water_volumes, speed_width: float = 1e-2,
+                        external=None) -> tuple[list, ca.SX, object, ca.SX]:
     """(eta_dot, nu_dot, m, r_G): kinematics and the solved A(x) nu_dot = f(x, u), with the
-    water volumes [m^3] of ``tanks`` in their order."""
+    water volumes [m^3] of ``tanks`` in their order. ``external``: a generalised force
+    tau_ext = (X, Y, Z, K, M, N) [N, N m] in body axes added to f, as environmental forces
+    enter beside tau (Fossen 2011, ch. 8): a disturbance of the closed loop; or None."""
     rho, g = env.sea_density, env.gravity
     phi, theta, psi = eta[3], eta[4], eta[5]
     u, vv, w, p, q, r = (nu[i] for i in range(6))
@@ -69,6 +71,8 @@ def equations_of_motion(v: VesselParams, env: Environment, tanks: tuple[TankPara
     X_p, K_p = propulsion.hull_forces(v.propeller, rho, u, n)
     tau_p = ca.vertcat(X_p, 0, 0, K_p, 0, 0)
     f = tau_h + tau_s + tau_p - rigid_body.coriolis_forces(m, r_g, I_o, nu)
+    if external is not None:
+        f = f + external
     nu_dot = rigid_body.solve_mass_matrix(A, f)
 
     R = kinematics.rotation_body_to_ned(phi, theta, psi)

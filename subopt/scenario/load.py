@@ -17,9 +17,9 @@ from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
 from . import consistency
 from .declare import SectionReader, read_declared
-from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, FreeMotion,
-                       ObjectiveWeights, Optimisation, Scenario, Schedule, SimulationSettings,
-                       StopConditions, ValveSchedule, keys_of)
+from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault, FreeMotion,
+                       MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Scenario,
+                       Schedule, SimulationSettings, StopConditions, ValveSchedule, keys_of)
 from .yamlio import REQUIRED, Section, format_path, load_document, suggest
 
 MOTIONS = ("captive", "free")
@@ -102,12 +102,15 @@ def load_scenario(path: str | Path) -> Scenario:
     simulation = read_simulation(top.section("simulation", None))
     smoothing = read_smoothing(top.section("smoothing", None))
     optimisation = read_optimisation(top.section("optimisation", None), names)
+    plant = read_plant(top.section("plant", None), Path(path).parent, environment, motion, names)
+    mpc = read_mpc(top.section("mpc", None), optimisation)
     top.finish()
 
     scenario = Scenario(name=name, description=description, source=doc.file,
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
                         simulation=simulation, smoothing=smoothing, vessel=vessel,
-                        actuators=actuators, stop=stop, optimisation=optimisation)
+                        actuators=actuators, stop=stop, optimisation=optimisation,
+                        plant=plant, mpc=mpc)
     # the tanks' errors at their own file's lines (the vessel file's, when they come from it)
     found = consistency.check(scenario, doc, tanks_source.doc, tanks_source.path)
     for w in found:
@@ -416,3 +419,75 @@ def check_controls(sec: Section, opt: Optimisation) -> None:
     if opt.controls == "blow" and all(e["blow"] is None for e in opt.valves.values()):
         raise sec.error("controls", "'blow' holds the vents shut, and no blow valve is free in "
                                     "optimisation.valves: expected 'blow+vent', or a free blow valve")
+
+
+def read_plant(sec: Section | None, base: Path, env: Environment, motion, names: list[str]) -> Plant:
+    """``plant``: the real boat of the closed loop (docs/scenario.md, ``plant``): its vessel
+    (the forms of ``vessel``), its initial state (``initial``, over ``motion.initial``), its
+    faults, disturbances and measurement noise."""
+    if sec is None:
+        return Plant()
+    if not isinstance(motion, FreeMotion):
+        raise sec.error(None, "a plant needs free motion (motion.type: free)")
+    vessel = tanks = None
+    if sec.has("vessel"):
+        vessel, source = read_vessel_ref(sec, base, env)
+        if source.has("tanks"):
+            tanks = tuple(source.each("tanks", read_tank))
+            if sorted(t.name for t in tanks) != sorted(names):
+                raise sec.error("vessel", f"expected the plant's tanks to be the scenario's "
+                                f"({', '.join(names)}), got {', '.join(t.name for t in tanks)}")
+            tanks = tuple(sorted(tanks, key=lambda t: names.index(t.name)))
+    reader = SectionReader(sec)
+    initial = FreeMotion(**reader.read(FreeMotion, defaults=motion)) if sec.has("initial") else None
+    faults = tuple(sec.each("faults", lambda f: read_fault(f, names), ()))
+    seen = set()
+    for i, f in enumerate(faults):
+        if f.control in seen:
+            raise sec.doc.error(sec.path + ("faults", i), f"a second fault of {f.control}: "
+                                "expected one fault per valve")
+        seen.add(f.control)
+    disturbances = tuple(sec.each("disturbance", read_disturbance, ()))
+    noise = read_declared(Noise, sec.section("noise", None))
+    reader.expect("", "vessel", "faults", "disturbance", "noise")
+    reader.finish()
+    return Plant(vessel=vessel, tanks=tanks, motion=initial, faults=faults,
+                 disturbances=disturbances, noise=noise)
+
+
+def read_fault(sec: Section, names: list[str]) -> Fault:
+    tank = sec.string("tank")
+    if tank not in names:
+        raise sec.error("tank", f"no tank named {tank!r}{suggest(tank, names)}; tanks are: "
+                                f"{', '.join(names)}")
+    reader = SectionReader(sec)
+    values = reader.read(Fault)
+    reader.finish()
+    return Fault(**values)
+
+
+def read_disturbance(sec: Section) -> Disturbance:
+    d = read_declared(Disturbance, sec)
+    if d.end <= d.start:
+        raise sec.error("to_s", f"expected a time after from_s ({d.start:g} s), got {d.end:g}")
+    return d
+
+
+def read_mpc(sec: Section | None, opt: Optimisation) -> MpcSettings:
+    """``mpc``: the closed loop's settings; the re-plan interval and a receding window are
+    whole numbers of the optimisation's control intervals."""
+    out = read_declared(MpcSettings, sec)
+    h = opt.horizon / opt.intervals
+    for key, value in (("interval_s", out.interval), ("window_s", out.window)):
+        if value is None:
+            continue
+        n = value / h
+        if abs(n - round(n)) > 1e-6 * max(n, 1.0) or round(n) < 1:
+            raise sec.error(key, f"expected a whole number of control intervals "
+                                 f"({h:g} s: horizon_s / intervals), got {value:g}")
+        if key == "interval_s" and value > opt.horizon + 1e-9:
+            raise sec.error(key, f"expected at most the horizon ({opt.horizon:g} s), got {value:g}")
+    if out.window is not None and out.horizon != "receding":
+        raise sec.error("window_s", "a window is the length of a receding plan: expected "
+                                    "horizon: receding, or no window_s")
+    return out

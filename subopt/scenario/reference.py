@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 
 from .declare import Key, field_default
-from .settings import (CrossflowParams, Environment, FreeMotion, HydroParams, ObjectiveWeights,
+from .settings import (CrossflowParams, Disturbance, Environment, Fault, FreeMotion, HydroParams,
+                       MpcSettings, Noise, ObjectiveWeights,
                        Optimisation, PropellerParams, VesselParams,
                        SimulationSettings, Smoothing, StopConditions, TankParams, keys_of)
 from .yamlio import REQUIRED
@@ -70,6 +71,10 @@ TABLES = {
     "simulation": [SimulationSettings],
     "smoothing": [Smoothing],
     "optimisation": [Optimisation, ObjectiveWeights],
+    "plant.faults[i]": [Fault],
+    "plant.disturbance[i]": [Disturbance],
+    "plant.noise": [Noise],
+    "mpc": [MpcSettings],
 }
 
 _BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w.\[\]]+) -->\n)(.*?)(<!-- END generated -->)",

@@ -268,6 +268,111 @@ class Optimisation:
                                      "more than this")
 
 
+VALVE_KINDS = ("blow", "vent")
+FAILURES = ("shut", "open", "stuck")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A valve that fails during the run: from ``at`` on it is shut, fully open, or stuck at
+    the aperture it had at that moment, whatever it is commanded."""
+
+    tank: str = setting(key="tank", kind="text", doc="the tank whose valve fails")
+    valve: str = setting(key="valve", kind="text", choices=VALVE_KINDS, doc="which valve")
+    fails: str = setting(key="fails", kind="text", choices=FAILURES,
+                         doc="`shut` (aperture 0), `open` (1) or `stuck` (holds its aperture)")
+    at: float = setting(0.0, key="at_s", unit="s", nonnegative=True,
+                        doc="when it fails")
+
+    @property
+    def control(self) -> str:
+        """The failed valve's control name (``MBT3.blow``)."""
+        return f"{self.tank}.{self.valve}"
+
+    def aperture(self, commanded: float, held: float) -> float:
+        """The aperture the failed valve has when ``commanded`` is asked of it; ``held``: its
+        aperture when it failed (``stuck``)."""
+        return {"shut": 0.0, "open": 1.0, "stuck": held}[self.fails]
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """An external force and moments on the hull (body axes: z down; a positive roll moment
+    heels to starboard, a positive pitch moment raises the bow), constant on [start, end)."""
+
+    heave_force: float = setting(0.0, key="heave_force_N", unit="N",
+                                 doc="force along body z (down)")
+    roll_moment: float = setting(0.0, key="roll_moment_Nm", unit="N·m",
+                                 doc="moment about body x (positive: starboard down)")
+    pitch_moment: float = setting(0.0, key="pitch_moment_Nm", unit="N·m",
+                                  doc="moment about body y (positive: bow up)")
+    start: float = setting(0.0, key="from_s", unit="s", nonnegative=True, doc="from")
+    end: float = setting(float("inf"), key="to_s", unit="s", positive=True,
+                         default_text="the end of the run", doc="until, above from_s")
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Gaussian measurement noise on what the controller reads of the plant (standard
+    deviations), from a seeded generator: the same seed gives the same run."""
+
+    roll: float = setting(0.0, key="roll_deg", unit="deg", nonnegative=True, hi=10.0,
+                          doc="on the measured roll")
+    pitch: float = setting(0.0, key="pitch_deg", unit="deg", nonnegative=True, hi=10.0,
+                           doc="on the measured pitch")
+    depth: float = setting(0.0, key="depth_m", unit="m", nonnegative=True, hi=10.0,
+                           doc="on the measured depth")
+    seed: int = setting(0, key="seed", kind="integer", lo=0, hi=1e9,
+                        doc="seed of the generator")
+
+
+@dataclass(frozen=True)
+class Plant:
+    """How the real boat differs from the controller's model (the scenario's own boat, from
+    its own initial state, without faults or disturbances, unless given)."""
+
+    vessel: VesselParams | None = None
+    """The plant's hull (None: the scenario's)."""
+    tanks: tuple[TankParams, ...] | None = None
+    """The plant's tanks, the scenario's by name (None: the scenario's)."""
+    motion: FreeMotion | None = None
+    """The plant's initial state (None: the scenario's)."""
+    faults: tuple[Fault, ...] = ()
+    disturbances: tuple[Disturbance, ...] = ()
+    noise: Noise = field(default_factory=Noise)
+
+    @property
+    def given(self) -> bool:
+        """Whether the plant differs from the model at all (noise included)."""
+        return self != Plant()
+
+
+MPC_SCHEMES = ("full", "rti")
+MPC_HORIZONS = ("shrinking", "receding")
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """The closed loop (``subopt mpc``): how often and how the controller re-plans."""
+
+    scheme: str = setting("full", key="scheme", kind="text", choices=MPC_SCHEMES, cli=("--scheme",),
+                          doc="`full`: re-solved to tolerance each step; `rti`: one SQP step "
+                          "(a real-time iteration)")
+    interval: float | None = setting(None, key="interval_s", unit="s", positive=True,
+                                     optional=True, default_text="the control interval",
+                                     doc="time between re-plans: a whole number of the "
+                                     "optimisation's control intervals")
+    horizon: str = setting("shrinking", key="horizon", kind="text", choices=MPC_HORIZONS,
+                           doc="`shrinking`: each plan to the end of the horizon; `receding`: "
+                           "each plan window_s long")
+    window: float | None = setting(None, key="window_s", unit="s", positive=True, optional=True,
+                                   default_text="horizon_s",
+                                   doc="length of a receding plan: a whole number of control "
+                                   "intervals")
+    knows_faults: bool = setting(True, key="knows_faults", kind="bool",
+                                 doc="the controller's model learns of a fault when it happens")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """Everything one run needs, in SI units."""
@@ -289,6 +394,9 @@ class Scenario:
     actuators: Actuators = field(default_factory=Actuators)
     stop: StopConditions = field(default_factory=StopConditions)
     optimisation: Optimisation = field(default_factory=Optimisation)
+    plant: Plant = field(default_factory=Plant)
+    """How the real boat differs from the model, for the closed loop (``subopt mpc``)."""
+    mpc: MpcSettings = field(default_factory=MpcSettings)
     warnings: tuple[str, ...] = field(default=(), compare=False)
     """What the file allows but a user should know before the run, one line each
     (``file:line: key: ...``): ``consistency.py``."""

@@ -1,0 +1,199 @@
+"""The controller of a closed loop: the scenario's optimisation re-solved from the measured state
+every interval, on a moving window of the NLP built once.
+
+The NLP is the scenario's own (``ocp.nlp.Nlp`` with ``moving=True``), whose stages are
+parameters, so each re-plan sets numbers and re-uses the built solver:
+
+* ``shrinking`` (the default): the window is the rest of the horizon. The grid stays the
+  optimisation's; the intervals already past get a duration of 0 (they carry the measured
+  state unchanged and add nothing to the objective) and their controls are held at what was
+  applied, so the rate penalty sees the step from the last applied aperture. The previous
+  answer is already on this grid: it is the warm start, multipliers included.
+* ``receding``: the window is ``window_s`` long from now; the stages' schedules are taken at
+  their times from now, and the previous answer, shifted by one interval, is the warm start.
+
+The measured start and the past are not path-constrained (the plant may already be past the
+pitch limit: a plan must still exist). A fault the controller knows of (``knows_faults``) fixes
+its valve from the fault's time: a free one by its bounds, a scheduled one in its stage
+parameters. A re-plan that fails is not applied: the previous plan, one interval on, is.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..ocp.nlp import Nlp
+from ..ocp.problem import ControlSchedule, shut_tanks, free_controls
+from ..ocp.result import OptimalResult
+from ..ocp.status import USABLE
+from ..ocp.warmstart import WarmStart
+from ..progress import QUIET, Reporter
+from ..scenario.settings import Fault, Scenario
+from ..simulate import Trajectory
+
+#: The relaxation of a path point that is not constrained (the start, the past): far beyond
+#: any pitch [rad] or depth [m] the model reaches.
+UNCONSTRAINED = 1e3
+
+
+@dataclass
+class Step:
+    """One re-plan of the closed loop (a row of steps.csv)."""
+
+    t_s: float
+    status: str
+    """The re-plan's status (``ocp.status``)."""
+    iterations: int
+    wall_s: float
+    """Latency: from the measurement to the controls to apply [s]."""
+    fallback: bool
+    """The re-plan failed, and the previous plan (one interval on) was applied."""
+    objective: float | None = None
+    prepare_s: float = 0.0
+    """RTI: the preparation before the measurement (linearisation at the shifted guess) [s];
+    not part of the latency."""
+
+
+def controller_settings(sc: Scenario):
+    """The optimisation the controller re-solves: the scenario's, on a receding window if
+    asked, with every tank a fault touches dynamic (a valve that fails open in a shut tank)."""
+    opt, mpc = sc.optimisation, sc.mpc
+    h = opt.horizon / opt.intervals
+    if mpc.horizon == "receding":
+        window = mpc.window or opt.horizon
+        opt = dataclasses.replace(opt, horizon=window, intervals=int(round(window / h)))
+    touched = {f.tank for f in sc.plant.faults}
+    if touched & set(shut_tanks(sc, opt, free_controls(sc, opt))):
+        opt = dataclasses.replace(opt, quasi_static_shut_tanks=False)
+    return opt
+
+
+class Controller:
+    """Re-plans from a measured state (``step``), warm-started from its previous answer."""
+
+    def __init__(self, sc: Scenario, plan: OptimalResult, report: Reporter = QUIET):
+        self.scenario, self.plan = sc, plan
+        opt0 = sc.optimisation
+        self.h = opt0.horizon / opt0.intervals
+        self.m = int(round((sc.mpc.interval or self.h) / self.h))
+        """Control intervals per re-plan."""
+        self.receding = sc.mpc.horizon == "receding"
+        self.opt = controller_settings(sc)
+        self.nlp = nlp = Nlp(sc, self.opt, plan.standard, report=report, warm=True, near=True,
+                             moving=True)
+        self.prob = nlp.prob
+        self.names = list(self.prob.state_names)
+        same = (plan.nlp is not None and not self.receding
+                and plan.nlp.prob.state_names == self.names
+                and plan.nlp.opti.nx == nlp.opti.nx and plan.nlp.opti.ng == nlp.opti.ng)
+        if same:   # the plan is this NLP's answer: its primal and dual values
+            self.w = np.array(plan.iterate.value(plan.nlp.opti.x), dtype=float).ravel()
+            self.lam = np.array(plan.iterate.value(plan.nlp.opti.lam_g), dtype=float).ravel()
+            self.Z = np.array(plan.Z, dtype=float)
+        else:
+            start = WarmStart.from_result(plan)
+            self.Z = start.controls_on(nlp.t_grid, self.prob.free, nlp.scheduled_guess())
+            nlp.set_guess(plan.resim, self.Z)
+            self.w, self.lam = np.array(nlp.opti.debug.value(nlp.opti.x, nlp.opti.initial()),
+                                        dtype=float).ravel(), None
+        self.t_start = 0.0
+        """The start of the window the answer ``w``, ``Z`` is on (receding) [s]."""
+
+    # -- the window ---------------------------------------------------------------------
+    def window_times(self, t: float) -> np.ndarray:
+        """The start of each interval of the window at time t [s]."""
+        grid = self.nlp.t_grid[:-1]
+        return grid + t if self.receding else grid
+
+    def past(self, t: float) -> int:
+        """Intervals of the (shrinking) grid already past at time t."""
+        return 0 if self.receding else int(round(t / self.h))
+
+    def parameters(self, t: float, faults: list[Fault], held: dict[str, float]) -> None:
+        """The window's stage parameters and bounds at time t, with the known faults."""
+        nlp, prob = self.nlp, self.prob
+        times = self.window_times(t)
+        N = len(times)
+        k = self.past(t)
+        h = np.full(N, self.h)
+        h[:k] = 0.0
+        uf, w, on = nlp.scheduled_stages(times)
+        lo, hi = nlp.lo_free.copy(), nlp.hi_free.copy()
+        lo[:, :k] = hi[:, :k] = self.Z[:k].T
+        names = [c.name for c in prob.free]
+        for f in faults:
+            after = np.flatnonzero((times >= f.at - 1e-9) & (np.arange(N) >= k))
+            if not after.size:
+                continue
+            value = f.aperture(0.0, held.get(f.control, 0.0))
+            j = prob.model.control_names.index(f.control)
+            uf[j, after] = value
+            if f.control in names:
+                i = names.index(f.control)
+                lo[i, after] = hi[i, after] = value
+        now = 0.0 if self.receding else t   # the window's own clock
+        relax = np.where(nlp.path_times <= now + 1e-9, UNCONSTRAINED, 0.0)
+        nlp.set_stages(h, uf, w, on, relax)
+        nlp.set_bounds(lo, hi)
+
+    def shift(self, t: float) -> None:
+        """Receding: the previous answer moved to the window that starts at t (the guess)."""
+        if not self.receding or t == self.t_start:
+            return
+        nlp, s = self.nlp, int(round((t - self.t_start) / self.h))
+        tr = nlp.trajectory(DecisionVector(nlp, self.w))
+        moved = Trajectory(t=tr.t - (t - self.t_start), x=tr.x, names=tr.names)
+        Z = np.vstack([self.Z[s:], np.repeat(self.Z[-1:], min(s, len(self.Z)), axis=0)])
+        nlp.set_guess(moved, Z)
+        self.w = np.array(nlp.opti.debug.value(nlp.opti.x, nlp.opti.initial()), dtype=float).ravel()
+        self.lam = None
+        self.Z, self.t_start = Z, t
+
+    # -- a re-plan ----------------------------------------------------------------------
+    def step(self, t: float, x_measured: np.ndarray, faults: list[Fault],
+             held: dict[str, float]) -> Step:
+        """Re-plan at time t from the measured NLP states (``names``), with the faults known
+        by then; the plan to apply is ``command()``."""
+        t0 = time.perf_counter()
+        self.shift(t)
+        self.parameters(t, faults, held)
+        nlp, opti = self.nlp, self.nlp.opti
+        nlp.set_initial_state(x_measured)
+        opti.set_initial(opti.x, self.w)
+        if self.lam is not None:
+            opti.set_initial(opti.lam_g, self.lam)
+        it = nlp.run(f"re-plan at t = {t:g} s")
+        usable = it.status in USABLE
+        if usable:
+            self.w = np.array(it.value(opti.x), dtype=float).ravel()
+            self.lam = np.array(it.value(opti.lam_g), dtype=float).ravel()
+            self.Z = nlp.controls(it)
+        return Step(t_s=t, status=it.status, iterations=it.iterations,
+                    wall_s=time.perf_counter() - t0, fallback=not usable,
+                    objective=float(it.value(nlp.J)) if usable else None)
+
+    def command(self) -> ControlSchedule:
+        """The current plan as a time table on the plant's clock."""
+        grid = self.nlp.t_grid + (self.t_start if self.receding else 0.0)
+        return ControlSchedule(self.prob, grid, self.Z)
+
+    def applied(self, t: float) -> np.ndarray:
+        """The free controls the current plan applies over [t, t + interval): one row per
+        control interval."""
+        k = int(round((t - (self.t_start if self.receding else 0.0)) / self.h))
+        return self.Z[k:k + self.m]
+
+
+class DecisionVector:
+    """An iterate's ``value`` from the NLP's decision vector (to read a trajectory of it)."""
+
+    def __init__(self, nlp: Nlp, w: np.ndarray):
+        self.nlp, self.w = nlp, w
+
+    def value(self, expr):
+        opti = self.nlp.opti
+        opti.set_initial(opti.x, self.w)
+        return opti.debug.value(expr, opti.initial())

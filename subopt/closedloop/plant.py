@@ -1,0 +1,115 @@
+"""The plant of a closed loop: the real boat, which is not the controller's model.
+
+It is the full simulation model (CVODES, the simulation's smoothing, every tank dynamic) of the
+scenario with its ``plant`` section applied: another vessel or tanks, another initial state,
+external forces (``model.DISTURBANCE_INPUTS``), valves that fail, and noise on what is measured.
+It advances one control interval at a time (``simulate.Simulator``) under whatever the
+controller commands, through its faults.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..model import build_model
+from ..ocp.problem import DEPTH, PITCH, ROLL
+from ..scenario.settings import Fault, Scenario
+from ..simulate import SimulationResult, Simulator, scheduled_controls
+
+
+def plant_scenario(sc: Scenario) -> Scenario:
+    """The scenario of the real boat: the plant's vessel, tanks and initial state in place of
+    the scenario's, where it gives them."""
+    pl = sc.plant
+    changes = {}
+    if pl.vessel is not None:
+        changes["vessel"] = pl.vessel
+    if pl.tanks is not None:
+        changes["tanks"] = pl.tanks
+    if pl.motion is not None:
+        changes["motion"] = pl.motion
+    return dataclasses.replace(sc, **changes) if changes else sc
+
+
+class Faulted:
+    """Commanded apertures as the valves deliver them: a failed valve, from its failure on,
+    is shut, open or stuck (``Fault.aperture``); a callable (t, side) -> u for ``simulate``."""
+
+    def __init__(self, commanded, faults: tuple[Fault, ...], control_names: list[str],
+                 held: dict[str, float]):
+        self.commanded, self.faults, self.held = commanded, faults, held
+        self.index = {f.control: control_names.index(f.control) for f in faults}
+
+    @property
+    def breakpoints(self):
+        return tuple(getattr(self.commanded, "breakpoints", ())) + tuple(f.at for f in self.faults)
+
+    def __call__(self, t: float, side: str = "right") -> np.ndarray:
+        u = np.array(self.commanded(t, side), dtype=float)
+        for f in self.faults:
+            failed = t >= f.at if side == "right" else t > f.at
+            if failed:
+                i = self.index[f.control]
+                u[i] = f.aperture(u[i], self.held.get(f.control, u[i]))
+        return u
+
+
+class Plant:
+    """The real boat, advanced interval by interval (``advance``) and measured (``measure``)."""
+
+    def __init__(self, sc: Scenario):
+        self.scenario = plant_scenario(sc)
+        self.faults = sc.plant.faults
+        self.noise = sc.plant.noise
+        self.rng = np.random.default_rng(self.noise.seed)
+        model = build_model(self.scenario, disturbances=sc.plant.disturbances)
+        self.sim = Simulator(self.scenario, model)
+        self.held: dict[str, float] = {}
+        """The aperture of each stuck valve when it failed."""
+
+    @property
+    def t(self) -> float:
+        return self.sim.t
+
+    @property
+    def running(self) -> bool:
+        return self.sim.running
+
+    def advance(self, commanded, until: float) -> str:
+        """Integrate to ``until`` under ``commanded`` (None: the scenario's schedules), as the
+        faulted valves deliver it."""
+        commanded = commanded or scheduled_controls(self.scenario)
+        for f in self.faults:   # a stuck valve holds what it was commanded when it failed
+            if f.fails == "stuck" and f.control not in self.held and self.t <= f.at <= until:
+                i = self.sim.model.control_names.index(f.control)
+                side = "right" if f.at <= self.t else "left"
+                self.held[f.control] = float(commanded(f.at, side)[i])
+        return self.sim.advance(Faulted(commanded, self.faults, self.sim.model.control_names,
+                                        self.held), until)
+
+    def state(self, names: list[str]) -> np.ndarray:
+        """The true states ``names`` now (SI)."""
+        x, m = self.sim.x, self.sim.model
+        return np.array([x[m.index(n)] for n in names])
+
+    def measure(self, names: list[str]) -> np.ndarray:
+        """The states ``names`` as the controller reads them: depth, roll and pitch with the
+        plant's noise (seeded), the others exact."""
+        x = self.state(names)
+        n = self.noise
+        for name, std in ((DEPTH, n.depth), (ROLL, n.roll), (PITCH, n.pitch)):
+            if std > 0 and name in names:
+                x[names.index(name)] += std * self.rng.standard_normal()
+        return x
+
+    def result(self) -> SimulationResult:
+        return self.sim.result()
+
+
+def run_plant(sc: Scenario, commanded=None) -> SimulationResult:
+    """The plant of ``sc`` under a fixed time table (an open-loop plan, or the scenario's
+    schedules if None), over the whole run."""
+    p = Plant(sc)
+    p.advance(commanded, sc.simulation.duration)
+    return p.result()
