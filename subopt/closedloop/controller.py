@@ -11,6 +11,8 @@ parameters, so each re-plan sets numbers and re-uses the built solver:
   answer is already on this grid: it is the warm start, multipliers included.
 * ``receding``: the window is ``window_s`` long from now; the stages' schedules are taken at
   their times from now, and the previous answer, shifted by one interval, is the warm start.
+  The window is cut at the end of the horizon (its intervals past it get no duration and no
+  path constraint): past it the valves follow their schedules, which no plan can change.
 
 The measured start and the past are not path-constrained (the plant may already be past the
 pitch limit: a plan must still exist). A fault the controller knows of (``knows_faults``) fixes
@@ -120,6 +122,8 @@ class Controller:
         k = self.past(t)
         h = np.full(N, self.h)
         h[:k] = 0.0
+        beyond = times >= self.scenario.optimisation.horizon - 1e-9   # receding: cut at the end
+        h[beyond] = 0.0
         uf, w, on = nlp.scheduled_stages(times)
         lo, hi = nlp.lo_free.copy(), nlp.hi_free.copy()
         lo[:, :k] = hi[:, :k] = self.Z[:k].T
@@ -135,7 +139,9 @@ class Controller:
                 i = names.index(f.control)
                 lo[i, after] = hi[i, after] = value
         now = 0.0 if self.receding else t   # the window's own clock
-        relax = np.where(nlp.path_times <= now + 1e-9, UNCONSTRAINED, 0.0)
+        end = self.scenario.optimisation.horizon - (t if self.receding else 0.0)
+        relax = np.where((nlp.path_times <= now + 1e-9) | (nlp.path_times > end + 1e-9),
+                         UNCONSTRAINED, 0.0)
         nlp.set_stages(h, uf, w, on, relax)
         nlp.set_bounds(lo, hi)
 
