@@ -169,7 +169,7 @@ def test_a_replan_that_fails_falls_back_to_the_previous_plan(nominal, monkeypatc
 def test_rti_follows_the_full_scheme_on_the_nominal_plant(nominal):
     sc, plan = nominal
     c = run_closed_loop(sc, "rti", plan=plan)
-    assert c.status == "converged" and all(s.iterations >= 1 for s in c.steps)
+    assert c.status == "converged" and not any(s.fallback for s in c.steps)
     assert c.metrics["closed_loop"].rms_roll_after_5s_window_deg == pytest.approx(
         c.metrics["open_loop"].rms_roll_after_5s_window_deg, rel=0.02)
     assert all(s.prepare_s > 0 for s in c.steps)

@@ -7,10 +7,12 @@ linearised at the previous answer (on the shrinking grid it is already the shift
 constraint Jacobian, the objective's gradient and its Hessian. The objective is a sum of squares
 of states and controls plus terms linear in the states (problem.py), so its Hessian is exact
 and positive semi-definite, and the constraints' curvature is left out: a Gauss-Newton SQP
-step. The *feedback*, once the state is measured: the initial-state constraint is linear in the
-measurement, so only the constraint residual is evaluated again and one sparse QP is solved;
-the step is applied in full. The QP is posed on the NLP's scaled variables and constraints (the
-scaling of ``Nlp``), where its entries are of order one.
+step. The linearised collocation equations then give every state as an affine function of the
+controls and of the initial state, which the measurement will fix (condensing); the QP becomes
+a dense one in the controls still free. The *feedback*, once the state is measured: the initial
+state enters that QP's gradient and bounds through matrices prepared for it, and the dense QP is
+solved; the step is applied in full. Everything is posed on the NLP's scaled variables and
+constraints (the scaling of ``Nlp``), where its entries are of order one.
 """
 from __future__ import annotations
 
@@ -39,11 +41,28 @@ QP_OPTIONS = {
 }
 
 
+#: The QP of the condensed feedback: dense, in the controls only (240 at N = 30), with the
+#: states' bounds as its rows. DAQP (Arnström, Bemporad & Axehill 2022, "A dual active-set
+#: solver for embedded quadratic programming using recursive LDL' updates", IEEE TAC 67(8)).
+DENSE_QP = "daqp"
+DENSE_QP_OPTIONS = {"error_on_fail": False}
+#: A state row enters the dense QP when it is within this (scaled: about 0.01 rad of pitch,
+#: 1 m of depth) of its bound at the predicted state, plus what the last step moved it. The
+#: QP's cost grows with its rows (DAQP factors them against H); the rows left out are checked
+#: after the solve, and any the step violates are added and the QP solved again.
+WORKING_MARGIN = 0.1
+MAX_ROUNDS = 5
+
+
 class RtiController(Controller):
     """A ``Controller`` whose re-plan is one Gauss-Newton SQP step (``step``)."""
 
     def __init__(self, sc: Scenario, plan: OptimalResult, report: Reporter = QUIET,
-                 qp_solver: str = QP_SOLVER, qp_options: dict | None = None):
+                 qp_solver: str = QP_SOLVER, qp_options: dict | None = None,
+                 condensed: bool = True):
+        """``condensed``: the states eliminated in the preparation and a dense QP in the
+        controls solved in the feedback (``DENSE_QP``); else the sparse QP in every variable
+        (``qp_solver``)."""
         super().__init__(sc, plan, report)
         opti = self.nlp.opti
         X, P = opti.x, opti.p
@@ -74,15 +93,145 @@ class RtiController(Controller):
                            {**QP_OPTIONS.get(qp_solver, {}), **(qp_options or {})})
         self._lam_a = self._lam_x = None
         self._dy = None
+        self._w_good = None
         self._x0_rows = self._parameter_rows(self.nlp.p_x0)
-        # the first QP from the plan itself, before the loop: its active set and duals are the
-        # first step's warm start (a cold QP takes ten times as long)
+        self.condensed = condensed and self._condensing_setup()
+        # a first iteration from the plan itself, before the loop: it builds what every step
+        # re-uses (the symbolic factorisation, the QP solvers; the sparse QP's active set)
         self.step(0.0, np.array(self.prob.x0), [], {})
+
+    def _positions(self, exprs) -> np.ndarray:
+        """Positions in the decision vector of the variables ``exprs`` (in their order)."""
+        d = np.array(ca.DM(ca.jacobian(ca.vec(ca.horzcat(*exprs)), self.nlp.opti.x).sparsity(), 1))
+        return np.argmax(d, axis=1)
+
+    def _condensing_setup(self) -> bool:
+        """The partition of the scaled step: the controls U, the initial state X0 (fixed by the
+        measurement), the other states S (fixed by the equality rows given U and X0), and the
+        sparse LU of the equality rows in S, factorised again at each preparation. False
+        where the rows with more than one entry are not the equations of the states (a
+        transcription with other such rows): the sparse QP then serves."""
+        n = self.nlp.opti.nx
+        self._U = self._positions(self.nlp.phase.Z)      # interval by interval, control by control
+        self._X0 = self._positions([self.nlp.phase.X[0]])
+        self._S = np.setdiff1d(np.arange(n), np.concatenate([self._U, self._X0]))
+        if len(self._S) != len(self._rows):
+            return False
+        self._A_S = ca.DM(self._prepare.sparsity_out(2), 1)[:, self._S.tolist()].sparsity()
+        self._lu = ca.Linsol("rti_condense", "csparse", self._A_S)
+        self._dense_qps: dict[int, ca.Function] = {}
+        self._cond = None
+        self._du = None
+        return True
+
+    def _condense(self, Hs, gs, As, lbx, ubx, b, x_predicted) -> None:
+        """Eliminate the states S: dS = m_b - M_U dU - M_X0 dX0 from the equality rows
+        A dy = b; the QP in dU keeps the states' bounds as its rows (Biegler 2010, ch. 10:
+        condensing)."""
+        S, U, X0 = self._S, self._U, self._X0
+        A = ca.DM(As)
+        A_S = A[:, S.tolist()]
+        rhs = ca.horzcat(A[:, U.tolist()], A[:, X0.tolist()], ca.DM(b))
+        if self._cond is None:
+            self._lu.sfact(A_S)
+        self._lu.nfact(A_S)
+        M = np.array(self._lu.solve(A_S, rhs))
+        M_U, M_X0, m_b = M[:, :len(U)], M[:, len(U):len(U) + len(X0)], M[:, -1]
+        n = len(gs.nz) if hasattr(gs, "nz") else gs.shape[0]
+        T = np.zeros((n, len(U)))
+        T[S] = -M_U
+        T[U, np.arange(len(U))] = 1.0
+        Y = np.zeros((n, len(X0)))
+        Y[S] = -M_X0
+        Y[X0, np.arange(len(X0))] = 1.0
+        y_b = np.zeros(n)
+        y_b[S] = m_b
+        HT = np.array(ca.mtimes(Hs, ca.DM(T)))
+        H_c = T.T @ HT
+        g = np.array(gs).ravel()
+        g_c0 = T.T @ (np.array(ca.mtimes(Hs, ca.DM(y_b))).ravel() + g)
+        H_c, G, D = 0.5 * (H_c + H_c.T), HT.T @ Y, -M_U
+        # controls held by their bounds (the past, a failed valve) leave the QP: what is left
+        # shrinks with the horizon
+        lbU, ubU = lbx[U], ubx[U]
+        free = ~np.isclose(lbU, ubU, rtol=0.0, atol=1e-12)
+        u_x = lbU[~free]
+        Dx_ux = D[:, ~free] @ u_x
+        self._cond = c = {
+            "H": ca.DM(H_c[np.ix_(free, free)]), "g0": g_c0[free] + H_c[np.ix_(free, ~free)] @ u_x,
+            "G": G[free], "D": D[:, free], "Dx_ux": Dx_ux, "lbD": lbx[S] - m_b - Dx_ux,
+            "ubD": ubx[S] - m_b - Dx_ux, "M_X0": M_X0, "m_b": m_b, "lbU": lbU[free],
+            "ubU": ubU[free], "free": free, "u_x": u_x}
+        # the state rows the step may reach: those within WORKING_MARGIN (scaled) of their
+        # bound at the predicted state; the feedback adds any other the step violates
+        shift = M_X0 @ ((x_predicted - self.w[X0]) / self.sx[X0])
+        slack = np.minimum(-(c["lbD"] + shift), c["ubD"] + shift)
+        moved = np.abs(c["D"] @ self._du[free]) if self._du is not None else 0.0
+        self._working(np.flatnonzero(slack < WORKING_MARGIN + moved))
+
+    def _working(self, rows: np.ndarray) -> None:
+        """The dense QP on the state rows ``rows`` (converted once, before the feedback)."""
+        c = self._cond
+        c["rows"] = rows
+        n = int(c["free"].sum())
+        c["D_w"] = ca.DM(c["D"][rows]) if len(rows) else ca.DM(0, n)
+        key = (n, len(rows))
+        if key not in self._dense_qps:
+            self._dense_qps[key] = ca.conic("rti_dense_qp", DENSE_QP,
+                                            {"h": ca.Sparsity.dense(n, n),
+                                             "a": ca.Sparsity.dense(len(rows), n)},
+                                            DENSE_QP_OPTIONS)
+
+    def _feedback_condensed(self, x_measured: np.ndarray):
+        """The QP in the controls for the measured state, on the working rows, again with the
+        rows its answer violates until it violates none; returns the full scaled step (None if
+        a QP failed) and the last QP's statistics."""
+        c, X0 = self._cond, self._X0
+        d = (x_measured - self.w[X0]) / self.sx[X0]
+        shift = c["M_X0"] @ d
+        lo, hi, g = c["lbD"] + shift, c["ubD"] + shift, c["g0"] + c["G"] @ d
+        for _ in range(MAX_ROUNDS):
+            rows = c["rows"]
+            qp = self._dense_qps[(int(c["free"].sum()), len(rows))]
+            sol = qp(h=c["H"], g=g, a=c["D_w"], lba=lo[rows], uba=hi[rows],
+                     lbx=c["lbU"], ubx=c["ubU"])
+            stats = qp.stats()
+            du = np.array(sol["x"]).ravel()
+            if not (stats.get("success", False) and np.all(np.isfinite(du))):
+                return None, stats
+            Ddu = c["D"] @ du
+            tol = 1e-8 * (1.0 + np.abs(Ddu))
+            out = np.flatnonzero((Ddu < lo - tol) | (Ddu > hi + tol))
+            if not out.size:
+                break
+            self._working(np.union1d(rows, out))
+        else:
+            return None, {"success": False, "return_status": "working rows did not settle"}
+        full = np.zeros(len(self._U))
+        full[c["free"]], full[~c["free"]] = du, c["u_x"]
+        self._du = full
+        dy = np.zeros(len(self.w))
+        dy[self._U] = full
+        dy[X0] = d
+        dy[self._S] = c["m_b"] + Ddu + c["Dx_ux"] - shift   # D = -M_U
+        return dy, stats
 
     def _parameter_rows(self, par) -> np.ndarray:
         """Positions of a parameter's entries in the NLP's parameter vector ``opti.p``."""
         d = np.array(ca.DM(ca.jacobian(self.nlp.opti.p, par).sparsity(), 1))
         return np.argmax(d, axis=0)
+
+    def _bounds(self, p: np.ndarray, coef: np.ndarray):
+        """The QP's rows' bounds (lo, hi) and the step's bounds (lbx, ubx), from the residual
+        at the current answer with parameters p: a row of one entry bounds its variable."""
+        g, lbg, ubg = (np.array(v).ravel() for v in self._residual(self.w, p))
+        lo, hi = lbg - g, ubg - g
+        lbx, ubx = np.full(len(self.w), -np.inf), np.full(len(self.w), np.inf)
+        a, b = lo[self._single] / coef, hi[self._single] / coef
+        a, b = np.minimum(a, b), np.maximum(a, b)   # a negative coefficient swaps them
+        np.maximum.at(lbx, self._col, a)
+        np.minimum.at(ubx, self._col, b)
+        return lo, hi, lbx, ubx
 
     def predicted(self, t: float) -> np.ndarray:
         """The previous answer's state at time t: the preparation's stand-in for the
@@ -92,40 +241,66 @@ class RtiController(Controller):
 
     def step(self, t: float, x_measured: np.ndarray, faults: list[Fault],
              held: dict[str, float]) -> Step:
-        nlp, opti = self.nlp, self.nlp.opti
-        # preparation: before the measurement
+        """One real-time iteration: the preparation at the previous answer (``prepare_s``),
+        then the feedback for the measured state (the latency, ``wall_s``)."""
         t0 = time.perf_counter()
+        prepared = self._preparation(t, faults, held)
+        prepare_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        dy, stats = (None, {"return_status": "the NLP's functions are not finite at the "
+                            "previous answer"}) if prepared is None else self._feedback(
+                                prepared, x_measured)
+        ok = dy is not None
+        if ok:
+            self.w = self.w + self.sx * dy
+            self.Z = np.array(self._controls(self.w))
+        wall = time.perf_counter() - t1
+        self.nlp.set_initial_state(x_measured)
+        status = "converged" if ok else ("invalid_number" if prepared is None else "error")
+        return Step(t_s=t, status=status, iterations=max(int(stats.get("iter_count", 0) or 0), 0),
+                    wall_s=wall, fallback=not ok, objective=None, prepare_s=prepare_s)
+
+    def _preparation(self, t: float, faults: list[Fault], held: dict[str, float]):
+        """The window at t, linearised at the previous answer (or, where the NLP's functions
+        are not finite there, at the last answer where they were); None if at neither."""
+        nlp, opti = self.nlp, self.nlp.opti
         self.shift(t)
         self.parameters(t, faults, held)
-        nlp.set_initial_state(self.predicted(t))
+        x_pred = self.predicted(t)
+        nlp.set_initial_state(x_pred)
         p = np.array(opti.value(opti.p)).ravel()
-        Hs, gs, As, coef = self._prepare(self.w, p)
-        coef = np.array(coef).ravel()
-        prepare_s = time.perf_counter() - t0
-        # feedback: the measurement enters the initial-state rows, one QP
-        t1 = time.perf_counter()
-        p[self._x0_rows] = x_measured
-        g, lbg, ubg = (np.array(v).ravel() for v in self._residual(self.w, p))
-        lo, hi = lbg - g, ubg - g
-        lbx, ubx = np.full(len(self.w), -np.inf), np.full(len(self.w), np.inf)
-        a, b = lo[self._single] / coef, hi[self._single] / coef
-        a, b = np.minimum(a, b), np.maximum(a, b)   # a negative coefficient swaps them
-        np.maximum.at(lbx, self._col, a)
-        np.minimum.at(ubx, self._col, b)
+        for w in (self.w, self._w_good):
+            if w is None:
+                continue
+            self.w = w
+            Hs, gs, As, coef = self._prepare(w, p)
+            coef = np.array(coef).ravel()
+            lo, hi, lbx, ubx = self._bounds(p, coef)
+            if all(np.all(np.isfinite(np.array(v.nonzeros() if hasattr(v, "nonzeros") else v)))
+                   for v in (Hs, gs, As, lo[self._rows], hi[self._rows])):
+                self._w_good = w
+                break
+        else:
+            return None
+        if self.condensed:   # the QP in the controls, for any initial state
+            self._condense(Hs, gs, As, lbx, ubx, lo[self._rows], x_pred)
+        return p, Hs, gs, As, coef
+
+    def _feedback(self, prepared, x_measured: np.ndarray):
+        """The step for the measured state (None if its QP failed), and the QP's stats."""
+        if self.condensed:
+            return self._feedback_condensed(x_measured)
+        p, Hs, gs, As, coef = prepared
+        p[self._x0_rows] = x_measured   # the measurement enters the initial-state rows
+        lo, hi, lbx, ubx = self._bounds(p, coef)
         args = dict(h=Hs, g=gs, a=As, lba=lo[self._rows], uba=hi[self._rows], lbx=lbx, ubx=ubx)
         if self._lam_a is not None:
             args.update(x0=self._dy, lam_a0=self._lam_a, lam_x0=self._lam_x)
         sol = self.qp(**args)
-        ok = bool(self.qp.stats().get("success", False))
+        stats = self.qp.stats()
         dy = np.array(sol["x"]).ravel()
-        ok = ok and bool(np.all(np.isfinite(dy)))
-        if ok:
-            self.w = self.w + self.sx * dy
-            self._dy = dy
-            self._lam_a, self._lam_x = np.array(sol["lam_a"]).ravel(), np.array(sol["lam_x"]).ravel()
-            self.Z = np.array(self._controls(self.w))
-        wall = time.perf_counter() - t1
-        nlp.set_initial_state(x_measured)
-        return Step(t_s=t, status="converged" if ok else "error",
-                    iterations=max(int(self.qp.stats().get("iter_count", 0) or 0), 0), wall_s=wall,
-                    fallback=not ok, objective=None, prepare_s=prepare_s)
+        if not (stats.get("success", False) and np.all(np.isfinite(dy))):
+            return None, stats
+        self._dy = dy
+        self._lam_a, self._lam_x = np.array(sol["lam_a"]).ravel(), np.array(sol["lam_x"]).ravel()
+        return dy, stats

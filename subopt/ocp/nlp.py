@@ -135,7 +135,8 @@ class Nlp:
         x0 = opti.variable(prob.nx)
         opti.subject_to(x0 == self.p_x0, ca.DM(prob.x_scale))
         self.moving = moving
-        durations, stage_inputs = [h] * N, None
+        durations = [h] * N
+        stages = None   # k -> stage k's parameters (u_fixed, w, tracking on), when moving
         if moving:
             if opt.after_horizon == "constrain":
                 raise ValueError("a moving window has no after-horizon phase")
@@ -144,11 +145,10 @@ class Nlp:
             self.p_uf, self.p_w = opti.parameter(nu, N), opti.parameter(nw, N)
             durations = [self.p_h[k] for k in range(N)]
 
-            def stage_inputs(k):
-                return self.p_uf[:, k], self.p_w[:, k], self.p_on[k]
+            stages = lambda k: (self.p_uf[:, k], self.p_w[:, k], self.p_on[k])  # noqa: E731
         ph = self.phase = tr.transcribe(opti, prob, x0, 0.0, durations, [h] * N, "free",
                                         opt.pitch_tracking_from, carry_controls=carry,
-                                        stage_inputs=stage_inputs)
+                                        stage_inputs=stages)
         phases = self.phases = [ph]
         self.T2 = None
         if opt.after_horizon == "constrain":

@@ -1,0 +1,92 @@
+"""The closed loop's speed and quality, scheme against scheme, side by side in one run.
+
+    python -m benchmarks.mpc [--quick] [--json FILE]
+
+For each shipped closed-loop scenario (scenarios/mpc/) and each grid (N = 30 and 100: re-plans
+every 1 s and every 0.3 s, one control interval), the open-loop plan is solved once and the
+loop run with each scheme (``full``: IPOPT to tolerance; ``rti``: one Gauss-Newton SQP step) on
+the same plant. It reports per run the latency of the re-plans (median, p95, max), the latency
+as a fraction of the interval, the closed loop's RMS roll on [5 s, horizon] against the
+open-loop plan's on the same plant, the fallbacks, and the wall time of the whole loop (plant
+included) against the manoeuvre it simulates. Targets of issue 19: full p95 <= 0.5 interval at
+N = 30; rti p95 <= 0.05 interval, at least 10x below full, RMS roll within 10 % of full's. A
+loop with a fallback is reported and its latency not counted. ``--quick``: N = 30, the bottle
+failure only.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ("bottle_failure", "mismatch")
+SCHEMES = ("full", "rti")
+
+
+def run(name: str, N: int) -> list[dict]:
+    from subopt import load_scenario, solve
+    from subopt.closedloop import run_closed_loop
+    sc = load_scenario(ROOT / "scenarios" / "mpc" / f"{name}.yaml")
+    h = sc.optimisation.horizon / N
+    sc = dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, intervals=N),
+                             mpc=dataclasses.replace(sc.mpc, interval=h if N != 30 else 1.0))
+    plan = solve(sc, quiet=True)
+    rows = []
+    for scheme in SCHEMES:
+        c = run_closed_loop(sc, scheme, plan=plan)
+        lat = c.latency()
+        m = c.metrics
+        rows.append({
+            "scenario": name, "N": N, "scheme": scheme, "status": c.status,
+            "interval_s": c.interval_s, "replans": len(c.steps), "fallbacks": c.fallbacks,
+            "latency_median_s": lat["median"], "latency_p95_s": lat["p95"],
+            "latency_max_s": lat["max"], "p95_of_interval": lat["p95"] / c.interval_s,
+            "rms_roll_closed_deg": m["closed_loop"].rms_roll_after_5s_window_deg,
+            "rms_roll_open_deg": m["open_loop"].rms_roll_after_5s_window_deg,
+            "loop_wall_s": c.wall_s, "manoeuvre_s": float(c.closed.t[-1])})
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    head = ("| scenario | N | scheme | status | latency median / p95 / max [ms] | p95 / interval "
+            "| RMS roll closed / open [deg] | loop wall / manoeuvre [s] |")
+    out = [head, "|" + "---|" * 8]
+    by = {(r["scenario"], r["N"], r["scheme"]): r for r in rows}
+    for r in rows:
+        ok = r["fallbacks"] == 0
+        lat = (f"{1e3 * r['latency_median_s']:.0f} / {1e3 * r['latency_p95_s']:.0f} / "
+               f"{1e3 * r['latency_max_s']:.0f}" if ok else f"not counted ({r['fallbacks']} fallbacks)")
+        out.append(f"| {r['scenario']} | {r['N']} | {r['scheme']} | {r['status']} | {lat} | "
+                   f"{r['p95_of_interval']:.3f} | {r['rms_roll_closed_deg']:.3f} / "
+                   f"{r['rms_roll_open_deg']:.3f} | {r['loop_wall_s']:.1f} / {r['manoeuvre_s']:.1f} |")
+    ratios = []
+    for (s, N, scheme), r in by.items():
+        full = by.get((s, N, "full"))
+        if scheme == "rti" and full and r["fallbacks"] == 0 and full["fallbacks"] == 0:
+            ratios.append(f"{s}, N = {N}: rti p95 {full['latency_p95_s'] / r['latency_p95_s']:.1f}x "
+                          f"below full; RMS roll rti / full "
+                          f"{r['rms_roll_closed_deg'] / full['rms_roll_closed_deg']:.3f}")
+    return "\n".join(out + [""] + ratios) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="N = 30, the bottle failure only")
+    p.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    a = p.parse_args(argv)
+    rows = []
+    for name in SCENARIOS[:1] if a.quick else SCENARIOS:
+        for N in (30,) if a.quick else (30, 100):
+            rows += run(name, N)
+            print(f"  {name}, N = {N}: done", file=sys.stderr)
+    print(table(rows))
+    if a.json:
+        Path(a.json).write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
