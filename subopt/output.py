@@ -155,10 +155,11 @@ def steps_csv(c: ClosedLoopResult) -> str:
     import io
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["t_s", "status", "iterations", "wall_s", "fallback", "prepare_s", "objective"])
+    w.writerow(["t_s", "status", "iterations", "wall_s", "fallback", "prepare_s", "reanchored",
+                "objective"])
     for st in c.steps:
         w.writerow([f"{st.t_s:.10g}", st.status, st.iterations, f"{st.wall_s:.6g}",
-                    str(st.fallback).lower(), f"{st.prepare_s:.6g}",
+                    str(st.fallback).lower(), f"{st.prepare_s:.6g}", str(st.reanchored).lower(),
                     "" if st.objective is None else f"{st.objective:.10g}"])
     return buf.getvalue()
 

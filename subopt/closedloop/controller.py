@@ -57,6 +57,8 @@ class Step:
     prepare_s: float = 0.0
     """RTI: the preparation before the measurement (linearisation at the shifted guess) [s];
     not part of the latency."""
+    reanchored: bool = False
+    """RTI: after a failed step, the preparation re-solved the window to tolerance first."""
 
 
 def controller_settings(sc: Scenario):

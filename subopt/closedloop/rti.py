@@ -13,6 +13,14 @@ a dense one in the controls still free. The *feedback*, once the state is measur
 state enters that QP's gradient and bounds through matrices prepared for it, and the dense QP is
 solved; the step is applied in full. Everything is posed on the NLP's scaled variables and
 constraints (the scaling of ``Nlp``), where its entries are of order one.
+
+Where the linearised rows cannot all be met (the plant's state is not on the model's trajectory:
+its tanks follow the simulation's narrower gates), each row that the prediction with the
+previous controls already violates is held to no worse than that violation, which the free
+controls left unchanged meet: the QP then has an answer. A step whose QP fails all the same is
+a fallback (the previous plan goes on). Its linearisation point is then
+stale and, shifted, no longer a trajectory of the model: the next preparation first re-solves the
+window to tolerance from the predicted state (IPOPT, as ``full`` does) and linearises there.
 """
 from __future__ import annotations
 
@@ -51,7 +59,7 @@ DENSE_QP_OPTIONS = {"error_on_fail": False}
 #: QP's cost grows with its rows (DAQP factors them against H); the rows left out are checked
 #: after the solve, and any the step violates are added and the QP solved again.
 WORKING_MARGIN = 0.1
-MAX_ROUNDS = 5
+MAX_ROUNDS = 20
 
 
 class RtiController(Controller):
@@ -94,6 +102,8 @@ class RtiController(Controller):
         self._lam_a = self._lam_x = None
         self._dy = None
         self._w_good = None
+        self._failed = False
+        """The last step failed: the next preparation re-anchors on a solve to tolerance."""
         self._x0_rows = self._parameter_rows(self.nlp.p_x0)
         self.condensed = condensed and self._condensing_setup()
         # a first iteration from the plan itself, before the loop: it builds what every step
@@ -182,6 +192,17 @@ class RtiController(Controller):
                                              "a": ca.Sparsity.dense(len(rows), n)},
                                             DENSE_QP_OPTIONS)
 
+    def _dense_solve(self, g, lo, hi):
+        """The dense QP in the free controls on the working rows: (du or None, stats)."""
+        c = self._cond
+        qp = self._dense_qps[(int(c["free"].sum()), len(c["rows"]))]
+        sol = qp(h=c["H"], g=g, a=c["D_w"], lba=lo, uba=hi, lbx=c["lbU"], ubx=c["ubU"])
+        stats = qp.stats()
+        x = np.array(sol["x"]).ravel()
+        if not (stats.get("success", False) and np.all(np.isfinite(x))):
+            return None, stats
+        return x, stats
+
     def _feedback_condensed(self, x_measured: np.ndarray):
         """The QP in the controls for the measured state, on the working rows, again with the
         rows its answer violates until it violates none; returns the full scaled step (None if
@@ -190,18 +211,22 @@ class RtiController(Controller):
         d = (x_measured - self.w[X0]) / self.sx[X0]
         shift = c["M_X0"] @ d
         lo, hi, g = c["lbD"] + shift, c["ubD"] + shift, c["g0"] + c["G"] @ d
+        relaxed = False
         for _ in range(MAX_ROUNDS):
             rows = c["rows"]
-            qp = self._dense_qps[(int(c["free"].sum()), len(rows))]
-            sol = qp(h=c["H"], g=g, a=c["D_w"], lba=lo[rows], uba=hi[rows],
-                     lbx=c["lbU"], ubx=c["ubU"])
-            stats = qp.stats()
-            du = np.array(sol["x"]).ravel()
-            if not (stats.get("success", False) and np.all(np.isfinite(du))):
+            du, stats = self._dense_solve(g, lo[rows], hi[rows])
+            if du is None and not relaxed:
+                # infeasible: a row that the prediction with the previous controls already
+                # violates is held to no worse than that (the free controls unchanged then
+                # meet every row, so the QP has an answer)
+                relaxed = True
+                lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+                du, stats = self._dense_solve(g, lo[rows], hi[rows])
+            if du is None:
                 return None, stats
             Ddu = c["D"] @ du
             tol = 1e-8 * (1.0 + np.abs(Ddu))
-            out = np.flatnonzero((Ddu < lo - tol) | (Ddu > hi + tol))
+            out = np.setdiff1d(np.flatnonzero((Ddu < lo - tol) | (Ddu > hi + tol)), rows)
             if not out.size:
                 break
             self._working(np.union1d(rows, out))
@@ -244,6 +269,9 @@ class RtiController(Controller):
         """One real-time iteration: the preparation at the previous answer (``prepare_s``),
         then the feedback for the measured state (the latency, ``wall_s``)."""
         t0 = time.perf_counter()
+        anchor = self._failed
+        if anchor:   # after a failed step, a consistent answer first (below)
+            Controller.step(self, t, self.predicted(t), faults, held)
         prepared = self._preparation(t, faults, held)
         prepare_s = time.perf_counter() - t0
         t1 = time.perf_counter()
@@ -257,8 +285,10 @@ class RtiController(Controller):
         wall = time.perf_counter() - t1
         self.nlp.set_initial_state(x_measured)
         status = "converged" if ok else ("invalid_number" if prepared is None else "error")
+        self._failed = not ok
         return Step(t_s=t, status=status, iterations=max(int(stats.get("iter_count", 0) or 0), 0),
-                    wall_s=wall, fallback=not ok, objective=None, prepare_s=prepare_s)
+                    wall_s=wall, fallback=not ok, objective=None, prepare_s=prepare_s,
+                    reanchored=anchor)
 
     def _preparation(self, t: float, faults: list[Fault], held: dict[str, float]):
         """The window at t, linearised at the previous answer (or, where the NLP's functions
