@@ -12,9 +12,11 @@ The Python API follows a scenario from its file to results::
     r.status, r.objective, r.value("MBT3.blow")
     again = r.replan(roll=0.001, depth=0.1)      # rad, m: an on-board re-plan
     save(r, "results/my_rise")                   # the folder `subopt solve` writes
+    c = run_closed_loop(load_scenario("scenarios/mpc/bottle_failure.yaml"))   # subopt mpc
 """
 __version__ = "0.1.0"
 
+from .closedloop import ClosedLoopResult, run_closed_loop  # noqa: E402
 from .compare import Comparison, compare  # noqa: E402
 from .ocp.result import OptimalResult, Replan  # noqa: E402
 from .ocp.solve import solve  # noqa: E402
@@ -23,5 +25,6 @@ from .output import save  # noqa: E402
 from .scenario import load_scenario  # noqa: E402
 from .simulate import SimulationResult, simulate  # noqa: E402
 
-__all__ = ["load_scenario", "simulate", "solve", "compare", "save", "WarmStart",
-           "SimulationResult", "OptimalResult", "Replan", "Comparison", "__version__"]
+__all__ = ["load_scenario", "simulate", "solve", "compare", "run_closed_loop", "save",
+           "WarmStart", "SimulationResult", "OptimalResult", "Replan", "Comparison",
+           "ClosedLoopResult", "__version__"]

@@ -189,9 +189,13 @@ def _check(sc, args) -> int:
         for w in check_against_standard(sc, simulate(sc)):
             warnings.warn(w, ScenarioWarning)
     hull = f", vessel {sc.vessel.name}" if sc.vessel is not None else ""
+    loop = ""
+    if sc.is_free and sc.optimisation.valves:
+        from .closedloop.plant import describe
+        loop = f"; {describe(sc)}"
     print(f"{args.scenario}: ok: scenario '{sc.name}', {len(sc.tanks)} tank(s) "
           f"({', '.join(t.name for t in sc.tanks)}), "
-          f"{'free' if sc.is_free else 'captive'} motion{hull}; {what_solves(sc)}")
+          f"{'free' if sc.is_free else 'captive'} motion{hull}; {what_solves(sc)}{loop}")
     return EXIT_OK
 
 

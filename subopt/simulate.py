@@ -201,6 +201,11 @@ class Simulator:
     def inputs(self, t: float, side: str = "right") -> np.ndarray:
         return np.array([s(t, side) for s in self.model.inputs])
 
+    def resume(self) -> None:
+        """After an interruption, let ``advance`` go on from where it stopped."""
+        if self.status == "interrupted":
+            self.status, self.message = "completed", ""
+
     def advance(self, controls, until: float, *, report: Reporter = QUIET,
                 label: str = "simulation") -> str:
         """Integrate from the current time to ``until`` (at most the run's duration) with

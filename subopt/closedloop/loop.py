@@ -141,6 +141,7 @@ def _loop(sc, scheme, interval, plan, out: ClosedLoopResult, report: Reporter) -
         out.status, out.message = "interrupted", (f"interrupted ({interrupt.requested()}) at "
                                                   f"t = {plant.t:g} s")
         interrupt.reset()
+        plant.sim.resume()
     # after the horizon (or an interruption: what was done, run to its end) the schedules
     plant.advance(ControlSchedule(plan.nlp.prob, plan.t_grid, applied), sc.simulation.duration)
     out.closed = plant.result()

@@ -107,6 +107,24 @@ class Plant:
         return self.sim.result()
 
 
+def describe(sc: Scenario) -> str:
+    """What ``subopt check`` says of the closed loop: its scheme and how the plant differs."""
+    pl, mpc = sc.plant, sc.mpc
+    opt = sc.optimisation
+    every = mpc.interval or opt.horizon / opt.intervals
+    parts = [p for p, on in (("its own vessel", pl.vessel is not None),
+                             ("its own tanks", pl.tanks is not None),
+                             ("its own initial state", pl.motion is not None)) if on]
+    parts += [f"{f.control} {'stuck' if f.fails == 'stuck' else f.fails} at {f.at:g} s"
+              for f in pl.faults]
+    if pl.disturbances:
+        parts.append(f"{len(pl.disturbances)} disturbance(s)")
+    if pl.noise != type(pl.noise)():
+        parts.append("measurement noise")
+    plant = ", ".join(parts) if parts else "the model itself"
+    return f"closed loop: {mpc.scheme} every {every:g} s, {mpc.horizon}; plant: {plant}"
+
+
 def run_plant(sc: Scenario, commanded=None) -> SimulationResult:
     """The plant of ``sc`` under a fixed time table (an open-loop plan, or the scenario's
     schedules if None), over the whole run."""

@@ -102,7 +102,7 @@ def load_scenario(path: str | Path) -> Scenario:
     simulation = read_simulation(top.section("simulation", None))
     smoothing = read_smoothing(top.section("smoothing", None))
     optimisation = read_optimisation(top.section("optimisation", None), names)
-    plant = read_plant(top.section("plant", None), Path(path).parent, environment, motion, names)
+    plant = read_plant(top.section("plant", None), Path(path).parent, environment, motion, tanks)
     mpc = read_mpc(top.section("mpc", None), optimisation)
     top.finish()
 
@@ -421,12 +421,15 @@ def check_controls(sec: Section, opt: Optimisation) -> None:
                                     "optimisation.valves: expected 'blow+vent', or a free blow valve")
 
 
-def read_plant(sec: Section | None, base: Path, env: Environment, motion, names: list[str]) -> Plant:
+def read_plant(sec: Section | None, base: Path, env: Environment, motion,
+               scenario_tanks: tuple[TankParams, ...]) -> Plant:
     """``plant``: the real boat of the closed loop (docs/scenario.md, ``plant``): its vessel
-    (the forms of ``vessel``), its initial state (``initial``, over ``motion.initial``), its
-    faults, disturbances and measurement noise."""
+    (the forms of ``vessel``; its tanks, where they differ from the scenario's), its initial
+    state (``initial``, over ``motion.initial``), its faults, disturbances and measurement
+    noise."""
     if sec is None:
         return Plant()
+    names = [t.name for t in scenario_tanks]
     if not isinstance(motion, FreeMotion):
         raise sec.error(None, "a plant needs free motion (motion.type: free)")
     vessel = tanks = None
@@ -438,6 +441,8 @@ def read_plant(sec: Section | None, base: Path, env: Environment, motion, names:
                 raise sec.error("vessel", f"expected the plant's tanks to be the scenario's "
                                 f"({', '.join(names)}), got {', '.join(t.name for t in tanks)}")
             tanks = tuple(sorted(tanks, key=lambda t: names.index(t.name)))
+            if tanks == tuple(scenario_tanks):
+                tanks = None
     reader = SectionReader(sec)
     initial = FreeMotion(**reader.read(FreeMotion, defaults=motion)) if sec.has("initial") else None
     faults = tuple(sec.each("faults", lambda f: read_fault(f, names), ()))
