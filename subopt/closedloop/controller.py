@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..ocp.nlp import Nlp
+from ..ocp.nlp import IPOPT_NEAR, Nlp, solver_options
 from ..ocp.problem import ControlSchedule, shut_tanks, free_controls
 from ..ocp.result import OptimalResult
 from ..ocp.status import USABLE
@@ -35,6 +35,12 @@ from ..ocp.warmstart import WarmStart
 from ..progress import QUIET, Reporter
 from ..scenario.settings import Fault, Scenario
 from ..simulate import Trajectory
+
+#: IPOPT's options for a re-plan: those of a start near the answer (``IPOPT_NEAR``), with the
+#: constraints' multipliers starting at zero instead of IPOPT's least-squares estimate, which
+#: the measured state's jump makes poor: on the mismatch scenario 252 iterations in all against
+#: 299, p95 latency 0.42 s against 0.61 (docs/performance.md, *Closed loop*).
+REPLAN_IPOPT = {**IPOPT_NEAR, "constr_mult_init_max": 0.0}
 
 #: The relaxation of a path point that is not constrained (the start, the past): far beyond
 #: any pitch [rad] or depth [m] the model reaches.
@@ -88,6 +94,9 @@ class Controller:
         self.opt = controller_settings(sc)
         self.nlp = nlp = Nlp(sc, self.opt, plan.standard, report=report, warm=True, near=True,
                              moving=True)
+        if self.opt.solver == "ipopt":
+            nlp.use_solver_options(solver_options(self.opt, report.verbose, nlp.expand,
+                                                  warm=True, ipopt_warm=REPLAN_IPOPT))
         self.prob = nlp.prob
         self.names = list(self.prob.state_names)
         same = (plan.nlp is not None and not self.receding
