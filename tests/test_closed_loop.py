@@ -215,6 +215,13 @@ def test_bad_plant_and_mpc_keys_are_refused_in_one_line(tmp_path, extra, key, me
     assert text.startswith(str(tmp_path / "s.yaml") + ":")
 
 
+def test_the_shipped_closed_loop_scenarios_are_reachable_by_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("mpc/bottle_failure").name == "mpc_bottle_failure"
+    with pytest.raises(ScenarioError, match="mpc/mismatch"):
+        load_scenario("mpc/nothing")
+
+
 def test_the_shipped_closed_loop_scenarios_load():
     f = load_scenario(MPC / "bottle_failure.yaml")
     assert f.plant.faults == (Fault("MBT3", "blow", "shut", 5.0),)

@@ -51,9 +51,16 @@ def name_like(sec: Section, key: str, pattern: re.Pattern, what: str,
 SHIPPED = Path(__file__).resolve().parents[1] / "shipped"
 
 
+#: Folders of shipped scenarios reachable as ``FOLDER/NAME`` (``mpc/bottle_failure``).
+SHIPPED_FOLDERS = ("mpc",)
+
+
 def shipped(name: str, folder: Path = SHIPPED) -> Path | None:
-    """A shipped file by its name (``emergency_rise``, ``generic_70m.yaml``), or None: a plain
-    name only, never a path."""
+    """A shipped file by its name (``emergency_rise``, ``generic_70m.yaml``, or in a folder of
+    ``SHIPPED_FOLDERS``: ``mpc/bottle_failure``), or None: a plain name only, never a path."""
+    sub, _, rest = name.partition("/")
+    if folder == SHIPPED and sub in SHIPPED_FOLDERS and rest:
+        return shipped(rest, folder / sub)
     if not name or "/" in name or "\\" in name or name.startswith("."):
         return None
     for candidate in (folder / name, folder / f"{name}.yaml"):
@@ -63,7 +70,10 @@ def shipped(name: str, folder: Path = SHIPPED) -> Path | None:
 
 
 def shipped_names(folder: Path = SHIPPED) -> list[str]:
-    return sorted(p.stem for p in folder.glob("*.yaml"))
+    names = sorted(p.stem for p in folder.glob("*.yaml"))
+    if folder == SHIPPED:
+        names += [f"{sub}/{n}" for sub in SHIPPED_FOLDERS for n in shipped_names(folder / sub)]
+    return names
 
 
 def load_scenario(path: str | Path) -> Scenario:
