@@ -89,3 +89,20 @@ def test_a_solve_report_shows_its_status_figures_and_history(tmp_path):
     assert "Diagnosis" in text and "Convergence of the final pass" in text
     attrs, console, _ = rendered(out / "report.html", tmp_path)
     assert attrs.get("figures") == attrs.get("figures-expected") == "9" and console == []
+
+
+@pytest.mark.slow
+def test_a_closed_loop_report_shows_the_three_runs_and_the_replans(tmp_path):
+    text = (SCENARIOS / "mpc" / "bottle_failure.yaml").read_text().replace(
+        "  interval_s: 1.0\n", "  interval_s: 5.0\n")
+    scenario = tmp_path / "loop.yaml"
+    scenario.write_text(text)
+    out = tmp_path / "mpc"
+    run("mpc", scenario, "--quiet", "-o", out)
+    page = (out / "report.html").read_text()
+    assert_self_contained(page)
+    assert "CONVERGED" in page and "6 re-plans, 0 fallbacks" in page
+    assert all(run in page for run in ("closed loop", "open loop", "standard"))
+    attrs, console, _ = rendered(out / "report.html", tmp_path)
+    # Figure 1, the delivered blow and vent apertures, the latency
+    assert attrs.get("figures") == attrs.get("figures-expected") == "4" and console == []
