@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..ocp.nlp import IPOPT_NEAR, Nlp, solver_options
+from ..ocp.nlp import IPOPT_NEAR, Nlp
 from ..ocp.problem import ControlSchedule, shut_tanks, free_controls
 from ..ocp.result import OptimalResult
 from ..ocp.status import USABLE
@@ -93,10 +93,7 @@ class Controller:
         self.receding = sc.mpc.horizon == "receding"
         self.opt = controller_settings(sc)
         self.nlp = nlp = Nlp(sc, self.opt, plan.standard, report=report, warm=True, near=True,
-                             moving=True)
-        if self.opt.solver == "ipopt":
-            nlp.use_solver_options(solver_options(self.opt, report.verbose, nlp.expand,
-                                                  warm=True, ipopt_warm=REPLAN_IPOPT))
+                             moving=True, near_options=REPLAN_IPOPT)
         self.prob = nlp.prob
         self.names = list(self.prob.state_names)
         same = (plan.nlp is not None and not self.receding
@@ -110,8 +107,7 @@ class Controller:
             start = WarmStart.from_result(plan)
             self.Z = start.controls_on(nlp.t_grid, self.prob.free, nlp.scheduled_guess())
             nlp.set_guess(plan.resim, self.Z)
-            self.w, self.lam = np.array(nlp.opti.debug.value(nlp.opti.x, nlp.opti.initial()),
-                                        dtype=float).ravel(), None
+            self.w, self.lam = guess_vector(nlp), None
         self.t_start = 0.0
         """The start of the window the answer ``w``, ``Z`` is on (receding) [s]."""
 
@@ -165,7 +161,7 @@ class Controller:
         moved = Trajectory(t=tr.t - (t - self.t_start), x=tr.x, names=tr.names)
         Z = np.vstack([self.Z[s:], np.repeat(self.Z[-1:], min(s, len(self.Z)), axis=0)])
         nlp.set_guess(moved, Z)
-        self.w = np.array(nlp.opti.debug.value(nlp.opti.x, nlp.opti.initial()), dtype=float).ravel()
+        self.w = guess_vector(nlp)
         self.lam = None
         self.Z, self.t_start = Z, t
 
@@ -202,6 +198,11 @@ class Controller:
         control interval."""
         k = int(round((t - (self.t_start if self.receding else 0.0)) / self.h))
         return self.Z[k:k + self.m]
+
+
+def guess_vector(nlp: Nlp) -> np.ndarray:
+    """The NLP's initial guess as its decision vector."""
+    return np.array(nlp.opti.debug.value(nlp.opti.x, nlp.opti.initial()), dtype=float).ravel()
 
 
 class DecisionVector:

@@ -8,6 +8,7 @@ standard manoeuvre, so the three runs' metrics (``metrics.Metrics``) compare lik
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,7 +84,6 @@ def run_closed_loop(sc: Scenario, scheme: str | None = None, *, report: Reporter
     """The closed loop of the scenario (``mpc`` and ``plant`` sections) with ``scheme``
     (``full`` or ``rti``; default: the scenario's). ``plan``: the open-loop optimum, if it was
     already solved."""
-    import time
     t_all = time.perf_counter()
     scheme = scheme or sc.mpc.scheme
     opt = sc.optimisation

@@ -96,9 +96,8 @@ class RtiController(Controller):
         self._residual = ca.Function("rti_residual", [X, P],
                                      [opti.g / sg, opti.lbg / sg, opti.ubg / sg])
         self._controls = ca.Function("rti_controls", [X], [ca.horzcat(*self.nlp.phase.Z).T])
-        Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
-        self.qp = ca.conic("rti_qp", qp_solver, {"h": Hs, "a": As},
-                           {**QP_OPTIONS.get(qp_solver, {}), **(qp_options or {})})
+        self.qp = None
+        """The sparse QP, built where the condensed one cannot serve."""
         self._lam_a = self._lam_x = None
         self._dy = None
         self._w_good = None
@@ -106,6 +105,10 @@ class RtiController(Controller):
         """The last step failed: the next preparation re-anchors on a solve to tolerance."""
         self._x0_rows = self._parameter_rows(self.nlp.p_x0)
         self.condensed = condensed and self._condensing_setup()
+        if not self.condensed:
+            Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
+            self.qp = ca.conic("rti_qp", qp_solver, {"h": Hs, "a": As},
+                               {**QP_OPTIONS.get(qp_solver, {}), **(qp_options or {})})
         # a first iteration from the plan itself, before the loop: it builds what every step
         # re-uses (the symbolic factorisation, the QP solvers; the sparse QP's active set)
         self.step(0.0, np.array(self.prob.x0), [], {})
@@ -147,7 +150,7 @@ class RtiController(Controller):
         self._lu.nfact(A_S)
         M = np.array(self._lu.solve(A_S, rhs))
         M_U, M_X0, m_b = M[:, :len(U)], M[:, len(U):len(U) + len(X0)], M[:, -1]
-        n = len(gs.nz) if hasattr(gs, "nz") else gs.shape[0]
+        n = gs.numel()
         T = np.zeros((n, len(U)))
         T[S] = -M_U
         T[U, np.arange(len(U))] = 1.0

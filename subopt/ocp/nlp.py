@@ -112,13 +112,14 @@ class Nlp:
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
-                 moving: bool = False):
+                 moving: bool = False, near_options: dict | None = None):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
         another problem's answer otherwise (``IPOPT_WARM``). ``moving``: a closed loop's NLP,
         whose stages are parameters (``set_stages``): each interval's duration, fixed valves,
         actuators and tracking flag, and whether each path point is constrained; at their
-        defaults it is the same problem."""
+        defaults it is the same problem. ``near_options``: IPOPT's options for a start near
+        the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.report = report
@@ -134,7 +135,7 @@ class Nlp:
         self.p_x0 = opti.parameter(prob.nx)
         x0 = opti.variable(prob.nx)
         opti.subject_to(x0 == self.p_x0, ca.DM(prob.x_scale))
-        self.moving = moving
+        self.near_options = near_options or IPOPT_NEAR
         durations = [h] * N
         stages = None   # k -> stage k's parameters (u_fixed, w, tracking on), when moving
         if moving:
@@ -329,7 +330,7 @@ class Nlp:
     @property
     def ipopt_warm(self) -> dict:
         """IPOPT's warm-start options in force (``warm_solver``)."""
-        return IPOPT_NEAR if self.near else IPOPT_WARM
+        return self.near_options if self.near else IPOPT_WARM
 
     def use_solver_options(self, opts: tuple) -> None:
         """Set nlpsol options (``solver_options``' form) and build the solver for them."""
