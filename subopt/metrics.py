@@ -148,3 +148,12 @@ def solve_metrics(resim, standard, horizon: float, pitch_max: float | None) -> S
     return SolveMetrics(optimal=opt, standard=std, pitch_limit_deg=limit,
                         pitch_limit_met_in_window=met(opt.max_pitch_window_deg),
                         pitch_limit_met_whole_run=met(opt.max_pitch_deg))
+
+
+#: The metrics a robust plan's cases are compared by (robust_cases.csv, the report's table):
+#: ``Metrics`` field -> header.
+CASE_METRICS = {"max_abs_roll_window_deg": "max |roll| on the horizon [deg]",
+                "rms_roll_after_5s_window_deg": "RMS roll after 5 s [deg]",
+                "max_pitch_window_deg": "max pitch on the horizon [deg]",
+                "max_pitch_deg": "max pitch, whole run [deg]",
+                "time_to_stop_depth_s": "time to stop depth [s]"}

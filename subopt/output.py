@@ -23,7 +23,7 @@ from .closedloop import ClosedLoopResult
 from .compare import Comparison
 from .files import (check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
                     write_json)
-from .metrics import manoeuvre, tank_totals
+from .metrics import CASE_METRICS, manoeuvre, tank_totals
 from .ocp.diagnose import summary_lines
 from .ocp.result import OptimalResult
 from .ocp.threads import solver_threads
@@ -125,7 +125,45 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
         "after_horizon_phase": r.phase2 or None,
         "resimulation": {"status": r.resim.status, "message": r.resim.message,
                          "gap": _asdict(r.gap), "integrator": r.resim.stats},
-        "convergence_history": r.history, **_provenance(r.scenario)})
+        "convergence_history": r.history,
+        "robust": robust_summary(r.robust) if r.robust is not None else None,
+        **_provenance(r.scenario)})
+
+
+def robust_summary(rb) -> dict:
+    """summary.json's ``robust``: how the cases were combined, the nominal optimum, and per
+    case (in the scenario's order) its metrics under the robust plan and the nominal one."""
+    return {
+        "combine": rb.combine,
+        "nominal_optimum": {"status": rb.nominal.status, "objective": rb.nominal.objective,
+                            "iterations": rb.nominal.iterations},
+        "worst": {plan: {f: rb.worst(f, plan) for f in list(CASE_METRICS)[:4]}
+                  for plan in ("robust", "nominal")},
+        "cases": [{"case": c.name, "weight": c.weight, "objective": c.objective,
+                   "faults": [dataclasses.asdict(f) for f in c.faults],
+                   "robust_plan": _asdict(c.robust_metrics),
+                   "nominal_plan": _asdict(c.nominal_metrics), "gap": _asdict(c.gap)}
+                  for c in rb.cases]}
+
+
+def robust_cases_csv(rb) -> str:
+    """robust_cases.csv: one row per case and plan."""
+    import csv
+    import io
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["case", "plan", *CASE_METRICS])
+    for c in rb.cases:
+        for plan, m in (("robust", c.robust_metrics), ("nominal", c.nominal_metrics)):
+            w.writerow([c.name, plan, *["" if getattr(m, f) is None else f"{getattr(m, f):.10g}"
+                                        for f in CASE_METRICS]])
+    return buf.getvalue()
+
+
+def case_folder(i: int, name: str) -> str:
+    """The sub-folder of a robust plan's case: its number and its name, folder-safe."""
+    import re
+    return f"case{i + 1}_" + (re.sub(r"[^A-Za-z0-9.+-]+", "_", name).strip("_")[:60] or "case")
 
 
 def closed_loop_summary(c: ClosedLoopResult) -> dict:
@@ -177,6 +215,16 @@ def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
                  command: str = "solve") -> dict:
     write_atomic(folder / "trajectory.csv", trajectory_csv(r.resim))
     write_atomic(folder / "controls.csv", controls_csv(r.t_grid, r.Z, r.control_names))
+    if r.robust is not None:
+        rb = r.robust
+        write_atomic(folder / "nominal_controls.csv",
+                     controls_csv(rb.nominal.t_grid, rb.nominal.Z, rb.nominal.control_names))
+        write_atomic(folder / "robust_cases.csv", robust_cases_csv(rb))
+        for i, c in enumerate(rb.cases):
+            sub = folder / case_folder(i, c.name)
+            sub.mkdir()
+            write_atomic(sub / "robust_plan.csv", trajectory_csv(c.robust_plan))
+            write_atomic(sub / "nominal_plan.csv", trajectory_csv(c.nominal_plan))
     summary = solve_summary(r, command)
     write_json(folder / "summary.json", summary)
     pngs = plots.write(plots.solve_figures(r), folder, fmt) if with_plots else {}
@@ -287,7 +335,27 @@ def solve_lines(r: OptimalResult) -> list[str]:
         f"{_rounded(m.time_to_stop_depth_s)} s (standard {_rounded(s.time_to_stop_depth_s)})",
         f"  re-simulation gap: {g.max_scaled:.3g} (scaled, {g.state} at t = {g.time_s:.1f} s; "
         f"{g.max_abs_depth_m:.3g} m of depth, {g.max_abs_roll_deg:.3g} deg of roll)",
+        *(robust_lines(r.robust) if r.robust is not None else []),
     ]
+
+
+def robust_lines(rb) -> list[str]:
+    """The terminal's table of a robust plan: each case, the robust plan beside the nominal
+    optimum (max |roll| and RMS roll on the horizon, max pitch on it)."""
+    out = [f"  robust plan ({rb.combine} of {len(rb.cases)} cases) against the nominal optimum, "
+           "re-simulated on each case: max |roll| / RMS roll after 5 s / max pitch on the "
+           "horizon [deg]"]
+    width = max(len(c.name) for c in rb.cases)
+    for c in rb.cases:
+        r_, n_ = c.robust_metrics, c.nominal_metrics
+        out.append(f"    {c.name:<{width}}  robust {r_.max_abs_roll_window_deg:5.2f} / "
+                   f"{r_.rms_roll_after_5s_window_deg:5.3f} / {r_.max_pitch_window_deg:4.1f}"
+                   f"   nominal {n_.max_abs_roll_window_deg:5.2f} / "
+                   f"{n_.rms_roll_after_5s_window_deg:5.3f} / {n_.max_pitch_window_deg:4.1f}")
+    f = "rms_roll_after_5s_window_deg"
+    out.append(f"  worst case RMS roll: robust {rb.worst(f):.3f} deg, nominal plan "
+               f"{rb.worst(f, 'nominal'):.3f} deg")
+    return out
 
 
 def default_folder(scenario, command: str) -> Path:

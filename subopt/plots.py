@@ -205,7 +205,36 @@ def solve_figures(r) -> dict[str, Figure]:
         out[f"figure{n}_{kind}"] = valve_figure(runs, kind, tanks, title, r.status,
                                                 r.settings.horizon, free)
     out.update(tank_figures(r.resim, status=r.status, run=f"{run} optimum, re-simulated"))
+    if r.robust is not None:
+        out["robust_cases"] = robust_figure(r)
     return out
+
+
+def robust_figure(r) -> Figure:
+    """A robust plan's cases overlaid: pitch and roll of each case under the robust plan
+    (solid) and the nominal optimum (dashed), one colour per case."""
+    fig = _margins(Figure(figsize=(8, 6.5)), left=0.11, top=0.92)
+    ax = fig.subplots(2, 1, sharex=True)
+    for i, c in enumerate(r.robust.cases):
+        colour = f"C{i % 10}"
+        for res, style, plan in ((c.robust_plan, "-", "robust plan"),
+                                 (c.nominal_plan, "--", "nominal optimum")):
+            ax[0].plot(res.t, res["pitch_deg"], style, color=colour, lw=1.2)
+            ax[1].plot(res.t, res["roll_deg"], style, color=colour, lw=1.2,
+                       label=f"{c.name}: {plan}")
+    st = r.settings
+    if st.pitch_max is not None:
+        ax[0].axhline(units.rad_to_deg(st.pitch_max), color="tab:red", ls=":", lw=1.0)
+    for a in ax:
+        a.axvline(st.horizon, color="0.6", lw=0.8)
+        a.grid(True, alpha=0.3)
+    ax[0].set_ylabel("pitch [deg] (+ bow up)")
+    ax[1].set_ylabel("roll [deg] (+ starboard down)")
+    ax[1].set_xlabel("time [s]")
+    ax[1].legend(fontsize=7, ncol=2)
+    fig.suptitle(status_title(f"{r.scenario.name}: robust plan ({r.robust.combine}) on each "
+                              "case, solid; nominal optimum, dashed", r.status))
+    return fig
 
 
 def comparison_figures(c) -> dict[str, Figure]:

@@ -24,7 +24,7 @@ from . import interrupt, writers
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 from .model import STATE_COLUMNS, Model, build_model
 from .progress import QUIET, Reporter
-from .scenario.settings import Scenario
+from .scenario.settings import Fault, Scenario
 
 
 @dataclass
@@ -163,6 +163,39 @@ def scheduled_controls(scenario: Scenario):
         return np.array([s(t, side) for pair in schedules for s in pair])
     controls.breakpoints = tuple(b for pair in schedules for s in pair for b in s.breakpoints)
     return controls
+
+
+class Faulted:
+    """Commanded apertures as the valves deliver them: a failed valve, from its failure on,
+    is shut, open or stuck (``Fault.aperture``); a callable (t, side) -> u for ``simulate``."""
+
+    def __init__(self, commanded, faults: tuple[Fault, ...], control_names: list[str],
+                 held: dict[str, float]):
+        self.commanded, self.faults, self.held = commanded, faults, held
+        self.index = {f.control: control_names.index(f.control) for f in faults}
+
+    @property
+    def breakpoints(self):
+        return tuple(getattr(self.commanded, "breakpoints", ())) + tuple(f.at for f in self.faults)
+
+    def __call__(self, t: float, side: str = "right") -> np.ndarray:
+        u = np.array(self.commanded(t, side), dtype=float)
+        for f in self.faults:
+            failed = t >= f.at if side == "right" else t > f.at
+            if failed:
+                i = self.index[f.control]
+                u[i] = f.aperture(u[i], self.held.get(f.control, u[i]))
+        return u
+
+
+def with_faults(commanded, faults: tuple[Fault, ...], control_names: list[str]) -> Faulted:
+    """A fixed time table of commands (a plan, the schedules) as faulted valves deliver it: a
+    stuck valve holds what the table commands when it fails."""
+    held = {}
+    for f in faults:
+        if f.fails == "stuck":
+            held[f.control] = float(commanded(f.at, "right")[control_names.index(f.control)])
+    return Faulted(commanded, faults, control_names, held)
 
 
 class Simulator:

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from subopt.closedloop import run_closed_loop
-from subopt.closedloop.plant import Faulted, Plant, run_plant
+from subopt.closedloop.plant import Plant, run_plant
+from subopt.simulate import Faulted
 from subopt.errors import ScenarioError
 from subopt.ocp.nlp import Nlp
 from subopt.ocp.solve import solve

@@ -8,51 +8,18 @@ controller commands, through its faults.
 """
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from ..model import build_model
 from ..ocp.problem import DEPTH, PITCH, ROLL
-from ..scenario.settings import Fault, Scenario
-from ..simulate import SimulationResult, Simulator, scheduled_controls
+from ..scenario.settings import Scenario
+from ..simulate import Faulted, SimulationResult, Simulator, scheduled_controls
 
 
 def plant_scenario(sc: Scenario) -> Scenario:
     """The scenario of the real boat: the plant's vessel, tanks and initial state in place of
     the scenario's, where it gives them."""
-    pl = sc.plant
-    changes = {}
-    if pl.vessel is not None:
-        changes["vessel"] = pl.vessel
-    if pl.tanks is not None:
-        changes["tanks"] = pl.tanks
-    if pl.motion is not None:
-        changes["motion"] = pl.motion
-    return dataclasses.replace(sc, **changes) if changes else sc
-
-
-class Faulted:
-    """Commanded apertures as the valves deliver them: a failed valve, from its failure on,
-    is shut, open or stuck (``Fault.aperture``); a callable (t, side) -> u for ``simulate``."""
-
-    def __init__(self, commanded, faults: tuple[Fault, ...], control_names: list[str],
-                 held: dict[str, float]):
-        self.commanded, self.faults, self.held = commanded, faults, held
-        self.index = {f.control: control_names.index(f.control) for f in faults}
-
-    @property
-    def breakpoints(self):
-        return tuple(getattr(self.commanded, "breakpoints", ())) + tuple(f.at for f in self.faults)
-
-    def __call__(self, t: float, side: str = "right") -> np.ndarray:
-        u = np.array(self.commanded(t, side), dtype=float)
-        for f in self.faults:
-            failed = t >= f.at if side == "right" else t > f.at
-            if failed:
-                i = self.index[f.control]
-                u[i] = f.aperture(u[i], self.held.get(f.control, u[i]))
-        return u
+    return sc.with_boat(sc.plant)
 
 
 class Plant:

@@ -112,18 +112,24 @@ class Nlp:
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
-                 moving: bool = False, near_options: dict | None = None):
+                 moving: bool = False, near_options: dict | None = None,
+                 cases: list | None = None):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
         another problem's answer otherwise (``IPOPT_WARM``). ``moving``: a closed loop's NLP,
         whose stages are parameters (``set_stages``): each interval's duration, fixed valves,
         actuators and tracking flag, and whether each path point is constrained; at their
         defaults it is the same problem. ``near_options``: IPOPT's options for a start near
-        the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans)."""
+        the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans). ``cases``: a robust
+        plan's boats (``cases.Case``): each its own states, path constraints and objective,
+        the controls shared; the first is the one ``phase``, ``states`` and ``set_initial_state``
+        speak of."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.report = report
-        prob = self.prob = build_problem(scenario, opt)
+        prob = self.prob = cases[0].prob if cases else build_problem(scenario, opt)
+        if cases and (moving or opt.after_horizon == "constrain" or opt.solver == "fatrop"):
+            raise ValueError("a robust plan is one phase, solved by IPOPT, not re-planned")
         N, T = opt.intervals, opt.horizon
         h = T / N
         self.t_grid = np.linspace(0.0, T, N + 1)
@@ -147,10 +153,31 @@ class Nlp:
             durations = [self.p_h[k] for k in range(N)]
 
             stages = lambda k: (self.p_uf[:, k], self.p_w[:, k], self.p_on[k])  # noqa: E731
-        ph = self.phase = tr.transcribe(opti, prob, x0, 0.0, durations, [h] * N, "free",
-                                        opt.pitch_tracking_from, carry_controls=carry,
-                                        stage_inputs=stages)
+        shared = "free"
+        if cases:   # the controls first, then each case's phase on them
+            shared = [opti.variable(prob.nz) for _ in range(N)]
+            stages = cases[0].fixed_inputs(self.t_grid, opt.pitch_tracking_from)
+        ph = self.phase = tr.transcribe(
+            opti, prob, x0, 0.0, durations, [h] * N, shared, opt.pitch_tracking_from,
+            carry_controls=carry, stage_inputs=stages,
+            control_map=cases[0].control_map(self.t_grid, shared) if cases else None)
         phases = self.phases = [ph]
+        self.case_phases = [ph]
+        """Each case's phase (one: the scenario's own boat)."""
+        self.p_x0_cases = [self.p_x0]
+        for c in (cases or [])[1:]:
+            p_x0 = opti.parameter(c.prob.nx)
+            x0c = opti.variable(c.prob.nx)
+            opti.subject_to(x0c == p_x0, ca.DM(c.prob.x_scale))
+            self.case_phases.append(tr.transcribe(
+                opti, c.prob, x0c, 0.0, durations, [h] * N, shared, opt.pitch_tracking_from,
+                stage_inputs=c.fixed_inputs(self.t_grid, opt.pitch_tracking_from),
+                control_map=c.control_map(self.t_grid, shared)))
+            self.p_x0_cases.append(p_x0)
+        self.cases = cases or []
+        case_probs = [c.prob for c in cases] if cases else [prob]
+        # every phase with its problem and whether its first node is another phase's last
+        every = [(p_, pr, False) for p_, pr in zip(self.case_phases, case_probs)]
         self.T2 = None
         if opt.after_horizon == "constrain":
             if scenario.stop.depth is None:
@@ -163,10 +190,12 @@ class Nlp:
             opti.subject_to(opti.bounded(1.0, self.T2, 600.0))
             opti.subject_to(ph2.X[-1][prob.index(DEPTH)] == scenario.stop.depth)
             phases.append(ph2)
+            every.append((ph2, prob, True))
+        self._every = every
 
         # physical state bounds (simple bounds: the solver keeps its iterates inside them)
-        lo_x, hi_x = ca.DM(prob.x_lower), ca.DM(prob.x_upper)
-        for p_ in phases:
+        for p_, pr, _ in every:
+            lo_x, hi_x = ca.DM(pr.x_lower), ca.DM(pr.x_upper)
             for xk in p_.X[1:]:
                 opti.subject_to(opti.bounded(lo_x, xk, hi_x))
             for xc in p_.XC:
@@ -175,16 +204,18 @@ class Nlp:
 
         # path constraints at every node and collocation point of every phase
         self.path_rows = []   # (name, nominal time, MX value, lower, upper, display factor)
-        n_points = sum(len(p_.path_points) for p_ in phases)
+        n_points = sum(len(p_.path_points) for p_, _, _ in every)
         self.p_relax = opti.parameter(n_points) if moving else None
         j = 0
-        for p_ in phases:
+        named = {id(p_): f" ({c.name})" for p_, c in zip(self.case_phases, self.cases)}
+        for p_, pr, _ in every:
             for tp, xk in p_.path_points:
-                vals = prob.path_fn(xk)
+                vals = pr.path_fn(xk)
                 relax = self.p_relax[j] if moving else None
                 j += 1
-                for i, pc in enumerate(prob.path):
-                    self.path_rows.append((pc.name, tp, vals[i], pc.lower, pc.upper, pc.scale))
+                for i, pc in enumerate(pr.path):
+                    self.path_rows.append((pc.name + named.get(id(p_), ""), tp, vals[i],
+                                           pc.lower, pc.upper, pc.scale))
                     if np.isfinite(pc.upper):
                         up = vals[i] if relax is None else vals[i] - relax
                         opti.subject_to(up <= pc.upper, pc.scale)
@@ -192,7 +223,8 @@ class Nlp:
                         down = vals[i] if relax is None else vals[i] + relax
                         opti.subject_to(down >= pc.lower, pc.scale)
         if opt.final_depth_max is not None:
-            opti.subject_to(ph.X[-1][prob.index(DEPTH)] <= opt.final_depth_max)
+            for p_, pr in zip(self.case_phases, case_probs):
+                opti.subject_to(p_.X[-1][pr.index(DEPTH)] <= opt.final_depth_max)
 
         # control bounds as parameters: the feasibility pass freezes them at the schedule
         self.lo, self.hi = opti.parameter(prob.nz, N), opti.parameter(prob.nz, N)
@@ -203,14 +235,41 @@ class Nlp:
             rate += ca.sumsqr((ph.Z[k] - prev) / h) * h
         self.rate = rate / max(prob.nz, 1) / T
         Wv = ca.DM([getattr(opt.weights, n) for n in INTEGRAL_TERMS])
-        self.J = (ca.dot(Wv, ph.integral) + prob.terminal_cost(ph.X[-1])
-                  + opt.weights.rate * self.rate)
+        self.case_J = [ca.dot(Wv, p_.integral) + pr.terminal_cost(p_.X[-1])
+                       + opt.weights.rate * self.rate
+                       for p_, pr in zip(self.case_phases, case_probs)]
+        """Each case's objective (eq. 15 on its boat)."""
+        self.J, self.epigraph, self._lifted = self.case_J[0], None, []
+        if cases and opt.robust.combine == "worst":
+            self.epigraph = opti.variable()   # the largest case objective but the shared rate
+            tie = 0
+            for p_, pr in zip(self.case_phases, case_probs):
+                # each interval's cost a variable: the epigraph rows then hold N + nx entries,
+                # not every state of the case (which made their Jacobian 10x dearer)
+                part = 0
+                for q in p_.stage_costs:
+                    v = opti.variable()
+                    opti.subject_to(v == ca.dot(Wv, q))
+                    self._lifted.append((v, ca.dot(Wv, q)))
+                    part += v
+                opti.subject_to(part + pr.terminal_cost(p_.X[-1]) <= self.epigraph)
+                tie += part + pr.terminal_cost(p_.X[-1])
+            self.J = (self.epigraph + opt.robust.tie_break * tie / len(cases)
+                      + opt.weights.rate * self.rate)
+        elif cases:
+            self.J = sum(c.weight * Jc for c, Jc in zip(cases, self.case_J))
+        self.p_regret = None
+        if cases and opt.robust.regret_max is not None:   # J_nominal <= (1 + r) J*_nominal
+            self.p_regret = opti.parameter()
+            i = next(i for i, c in enumerate(cases) if c.nominal)
+            opti.subject_to(self.case_J[i] <= self.p_regret)
+            opti.set_value(self.p_regret, 1e20)   # unbounded until the nominal optimum is known
         opti.minimize(self.J)
 
         if opt.scaling:
-            sx = ca.DM(prob.x_scale)
-            for p_ in phases:
-                for xk in p_.X[1:] if p_ is not ph else p_.X:
+            for p_, pr, continued in every:
+                sx = ca.DM(pr.x_scale)
+                for xk in p_.X[1:] if continued else p_.X:
                     opti.set_linear_scale(xk, sx)
                 for xc in p_.XC:
                     opti.set_linear_scale(xc, ca.repmat(sx, 1, xc.shape[1]))
@@ -221,6 +280,7 @@ class Nlp:
         self.hi_free = np.array([[c.upper] * N for c in prob.free]).reshape(prob.nz, N)
         self.z_sched = np.array([prob.scheduled_z(t) for t in self.t_grid[:-1]]).T.reshape(prob.nz, N)
         opti.set_value(self.p_x0, prob.x0)
+        self.set_case_initial_states()
         if moving:
             self.path_times = np.array([float(tp) for p_ in phases for tp, _ in p_.path_points])
             self.set_stages(np.full(N, h), *self.scheduled_stages(self.t_grid[:-1]),
@@ -270,26 +330,43 @@ class Nlp:
         """The NLP's initial state (dynamic states of the NLP, SI units)."""
         self.opti.set_value(self.p_x0, x0)
 
-    def set_guess(self, src: SimulationResult | Trajectory, z_guess: np.ndarray) -> None:
+    def set_case_initial_states(self) -> None:
+        """Each case's initial state, its own boat's."""
+        for p_x0, c in zip(self.p_x0_cases, self.cases):
+            self.opti.set_value(p_x0, c.prob.x0)
+
+    def set_guess(self, src: SimulationResult | Trajectory, z_guess: np.ndarray,
+                  case_sources: list | None = None) -> None:
         """States from a simulation or a trajectory, by name, interpolated onto every node and
-        collocation point; controls per interval (rows)."""
-        prob, opti, ph = self.prob, self.opti, self.phase
-        names = prob.state_names
-        for p_ in self.phases:
+        collocation point; controls per interval (rows). ``case_sources``: each case's own
+        (a robust plan's; by default ``src`` for every case)."""
+        opti, ph = self.opti, self.phase
+        sources = case_sources or [src] * len(self.case_phases)
+        by_phase = {id(p_): s_ for p_, s_ in zip(self.case_phases, sources)}
+        for p_, pr, continued in self._every:
+            source = by_phase.get(id(p_), src)
             tlist = _node_times(p_)
-            xs = src.states_at(names, tlist)
+            xs = source.states_at(pr.state_names, tlist)
             for k, xk in enumerate(p_.X):
-                if not (p_ is not ph and k == 0):
+                if not (continued and k == 0):
                     opti.set_initial(xk, xs[k])
             for k, xc in enumerate(p_.XC):
                 tc = tlist[k] + p_.tau * (tlist[k + 1] - tlist[k])
-                opti.set_initial(xc, src.states_at(names, tc).T)
+                opti.set_initial(xc, source.states_at(pr.state_names, tc).T)
         if self.T2 is not None:
             opti.set_initial(self.T2, max(self.standard.t[-1] - self.opt.horizon, 1.0))
         for k, z in enumerate(ph.Z):
             opti.set_initial(z, z_guess[k])
         for k, zp in enumerate(ph.ZP):
             opti.set_initial(zp, z_guess[k])
+        if self.epigraph is not None:   # at the guess's costs and largest case objective
+            start = opti.initial()
+            for v, expr in self._lifted:
+                opti.set_initial(v, float(opti.debug.value(expr, start)))
+            opti.set_initial(self.epigraph, max(float(opti.debug.value(Jc, start))
+                                                for Jc in self.case_J)
+                             - float(opti.debug.value(self.rate, start))
+                             * self.opt.weights.rate)
 
     def scheduled_guess(self) -> np.ndarray:
         return self.z_sched.T.copy()
@@ -384,8 +461,9 @@ class Nlp:
         return self.run()
 
     # -- reading the answer --------------------------------------------------------------
-    def states(self, it: Iterate) -> np.ndarray:
-        return np.array([np.array(it.value(xk)).ravel() for xk in self.phase.X])
+    def states(self, it: Iterate, case: int = 0) -> np.ndarray:
+        """The states at the nodes (rows), of the first case or of case ``case``."""
+        return np.array([np.array(it.value(xk)).ravel() for xk in self.case_phases[case].X])
 
     def trajectory(self, it: Iterate) -> Trajectory:
         """The iterate's states at every node and collocation point of every phase: the start

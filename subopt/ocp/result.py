@@ -104,6 +104,9 @@ class OptimalResult(writers.Saveable):
     inconsistency: str | None = None
     """With status ``inconsistent``: how the re-simulation departs from the NLP."""
     compile_info: dict = field(default_factory=dict)
+    robust: object | None = None
+    """A robust plan's cases and the nominal optimum (``robust.RobustOutcome``); None for the
+    plan of the scenario's own boat."""
     nlp: Nlp | None = field(default=None, repr=False)
     """The built NLP, for a re-plan from a new state (``replan``)."""
     iterate: Iterate | None = field(default=None, repr=False)

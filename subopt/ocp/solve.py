@@ -14,16 +14,15 @@ import warnings
 
 import numpy as np
 
-from .. import interrupt, units
+from .. import interrupt
 from ..errors import ScenarioWarning
-from ..metrics import solve_metrics
-from ..model import column_of
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
+from .answer import finite, history, objective_terms, resimulate
 from .diagnose import diagnose
-from .problem import (DEPTH, INTEGRAL_TERMS, PITCH, ROLL, ControlSchedule, Problem,
-                      check_against_standard)
-from .result import ObjectiveTerms, OptimalResult, Replan, ResimGap
+from .problem import ControlSchedule, check_against_standard
+from .result import OptimalResult, Replan
+from .robust import solve_robust
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 from .nlp import Nlp
 from .warmstart import WarmStart
@@ -51,7 +50,12 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
                         f"WarmStart.from_folder(folder, scenario)), got {type(warm_start).__name__}")
     with interrupt.handle_signals():   # a signal stops the run between passes (and IPOPT in one)
         report = report or Reporter.of(quiet, verbose, log)
-        return _resimulate(_solve(scenario, opt, report, warm_start, standard), report)
+        if opt.robust is None:
+            return resimulate(_solve(scenario, opt, report, warm_start, standard), report)
+        # a robust plan starts from the nominal optimum, and is measured against it
+        nominal_opt = dataclasses.replace(opt, robust=None)
+        nominal = resimulate(_solve(scenario, nominal_opt, report, warm_start, standard), report)
+        return solve_robust(scenario, opt, nominal, report)
 
 
 def _stop_if_asked(where: str) -> None:
@@ -175,7 +179,7 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
 def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
                 warm: bool = False) -> OptimalResult:
     """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
-    whole solve is re-simulated afterwards (``_resimulate``). ``warm``: with the warm-start
+    whole solve is re-simulated afterwards (``answer.resimulate``). ``warm``: with the warm-start
     options (``Nlp.warm_solver``), for a start near the answer."""
     near = warm_start is not None and warm_start.near
     nlp = Nlp(scenario, opt, standard, report=report, warm=warm, near=near)
@@ -205,7 +209,7 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
     sol_stats, status = sol.stats, sol.status
 
     X, Z = nlp.states(sol), nlp.controls(sol)
-    objective = _finite(sol.value(nlp.J))
+    objective = finite(sol.value(nlp.J))
     phase2 = {}
     if nlp.T2 is not None:
         d2 = float(sol.value(nlp.T2))
@@ -217,88 +221,13 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
         solver_status=str(sol_stats.get("return_status")),
         iterations=sum(p["iterations"] for p in passes),
         build_time=nlp.build_s, solve_time=solve_time, objective=objective,
-        terms=_terms(prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X, Z=Z,
+        terms=objective_terms(prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X, Z=Z,
         control_names=[c.name for c in prob.free], standard=standard, phase2=phase2,
         passes=passes,
-        history=_history(sol_stats))
+        history=history(sol_stats))
     res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
     if status != "converged":
         res.diagnosis = diagnose(nlp, sol)
     return res
 
 
-def _resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
-    """The answer's optimal controls re-simulated over the whole run (the simulation's tight
-    tolerances and smoothing, every tank dynamic), and what is measured on that: the gap to the
-    NLP's trajectory and the manoeuvre metrics. Only the answer is re-simulated: the passes
-    before it start each other from their NLP trajectories."""
-    if res.status == "interrupted":
-        interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
-    res.resim = simulate(res.scenario, controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z),
-                         report=report, label="re-simulation of the answer")
-    if res.status == "interrupted":
-        interrupt.reset()
-    res.gap = resim_gap(res.nlp.prob, res)
-    st = res.settings
-    res.metrics = solve_metrics(res.resim, res.standard, st.horizon, st.pitch_max)
-    departs = departures(res)
-    if res.status in USABLE and departs:
-        res.status = "inconsistent"
-        res.inconsistency = "; ".join(departs)
-    return res
-
-
-def departures(res: OptimalResult) -> list[str]:
-    """How the re-simulation of the answer departs from the NLP beyond the scenario's
-    tolerances (``optimisation.consistency``), in physical units; empty if it does not."""
-    st, g, out = res.settings, res.gap, []
-    if res.resim.status not in ("completed", "stopped"):
-        out.append(f"the re-simulation {res.resim.status}: {res.resim.message}")
-    if res.resim.t[-1] < st.horizon - 1e-9:
-        out.append(f"the re-simulation ends at {res.resim.t[-1]:g} s, before the horizon")
-    deg = units.rad_to_deg
-    for value, limit, what in ((g.max_abs_depth_m, st.resim_depth_gap, "m of depth"),
-                               (g.max_abs_roll_deg, deg(st.resim_roll_gap), "deg of roll"),
-                               (g.max_abs_pitch_deg, deg(st.resim_pitch_gap), "deg of pitch")):
-        if not value <= limit:   # NaN departs too
-            out.append(f"{value:.3g} {what} off the NLP (tolerance {limit:g})")
-    return out
-
-
-def _history(stats: dict) -> dict:
-    """The solver's iterations of the answer's pass: objective, primal and dual
-    infeasibility and barrier parameter, one entry per iteration (IPOPT's log, as lists)."""
-    its = stats.get("iterations", {})
-    out = {k: list(map(float, its[k])) for k in ("obj", "inf_pr", "inf_du", "mu") if k in its}
-    if out:
-        out = {"iteration": list(range(len(next(iter(out.values()))))), **out}
-    return out
-
-
-def _finite(v) -> float | None:
-    v = float(v)
-    return v if np.isfinite(v) else None
-
-
-def _terms(prob: Problem, opt: Optimisation, nlp: Nlp, sol, X) -> ObjectiveTerms:
-    """Each objective term, unweighted, at the solution."""
-    integral = dict(zip(INTEGRAL_TERMS, np.array(sol.value(nlp.phase.integral)).ravel()))
-    return ObjectiveTerms(
-        roll_deg2=float(integral["roll"]), pitch_tracking_deg2=float(integral["pitch_tracking"]),
-        effort=float(integral["effort"]), rate_per_s2=float(sol.value(nlp.rate)),
-        final_depth_m=float(prob.terms["final_depth"](X[-1])),
-        air_t=float(prob.terms["air"](X[-1])), weights=opt.weights)
-
-
-def resim_gap(prob: Problem, res: OptimalResult) -> ResimGap:
-    """Largest difference between the NLP states at the nodes and the re-simulation."""
-    xs = res.resim.states_at(prob.state_names, res.t_grid)
-    d = np.abs(xs - res.X) / prob.x_scale
-    i, k = np.unravel_index(np.argmax(d), d.shape)
-
-    def largest(state: str) -> float:
-        j = prob.index(state)
-        return float(np.max(np.abs(xs[:, j] - res.X[:, j])) * column_of(state)[1])
-    return ResimGap(max_scaled=float(d.max()), state=column_of(prob.state_names[k])[0],
-                    time_s=float(res.t_grid[i]), max_abs_depth_m=largest(DEPTH),
-                    max_abs_roll_deg=largest(ROLL), max_abs_pitch_deg=largest(PITCH))

@@ -31,6 +31,7 @@ class Phase:
     XC: list = field(default_factory=list)   # collocation states per interval (collocation)
     tau: np.ndarray = field(default_factory=lambda: np.zeros(0))  # collocation points in [0, 1]
     integral: object = 0          # int of the stage cost
+    stage_costs: list = field(default_factory=list)   # its part on each interval
     path_points: list = field(default_factory=list)   # (t_nominal, x MX) where path holds
     ZP: list = field(default_factory=list)   # previous interval's controls, carried (FATROP)
     defects: list = field(default_factory=list)
@@ -77,30 +78,49 @@ class _Transcription:
     name = ""
     tau = np.zeros(0)
 
+    @property
+    def _functions(self) -> dict:
+        """The stage function of each problem transcribed (cases that share a model share
+        it, and its compiled library)."""
+        if "_stage_functions" not in self.__dict__:
+            self._stage_functions = {}
+        return self._stage_functions
+
     def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
-                   nominal_h: list, controls: str, tracking_from: float,
-                   carry_controls: bool = False, stage_inputs=None) -> Phase:
-        """Declare the phase stage by stage. ``carry_controls``: also carry the previous
-        interval's controls as states (``Phase.ZP``), so a rate penalty stays stage-wise (FATROP
-        needs every objective term to couple one stage only). ``stage_inputs``: k -> (u_fixed,
-        w, tracking on) of stage k, where they are parameters (a closed loop's moving window);
-        by default the schedules at the stage's nominal time."""
-        F = self.stage_function(prob)
-        X, Z, ZP, XC, points, defects = [x_start], [], [], [], [], []
+                   nominal_h: list, controls, tracking_from: float,
+                   carry_controls: bool = False, stage_inputs=None, control_map=None) -> Phase:
+        """Declare the phase stage by stage. ``controls``: ``free`` (variables of this phase),
+        ``fixed`` (the schedules), or the controls of each stage, already declared (shared by
+        the cases of a robust plan). ``carry_controls``: also carry the previous interval's
+        controls as states (``Phase.ZP``), so a rate penalty stays stage-wise (FATROP needs
+        every objective term to couple one stage only). ``stage_inputs``: k -> (u_fixed, w,
+        tracking on) of stage k, where they are not the schedules at the stage's nominal time
+        (a closed loop's moving window, a robust case's faulted valves). ``control_map``:
+        (k, z) -> the apertures the valves deliver for the commanded z (a failed valve's)."""
+        if id(prob) not in self._functions:   # the problem is kept with it: its id stays its own
+            self._functions[id(prob)] = (prob, self.stage_function(prob))
+        F = self._functions[id(prob)][1]
+        X, Z, ZP, XC, points, defects, costs = [x_start], [], [], [], [], [], []
         scale = ca.DM(prob.x_scale)
         integral, t = 0, t0
+        given = not isinstance(controls, str)
         for k, (h, hn) in enumerate(zip(durations, nominal_h)):
-            free = controls == "free"
-            z = opti.variable(prob.nz) if free else ca.DM(prob.scheduled_z(t))
+            free = given or controls == "free"
+            if given:
+                z = controls[k]
+            else:
+                z = opti.variable(prob.nz) if free else ca.DM(prob.scheduled_z(t))
             xc = self._collocation_states(opti, prob)
             xn = opti.variable(prob.nx)
-            zp = opti.variable(prob.nz) if free and carry_controls and k < len(durations) - 1 else None
+            zp = (opti.variable(prob.nz) if free and not given and carry_controls
+                  and k < len(durations) - 1 else None)
             if stage_inputs is None:
                 uf, w = prob.fixed_controls(t), prob.inputs(t)
                 on = 1.0 if t >= tracking_from else 0.0
             else:
                 uf, w, on = stage_inputs(k)
-            res, x_end, q = self._stage(F, X[-1], xc, xn, z, uf, w, h, on)
+            delivered = z if control_map is None else control_map(k, z)
+            res, x_end, q = self._stage(F, X[-1], xc, xn, delivered, uf, w, h, on)
             if x_end is not None:
                 opti.subject_to(xn == x_end, scale)   # gap closing first
                 defects.append((t, (xn - x_end) / scale, "continuity"))
@@ -115,12 +135,13 @@ class _Transcription:
                 points.extend((t + self.tau[j] * hn, xc[:, j]) for j in range(xc.shape[1]))
                 XC.append(xc)
             integral += q
+            costs.append(q)
             X.append(xn)
             if free:
                 Z.append(z)
             t += hn
         points.append((t, X[-1]))
-        return Phase(t0, durations, X, Z, XC, self.tau, integral, points, ZP, defects)
+        return Phase(t0, durations, X, Z, XC, self.tau, integral, costs, points, ZP, defects)
 
 
 class Collocation(_Transcription):

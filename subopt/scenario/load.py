@@ -18,7 +18,8 @@ from ..physics.vessel import VesselParams
 from . import consistency
 from .declare import SectionReader, read_declared
 from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault, FreeMotion,
-                       MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Scenario,
+                       MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Robust,
+                       RobustCase, Scenario,
                        Schedule, SimulationSettings, StopConditions, ValveSchedule, keys_of)
 from .yamlio import REQUIRED, Section, format_path, load_document, suggest
 
@@ -111,8 +112,14 @@ def load_scenario(path: str | Path) -> Scenario:
     valves = read_valves(top.section("valves", None), names)
     simulation = read_simulation(top.section("simulation", None))
     smoothing = read_smoothing(top.section("smoothing", None))
-    optimisation = read_optimisation(top.section("optimisation", None), names)
-    plant = read_plant(top.section("plant", None), Path(path).parent, environment, motion, tanks)
+    opt_sec = top.section("optimisation", None)
+    robust_sec = None if opt_sec is None else opt_sec.section("robust", None)
+    optimisation = read_optimisation(opt_sec, names)
+    plant = read_plant(top.section("plant", None), Path(path).parent, environment, motion, tanks,
+                       vessel)
+    if robust_sec is not None:
+        robust = read_robust(robust_sec, Path(path).parent, environment, motion, tanks, vessel)
+        optimisation = dataclasses.replace(optimisation, robust=robust)
     mpc = read_mpc(top.section("mpc", None), optimisation)
     top.finish()
 
@@ -129,11 +136,16 @@ def load_scenario(path: str | Path) -> Scenario:
                                key_lines={format_path(p): n for p, n in doc.lines.items()})
 
 
-def read_vessel_ref(top: Section, base: Path, env: Environment) -> tuple[VesselParams, Section]:
+def read_vessel_ref(top: Section, base: Path, env: Environment,
+                    own: VesselParams | None = None) -> tuple[VesselParams, Section]:
     """``vessel:`` is a path to a vessel file (relative to the scenario), a mapping
     ``{file: PATH, scaled_coefficients: {...}, propeller_handedness: ...}`` that changes a few
-    values of that file, or an inline vessel mapping (with ``hull``)."""
+    values of that file, or an inline vessel mapping (with ``hull``). Where ``own`` (the
+    scenario's vessel) is given, a mapping of changes alone changes it (a plant, a case)."""
     ref = top.raw("vessel")
+    if own is not None and isinstance(ref, dict) and "file" not in ref and "hull" not in ref:
+        changes = top.section("vessel")
+        return changed_vessel(own, changes), changes
     changes: Section | None = None
     if isinstance(ref, dict) and "file" in ref:
         changes = top.section("vessel")
@@ -152,17 +164,24 @@ def read_vessel_ref(top: Section, base: Path, env: Environment) -> tuple[VesselP
         sec = top.sub(("vessel",), ref, "a vessel file name or a mapping")
     vessel = read_vessel(sec, env)
     if changes is not None:
-        extra = changes.section("scaled_coefficients", None)
-        coeffs = dict(vessel.hydro.coefficients)
-        if extra is not None:
-            coeffs.update(read_coefficients(extra))
-        hand = changes.string("propeller_handedness", vessel.propeller.handedness,
-                              propulsion.HANDEDNESS)
-        changes.finish()
-        vessel = dataclasses.replace(
-            vessel, hydro=dataclasses.replace(vessel.hydro, coefficients=coeffs),
-            propeller=dataclasses.replace(vessel.propeller, handedness=hand))
+        vessel = changed_vessel(vessel, changes)
     return vessel, sec
+
+
+def changed_vessel(vessel: VesselParams, changes: Section) -> VesselParams:
+    """``vessel`` with the changes of a mapping: ``scaled_coefficients`` (some of them) and
+    ``propeller_handedness``."""
+    extra = changes.section("scaled_coefficients", None)
+    coeffs = dict(vessel.hydro.coefficients)
+    if extra is not None:
+        coeffs.update(read_coefficients(extra))
+    hand = changes.string("propeller_handedness", vessel.propeller.handedness,
+                          propulsion.HANDEDNESS)
+    changes.known.add("file")
+    changes.finish()
+    return dataclasses.replace(
+        vessel, hydro=dataclasses.replace(vessel.hydro, coefficients=coeffs),
+        propeller=dataclasses.replace(vessel.propeller, handedness=hand))
 
 
 def read_coefficients(sec: Section, scale: float = 1.0) -> dict[str, float]:
@@ -432,28 +451,41 @@ def check_controls(sec: Section, opt: Optimisation) -> None:
 
 
 def read_plant(sec: Section | None, base: Path, env: Environment, motion,
-               scenario_tanks: tuple[TankParams, ...]) -> Plant:
+               scenario_tanks: tuple[TankParams, ...], own: VesselParams | None = None) -> Plant:
     """``plant``: the real boat of the closed loop (docs/scenario.md, ``plant``): its vessel
     (the forms of ``vessel``; its tanks, where they differ from the scenario's), its initial
     state (``initial``, over ``motion.initial``), its faults, disturbances and measurement
     noise."""
     if sec is None:
         return Plant()
-    names = [t.name for t in scenario_tanks]
     if not isinstance(motion, FreeMotion):
         raise sec.error(None, "a plant needs free motion (motion.type: free)")
+    reader = SectionReader(sec)
+    boat = read_boat(sec, reader, base, env, motion, scenario_tanks, own)
+    disturbances = tuple(sec.each("disturbance", read_disturbance, ()))
+    noise = read_declared(Noise, sec.section("noise", None))
+    reader.expect("", "disturbance", "noise")
+    reader.finish()
+    return dataclasses.replace(boat, disturbances=disturbances, noise=noise)
+
+
+def read_boat(sec: Section, reader: SectionReader, base: Path, env: Environment, motion,
+              scenario_tanks: tuple[TankParams, ...], own: VesselParams | None) -> Plant:
+    """What makes a boat other than the scenario's (a plant, a robust case): ``vessel`` (the
+    forms of the scenario's ``vessel``; its tanks must be the scenario's by name),
+    ``initial`` (over ``motion.initial``) and ``faults`` (one per valve)."""
+    names = [t.name for t in scenario_tanks]
     vessel = tanks = None
     if sec.has("vessel"):
-        vessel, source = read_vessel_ref(sec, base, env)
+        vessel, source = read_vessel_ref(sec, base, env, own)
         if source.has("tanks"):
             tanks = tuple(source.each("tanks", read_tank))
             if sorted(t.name for t in tanks) != sorted(names):
-                raise sec.error("vessel", f"expected the plant's tanks to be the scenario's "
+                raise sec.error("vessel", f"expected the tanks to be the scenario's "
                                 f"({', '.join(names)}), got {', '.join(t.name for t in tanks)}")
             tanks = tuple(sorted(tanks, key=lambda t: names.index(t.name)))
             if tanks == tuple(scenario_tanks):
                 tanks = None
-    reader = SectionReader(sec)
     initial = FreeMotion(**reader.read(FreeMotion, defaults=motion)) if sec.has("initial") else None
     faults = tuple(sec.each("faults", lambda f: read_fault(f, names), ()))
     seen = set()
@@ -462,12 +494,80 @@ def read_plant(sec: Section | None, base: Path, env: Environment, motion,
             raise sec.doc.error(sec.path + ("faults", i), f"a second fault of {f.control}: "
                                 "expected one fault per valve")
         seen.add(f.control)
-    disturbances = tuple(sec.each("disturbance", read_disturbance, ()))
-    noise = read_declared(Noise, sec.section("noise", None))
-    reader.expect("", "vessel", "faults", "disturbance", "noise")
+    reader.expect("", "vessel", "faults")
+    return Plant(vessel=vessel, tanks=tanks, motion=initial, faults=faults)
+
+
+def read_robust(sec: Section | None, base: Path, env: Environment, motion,
+                scenario_tanks: tuple[TankParams, ...],
+                own: VesselParams | None = None) -> Robust | None:
+    """``optimisation.robust``: the cases (``nominal``, or the keys of a boat: ``vessel``,
+    ``initial``, ``faults``, and a ``name``), ``combine`` and the weights of ``mean``."""
+    if sec is None:
+        return None
+    if not isinstance(motion, FreeMotion):
+        raise sec.error(None, "a robust plan needs free motion (motion.type: free)")
+    cases = []
+    raw = sec.raw("cases", None)
+    if not isinstance(raw, list) or not raw:
+        raise sec.error("cases", f"expected a list of cases ('nominal', or a mapping of "
+                                 f"faults, vessel, initial), got {raw!r}")
+
+    def case(c: Section) -> RobustCase:
+        reader = SectionReader(c)
+        boat = read_boat(c, reader, base, env, motion, scenario_tanks, own)
+        name = c.string("name", "") or case_name(c.value, boat)
+        reader.expect("", "name")
+        reader.finish()
+        return RobustCase(name, boat)
+
+    for i, entry in enumerate(raw):
+        if entry == "nominal":
+            cases.append(RobustCase("nominal"))
+        elif isinstance(entry, dict):
+            cases.append(case(Section(sec.doc, sec.path + ("cases", i), entry)))
+        else:
+            raise sec.doc.error(sec.path + ("cases", i), f"expected 'nominal' or a mapping "
+                                f"(faults, vessel, initial, name), got {entry!r}")
+    names = [c.name for c in cases]
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            raise sec.doc.error(sec.path + ("cases", i), f"a second case named {n!r}: expected "
+                                "distinct cases (give each a name)")
+    reader = SectionReader(sec)
+    values = reader.read(Robust)
+    combine = values["combine"]
+    weights = sec.numbers("weights", None)
+    if weights is None:
+        weights = [1.0] * len(cases)
+    elif combine == "worst":
+        raise sec.error("weights", "'worst' minimises the largest case objective: expected no "
+                                   "weights (they are for combine: mean)")
+    elif len(weights) != len(cases) or min(weights) < 0 or sum(weights) <= 0:
+        raise sec.error("weights", f"expected {len(cases)} weights, one per case, not negative "
+                                   f"and not all zero, got {list(weights)}")
+    if values["regret_max"] is not None and not any(c.boat == Plant() for c in cases):
+        raise sec.error("nominal_regret_max", "a bound on the nominal case's regret needs a "
+                                              "'nominal' case in cases")
+    reader.expect("", "cases", "weights")
     reader.finish()
-    return Plant(vessel=vessel, tanks=tanks, motion=initial, faults=faults,
-                 disturbances=disturbances, noise=noise)
+    total = float(sum(weights))
+    return Robust(tuple(cases), weights=tuple(float(w) / total for w in weights), **values)
+
+
+def case_name(data: dict, boat: Plant) -> str:
+    """A case's name from what it changes: its faults (``MBT3.blow shut at 0 s``), then the
+    other keys as ``path=value``."""
+    parts = [f"{f.control} {f.fails} at {f.at:g} s" for f in boat.faults]
+
+    def flat(d, prefix):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from flat(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}={v}"
+    parts += list(flat({k: v for k, v in data.items() if k not in ("faults", "name")}, ""))
+    return ", ".join(parts) or "nominal"
 
 
 def read_fault(sec: Section, names: list[str]) -> Fault:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .declare import Key, field_default
 from .settings import (CrossflowParams, Disturbance, Environment, Fault, FreeMotion, HydroParams,
-                       MpcSettings, Noise, ObjectiveWeights,
+                       MpcSettings, Noise, ObjectiveWeights, Robust,
                        Optimisation, PropellerParams, VesselParams,
                        SimulationSettings, Smoothing, StopConditions, TankParams, keys_of)
 from .yamlio import REQUIRED
@@ -59,6 +59,13 @@ HAND_KEYS = {
         (22, Key("solver.options", "passed to the solver as they are (e.g. "
                                "`mu_init: 0.01`)", kind="text", default_text="none")),
     ],
+    "optimisation.robust": [
+        (0, Key("cases", "the boats the plan is for, in order: `nominal`, or a mapping of "
+                "`vessel` and `initial` (the forms of `plant`'s), `faults` (the schema of "
+                "`plant.faults[i]`) and a `name`", kind="text", default_text="required")),
+        (2, Key("weights", "one per case, for `mean`, normalised to sum 1", kind="text",
+                default_text="equal")),
+    ],
 }
 
 #: Table name -> the dataclasses whose declared keys it lists, in order.
@@ -71,6 +78,7 @@ TABLES = {
     "simulation": [SimulationSettings],
     "smoothing": [Smoothing],
     "optimisation": [Optimisation, ObjectiveWeights],
+    "optimisation.robust": [Robust],
     "plant.faults[i]": [Fault],
     "plant.disturbance[i]": [Disturbance],
     "plant.noise": [Noise],

@@ -266,6 +266,9 @@ class Optimisation:
     resim_pitch_gap: float = setting(units.to_si(1.0, "deg"), key="consistency.pitch_gap_deg",
                                      unit="deg", positive=True, doc="... or from its pitch by "
                                      "more than this")
+    robust: Robust | None = None
+    """A robust plan's cases (``optimisation.robust``); None: the plan of the scenario's own
+    boat."""
 
 
 VALVE_KINDS = ("blow", "vent")
@@ -347,6 +350,41 @@ class Plant:
         return self != Plant()
 
 
+COMBINE = ("mean", "worst")
+
+
+@dataclass(frozen=True)
+class RobustCase:
+    """One boat of a robust plan: the scenario's own, changed as a ``plant`` changes it (its
+    vessel, its initial state, its faults)."""
+
+    name: str
+    """How tables and figures name it (``nominal``, ``MBT3.blow shut at 0 s``)."""
+    boat: Plant = field(default_factory=Plant)
+    """The changes (``Plant()``: the nominal boat)."""
+
+
+@dataclass(frozen=True)
+class Robust:
+    """One valve schedule for several boats at once (``optimisation.robust``): each case has
+    its own states and path constraints; the controls are shared."""
+
+    cases: tuple[RobustCase, ...] = ()
+    combine: str = setting("mean", key="combine", kind="text", choices=COMBINE,
+                           doc="`mean`: the weighted mean of the cases' objectives; `worst`: "
+                           "the largest of them (an epigraph variable)")
+    weights: tuple[float, ...] = ()
+    """The cases' weights for ``mean``, summing to 1 (equal unless given)."""
+    tie_break: float = setting(0.1, key="tie_break", nonnegative=True, hi=1.0,
+                               doc="with `worst`, the weight of the cases' mean objective "
+                               "beside the largest: the cases that do not set the largest are "
+                               "then made as good as they can be (0: the largest alone)")
+    regret_max: float | None = setting(None, key="nominal_regret_max", positive=True, hi=10.0,
+                                       optional=True, doc="the `nominal` case's objective at "
+                                       "most this fraction above the nominal optimum's (0.25: "
+                                       "25 %), a constraint of the NLP")
+
+
 MPC_SCHEMES = ("full", "rti")
 MPC_HORIZONS = ("shrinking", "receding")
 
@@ -414,6 +452,13 @@ class Scenario:
         out = asdict(self)
         out.pop("warnings"), out.pop("key_lines")
         return out
+
+    def with_boat(self, boat: Plant) -> Scenario:
+        """This scenario on another boat: the vessel, tanks and initial state of ``boat``
+        where it gives them (a plant, a robust case; its faults act on the valves, not here)."""
+        changes = {k: v for k, v in (("vessel", boat.vessel), ("tanks", boat.tanks),
+                                     ("motion", boat.motion)) if v is not None}
+        return dataclasses.replace(self, **changes) if changes else self
 
     def error(self, key: str, message: str) -> ScenarioError:
         """A ScenarioError at a key of this scenario's file, found after loading."""

@@ -1,0 +1,105 @@
+"""The answer of an NLP read and checked: its objective terms and solver history, its
+re-simulation over the whole run, the gap between the two in physical units, and the
+``inconsistent`` verdict when that gap exceeds the scenario's tolerances
+(``optimisation.consistency``)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import interrupt, units
+from ..metrics import solve_metrics
+from ..model import column_of
+from ..progress import Reporter
+from ..scenario.settings import Optimisation
+from ..simulate import simulate
+from .nlp import Nlp
+from .problem import DEPTH, INTEGRAL_TERMS, PITCH, ROLL, ControlSchedule, Problem
+from .result import ObjectiveTerms, OptimalResult, ResimGap
+from .status import USABLE
+
+
+def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
+    """The answer's optimal controls re-simulated over the whole run (the simulation's tight
+    tolerances and smoothing, every tank dynamic), and what is measured on that: the gap to the
+    NLP's trajectory and the manoeuvre metrics. Only the answer is re-simulated: the passes
+    before it start each other from their NLP trajectories."""
+    if res.status == "interrupted":
+        interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
+    res.resim = simulate(res.scenario, controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z),
+                         report=report, label="re-simulation of the answer")
+    if res.status == "interrupted":
+        interrupt.reset()
+    res.gap = resim_gap(res.nlp.prob, res)
+    st = res.settings
+    res.metrics = solve_metrics(res.resim, res.standard, st.horizon, st.pitch_max)
+    departs = departures(res)
+    if res.status in USABLE and departs:
+        res.status = "inconsistent"
+        res.inconsistency = "; ".join(departs)
+    return res
+
+
+def departures(res: OptimalResult) -> list[str]:
+    """How the re-simulation of the answer departs from the NLP beyond the scenario's
+    tolerances (``optimisation.consistency``), in physical units; empty if it does not."""
+    return departures_of(res.settings, res.gap, res.resim)
+
+
+def departures_of(st: Optimisation, g: ResimGap, resim) -> list[str]:
+    """``departures`` of one re-simulation ``resim`` and its gap ``g`` to the NLP."""
+    out = []
+    if resim.status not in ("completed", "stopped"):
+        out.append(f"the re-simulation {resim.status}: {resim.message}")
+    if resim.t[-1] < st.horizon - 1e-9:
+        out.append(f"the re-simulation ends at {resim.t[-1]:g} s, before the horizon")
+    deg = units.rad_to_deg
+    for value, limit, what in ((g.max_abs_depth_m, st.resim_depth_gap, "m of depth"),
+                               (g.max_abs_roll_deg, deg(st.resim_roll_gap), "deg of roll"),
+                               (g.max_abs_pitch_deg, deg(st.resim_pitch_gap), "deg of pitch")):
+        if not value <= limit:   # NaN departs too
+            out.append(f"{value:.3g} {what} off the NLP (tolerance {limit:g})")
+    return out
+
+
+def history(stats: dict) -> dict:
+    """The solver's iterations of the answer's pass: objective, primal and dual
+    infeasibility and barrier parameter, one entry per iteration (IPOPT's log, as lists)."""
+    its = stats.get("iterations", {})
+    out = {k: list(map(float, its[k])) for k in ("obj", "inf_pr", "inf_du", "mu") if k in its}
+    if out:
+        out = {"iteration": list(range(len(next(iter(out.values()))))), **out}
+    return out
+
+
+def finite(v) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def objective_terms(prob: Problem, opt: Optimisation, nlp: Nlp, sol, X) -> ObjectiveTerms:
+    """Each objective term, unweighted, at the solution."""
+    integral = dict(zip(INTEGRAL_TERMS, np.array(sol.value(nlp.phase.integral)).ravel()))
+    return ObjectiveTerms(
+        roll_deg2=float(integral["roll"]), pitch_tracking_deg2=float(integral["pitch_tracking"]),
+        effort=float(integral["effort"]), rate_per_s2=float(sol.value(nlp.rate)),
+        final_depth_m=float(prob.terms["final_depth"](X[-1])),
+        air_t=float(prob.terms["air"](X[-1])), weights=opt.weights)
+
+
+def resim_gap(prob: Problem, res: OptimalResult) -> ResimGap:
+    """Largest difference between the NLP states at the nodes and the re-simulation."""
+    return state_gap(prob, res.t_grid, res.X, res.resim)
+
+
+def state_gap(prob: Problem, t_grid: np.ndarray, X: np.ndarray, resim) -> ResimGap:
+    """``resim_gap`` of the NLP states ``X`` (rows: the nodes of ``t_grid``) of ``prob``."""
+    xs = resim.states_at(prob.state_names, t_grid)
+    d = np.abs(xs - X) / prob.x_scale
+    i, k = np.unravel_index(np.argmax(d), d.shape)
+
+    def largest(state: str) -> float:
+        j = prob.index(state)
+        return float(np.max(np.abs(xs[:, j] - X[:, j])) * column_of(state)[1])
+    return ResimGap(max_scaled=float(d.max()), state=column_of(prob.state_names[k])[0],
+                    time_s=float(t_grid[i]), max_abs_depth_m=largest(DEPTH),
+                    max_abs_roll_deg=largest(ROLL), max_abs_pitch_deg=largest(PITCH))

@@ -1,0 +1,160 @@
+"""A robust plan: one valve schedule for several boats at once (``optimisation.robust``).
+
+The NLP (``Nlp(cases=)``) has one block of states, path constraints and objective per case,
+coupled only by the shared controls; its objective is the weighted mean of the cases'
+objectives, or (``worst``) the largest of them through an epigraph variable. It starts from the
+nominal optimum, each case's states from that plan re-simulated on that case. The answer is
+re-simulated on every case (its own boat, its faults from their times), beside the nominal
+optimum on the same case: that table is what the robust plan buys (docs/solving.md, *Robust
+plans*).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import interrupt
+from ..metrics import Metrics, manoeuvre, solve_metrics
+from ..model import tank_names
+from ..progress import Reporter
+from ..scenario.settings import Fault, Optimisation, Plant, Scenario
+from ..simulate import SimulationResult, simulate, with_faults
+from .answer import departures_of, finite, history, objective_terms, state_gap
+from .cases import Case, build_cases
+from .diagnose import diagnose
+from .nlp import Iterate, Nlp
+from .problem import ControlSchedule
+from .result import OptimalResult, ResimGap
+from .status import USABLE
+
+
+@dataclass
+class CaseOutcome:
+    """One case of a robust plan: both plans re-simulated on its boat, and their metrics."""
+
+    name: str
+    weight: float
+    """Its weight in the mean (``combine: mean``; equal under ``worst``)."""
+    faults: tuple[Fault, ...]
+    objective: float | None
+    """Its objective at the robust answer, in the NLP (eq. 15 on its boat)."""
+    robust_plan: SimulationResult
+    nominal_plan: SimulationResult
+    robust_metrics: Metrics
+    nominal_metrics: Metrics
+    gap: ResimGap
+    """How the robust plan's re-simulation on this case departs from the NLP's case."""
+
+
+@dataclass
+class RobustOutcome:
+    """What a robust solve adds to its result: each case, and the nominal optimum."""
+
+    combine: str
+    cases: list[CaseOutcome]
+    nominal: OptimalResult
+    """The nominal optimum (the scenario's own boat), the robust plan's start and its match."""
+
+    def worst(self, metric: str, plan: str = "robust") -> float:
+        """The largest value of a ``Metrics`` field over the cases, under the robust plan or
+        the nominal one."""
+        return max(float(getattr(getattr(c, f"{plan}_metrics"), metric)) for c in self.cases)
+
+
+def case_run(sc: Scenario, boat: Plant, commanded) -> SimulationResult:
+    """A time table of commands (a plan) simulated on a case's boat, through its faults."""
+    case_sc = sc.with_boat(boat)
+    return simulate(case_sc, controls=with_faults(commanded, boat.faults, tank_names(case_sc)[2]))
+
+
+def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
+                 report: Reporter) -> OptimalResult:
+    """The robust plan of ``opt.robust``, from the nominal optimum ``nominal``; re-simulated
+    on every case, with the nominal optimum beside it."""
+    cases = build_cases(scenario, opt, nominal.nlp.prob)
+    boats = [c.boat for c in opt.robust.cases]
+    plan = ControlSchedule(nominal.nlp.prob, nominal.t_grid, nominal.Z)
+    report.step(f"== the nominal optimum on each of {len(cases)} cases")
+    nominal_runs = [nominal.resim if b == Plant() else case_run(scenario, b, plan) for b in boats]
+    if interrupt.requested():
+        raise interrupt.Interrupted(f"{interrupt.requested()} before the robust solve")
+
+    report.step(f"== robust plan: {len(cases)} cases, combined by their {opt.robust.combine}")
+    nlp = Nlp(scenario, opt, nominal.standard, report=report, warm=True, near=False,
+              cases=cases)
+    if nlp.p_regret is not None and nominal.objective is not None:
+        bound = (1.0 + opt.robust.regret_max) * nominal.objective
+        nlp.opti.set_value(nlp.p_regret, bound)
+        report.step(f"-- the nominal case's objective at most {bound:.6g} "
+                    f"({opt.robust.regret_max:.0%} above the nominal optimum's)")
+    nlp.set_guess(nominal.standard, nominal.Z, case_sources=nominal_runs)
+    label = f"robust plan of {nlp.prob.nz} valves, {len(cases)} cases"
+    t0, passes = time.perf_counter(), []
+    sol = nlp.run(label)
+    passes.append(sol.record("robust"))
+    if sol.status not in (*USABLE, "interrupted"):   # the usual options, from the same start
+        report.step(f"== the robust solve from the nominal optimum ended {sol.status}: again, "
+                    "with the usual options")
+        build_s = nlp.warm_solver(False)
+        nlp.set_guess(nominal.standard, nominal.Z, case_sources=nominal_runs)
+        sol = nlp.run(label)
+        sol.wall_s += build_s
+        passes.append(sol.record("robust, usual options"))
+    res = _answer(scenario, opt, nlp, sol, passes, time.perf_counter() - t0, nominal)
+    return _resimulate_cases(res, nlp, sol, cases, boats, nominal_runs, nominal, report)
+
+
+def _answer(scenario, opt, nlp: Nlp, sol: Iterate, passes, solve_s, nominal) -> OptimalResult:
+    """The robust answer as a solve's result (its first case's states); the nominal solve's
+    passes, iterations and times come first."""
+    X, Z = nlp.states(sol), nlp.controls(sol)
+    Z = np.where(np.isfinite(Z), Z, nominal.Z)   # a NaN iterate: the nominal plan
+    res = OptimalResult(
+        scenario=scenario, settings=opt, status=sol.status,
+        solver_status=str(sol.stats.get("return_status")),
+        iterations=nominal.iterations + sum(p["iterations"] for p in passes),
+        build_time=nominal.build_time + nlp.build_s, solve_time=nominal.solve_time + solve_s,
+        objective=finite(sol.value(nlp.J)),
+        terms=objective_terms(nlp.prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X, Z=Z,
+        control_names=[c.name for c in nlp.prob.free], standard=nominal.standard,
+        passes=[dict(p, stage=f"nominal, {p['stage']}" if p.get("stage") else "nominal")
+                for p in nominal.passes] + passes,
+        history=history(sol.stats))
+    res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
+    if sol.status != "converged":
+        res.diagnosis = diagnose(nlp, sol)
+    return res
+
+
+def _resimulate_cases(res: OptimalResult, nlp: Nlp, sol: Iterate, cases: list[Case],
+                      boats: list[Plant], nominal_runs: list, nominal: OptimalResult,
+                      report: Reporter) -> OptimalResult:
+    """The robust plan re-simulated on every case; the first case's run is the result's own
+    re-simulation, and a case that departs from the NLP makes the result ``inconsistent``."""
+    if res.status == "interrupted":
+        interrupt.reset()   # the re-simulations of what there is run; a second signal stops them
+    sc, st = res.scenario, res.settings
+    plan = ControlSchedule(nlp.prob, res.t_grid, res.Z)
+    outcomes, departs = [], []
+    report.step(f"== the robust plan on each of {len(cases)} cases")
+    for i, (case, boat, before) in enumerate(zip(cases, boats, nominal_runs)):
+        run = case_run(sc, boat, plan)
+        gap = state_gap(case.prob, res.t_grid, nlp.states(sol, i), run)
+        departs += [f"{case.name}: {d}" for d in departures_of(st, gap, run)]
+        outcomes.append(CaseOutcome(
+            name=case.name, weight=case.weight, faults=case.faults,
+            objective=finite(sol.value(nlp.case_J[i])), robust_plan=run, nominal_plan=before,
+            robust_metrics=manoeuvre(run, st.horizon), nominal_metrics=manoeuvre(before, st.horizon),
+            gap=gap))
+    if res.status == "interrupted":
+        interrupt.reset()
+    first = outcomes[0]
+    res.resim, res.gap = first.robust_plan, first.gap
+    res.metrics = solve_metrics(first.robust_plan, res.standard, st.horizon, st.pitch_max)
+    res.robust = RobustOutcome(st.robust.combine, outcomes, nominal)
+    if res.status in USABLE and departs:
+        res.status = "inconsistent"
+        res.inconsistency = "; ".join(departs)
+    return res

@@ -1,0 +1,161 @@
+"""A robust plan: one valve schedule for several boats (``optimisation.robust``).
+
+The physics asserted: with the nominal boat alone it is the nominal optimum; a fault that acts
+after the horizon leaves its case the nominal one in the NLP; mirror-image faults on a boat
+without propeller torque give a mirror-image plan and mirror-image rolls; and on the shipped
+scenario the plan does what it is for (a lower worst case, a bounded cost on the nominal boat),
+with every case's NLP trajectory confirmed by its re-simulation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from subopt.errors import ScenarioError
+from subopt.ocp.solve import solve
+from subopt.output import save
+from subopt.scenario import load_scenario
+from subopt.scenario.settings import Fault, Plant, Robust, RobustCase
+
+from .conftest import SCENARIOS
+
+
+def robust(sc, cases, combine="mean", **changes):
+    """The scenario's optimisation with a robust section of ``cases`` (equal weights)."""
+    rb = Robust(tuple(cases), combine, tuple([1.0 / len(cases)] * len(cases)), **changes)
+    return dataclasses.replace(sc.optimisation, robust=rb)
+
+
+def fault_case(tank, valve, fails, at=0.0):
+    return RobustCase(f"{tank}.{valve} {fails} at {at:g} s",
+                      Plant(faults=(Fault(tank, valve, fails, at),)))
+
+
+@pytest.fixture(scope="module")
+def rise():
+    return load_scenario(SCENARIOS / "emergency_rise.yaml")
+
+
+def test_the_nominal_boat_alone_gives_the_nominal_optimum(rise):
+    res = solve(rise, robust(rise, [RobustCase("nominal")]), quiet=True)
+    nominal = res.robust.nominal
+    assert res.status == nominal.status == "converged"
+    assert res.objective == pytest.approx(nominal.objective, rel=1e-7)
+    # to the solver's tolerance: the last intervals barely change the objective (1.5e-4 there)
+    np.testing.assert_allclose(res.Z, nominal.Z, atol=1e-3)
+    case = res.robust.cases[0]
+    assert case.robust_metrics.rms_roll_after_5s_window_deg == pytest.approx(
+        case.nominal_metrics.rms_roll_after_5s_window_deg, abs=1e-3)
+
+
+def test_a_fault_after_the_horizon_leaves_its_case_nominal_in_the_nlp(rise):
+    late = fault_case("MBT3", "blow", "shut", at=33.0)   # after the 30 s horizon, before 10 m
+    res = solve(rise, robust(rise, [RobustCase("nominal"), late]), quiet=True)
+    assert res.status == "converged"
+    nlp, sol = res.nlp, res.iterate
+    np.testing.assert_allclose(nlp.states(sol, 1), nlp.states(sol, 0), rtol=0, atol=1e-9)
+    assert res.objective == pytest.approx(res.robust.nominal.objective, rel=1e-6)
+    a, b = res.robust.cases
+    # the re-simulation applies it at 33 s: the same rise until then, not after
+    assert a.robust_metrics.max_abs_roll_window_deg == pytest.approx(
+        b.robust_metrics.max_abs_roll_window_deg, abs=1e-9)
+    roll_at = lambda run, t: float(np.interp(t, run.t, run["roll_deg"]))  # noqa: E731
+    assert roll_at(a.robust_plan, 32.9) == pytest.approx(roll_at(b.robust_plan, 32.9), abs=1e-6)
+    valve_at = lambda run, t: float(np.interp(t, run.t, run["MBT3.blow"]))  # noqa: E731
+    assert valve_at(a.robust_plan, 35.0) == 0.5 and valve_at(b.robust_plan, 35.0) == 0.0
+
+
+def test_mirror_image_faults_give_a_mirror_image_plan(rise):
+    v = rise.vessel
+    calm = dataclasses.replace(rise, vessel=dataclasses.replace(
+        v, propeller=dataclasses.replace(v.propeller, handedness="none")))
+    # MBT2 / MBT3: forward port / starboard; MBT4 / MBT5: aft port / starboard
+    cases = [fault_case("MBT2", "blow", "shut"), fault_case("MBT3", "blow", "shut")]
+    res = solve(calm, robust(calm, cases), quiet=True)
+    assert res.status == "converged"
+    col = {n: res.Z[:, i] for i, n in enumerate(res.control_names)}
+    for port, starboard in (("MBT2", "MBT3"), ("MBT4", "MBT5")):
+        for valve in ("blow", "vent"):
+            np.testing.assert_allclose(col[f"{port}.{valve}"], col[f"{starboard}.{valve}"],
+                                       atol=2e-4)
+    a, b = res.robust.cases
+    assert np.max(np.abs(a.robust_plan["roll_deg"])) > 0.5   # each case rolls ...
+    n = min(len(a.robust_plan.t), len(b.robust_plan.t))
+    np.testing.assert_allclose(a.robust_plan["roll_deg"][:n], -b.robust_plan["roll_deg"][:n],
+                               atol=5e-3)                     # ... to its own side
+
+
+def test_the_shipped_robust_rise_lowers_the_worst_case_at_a_bounded_nominal_cost(tmp_path):
+    sc = load_scenario("robust_rise")
+    res = solve(sc, quiet=True)
+    assert res.status == "converged", res.inconsistency
+    rb = res.robust
+    rms = "rms_roll_after_5s_window_deg"
+    assert rb.worst(rms) < rb.worst(rms, "nominal")
+    nominal = next(c for c in rb.cases if c.name == "nominal")
+    assert getattr(nominal.robust_metrics, rms) <= 1.25 * getattr(rb.nominal.metrics.optimal, rms)
+    # the nominal case's objective sits on its bound, (1 + 0.25) times the nominal optimum's
+    assert nominal.objective <= 1.25 * rb.nominal.objective * (1 + 1e-6)
+    for c in rb.cases:   # every case within the pitch limit on the horizon, as the NLP has it
+        assert c.robust_metrics.max_pitch_window_deg <= 25.0 + 0.05
+        assert c.gap.max_abs_roll_deg < 0.5
+    folder = tmp_path / "out"
+    save(res, folder, plots=False)
+    summary = json.loads((folder / "summary.json").read_text())
+    cases = summary["robust"]["cases"]
+    assert [c["case"] for c in cases] == [c.name for c in sc.optimisation.robust.cases]
+    assert set(cases[0]["robust_plan"]) >= {"max_abs_roll_window_deg", rms, "max_pitch_deg",
+                                             "time_to_stop_depth_s"}
+    assert (folder / "robust_cases.csv").read_text().count("\n") == 1 + 2 * len(cases)
+    assert len(list(folder.glob("case*/robust_plan.csv"))) == len(cases)
+
+
+def scenario_with(tmp_path, robust_text: str):
+    text = (SCENARIOS / "robust_rise.yaml").read_text().split("  robust:")[0] + robust_text
+    p = tmp_path / "s.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, key, message", [
+    ("  robust:\n    cases: []\n", "optimisation.robust.cases", "expected a list of cases"),
+    ("  robust:\n    cases: [nominal, 3]\n", "optimisation.robust.cases[1]",
+     "expected 'nominal' or a mapping"),
+    ("  robust:\n    cases: [nominal, nominal]\n", "optimisation.robust.cases[1]",
+     "a second case named 'nominal'"),
+    ("  robust:\n    cases: [nominal, {faults: [{tank: MBT9, valve: blow, fails: shut}]}]\n",
+     "optimisation.robust.cases[1].faults[0].tank", "no tank named 'MBT9'"),
+    ("  robust:\n    cases: [nominal, {fault: []}]\n", "optimisation.robust.cases[1].fault",
+     "faults"),
+    ("  robust:\n    cases: [nominal, {vessel: {scaled_coefficients: {K_xx: 1}}}]\n",
+     "optimisation.robust.cases[1].vessel.scaled_coefficients.K_xx", "unknown coefficient"),
+    ("  robust:\n    cases: [nominal, nominal2]\n", "optimisation.robust.cases[1]",
+     "expected 'nominal' or a mapping"),
+    ("  robust:\n    cases: [nominal]\n    weights: [1, 2]\n", "optimisation.robust.weights",
+     "expected 1 weights"),
+    ("  robust:\n    cases: [nominal]\n    combine: worst\n    weights: [1]\n",
+     "optimisation.robust.weights", "expected no weights"),
+    ("  robust:\n    cases: [{faults: [{tank: MBT3, valve: blow, fails: shut}]}]\n"
+     "    nominal_regret_max: 0.25\n", "optimisation.robust.nominal_regret_max",
+     "needs a 'nominal' case"),
+    ("  robust:\n    cases: [nominal]\n    combine: best\n", "optimisation.robust.combine",
+     "expected one of 'mean', 'worst'"),
+])
+def test_bad_robust_keys_are_refused_in_one_line(tmp_path, text, key, message):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(scenario_with(tmp_path, text))
+    line = str(e.value)
+    assert f": {key}: " in line and message in line and "\n" not in line
+    assert line.startswith(str(tmp_path / "s.yaml") + ":")
+
+
+def test_cases_are_named_by_what_they_change(tmp_path):
+    sc = load_scenario(SCENARIOS / "robust_rise.yaml")
+    assert [c.name for c in sc.optimisation.robust.cases] == [
+        "nominal", "MBT3.blow shut at 0 s", "MBT4.vent stuck at 0 s",
+        "vessel.scaled_coefficients.K_vw=0.1"]
+    k_vw = sc.optimisation.robust.cases[3].boat.vessel.hydro.coefficients["K_vw"]
+    assert k_vw == 0.1 and sc.vessel.hydro.coefficients["K_vw"] != 0.1
