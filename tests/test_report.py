@@ -106,3 +106,22 @@ def test_a_closed_loop_report_shows_the_three_runs_and_the_replans(tmp_path):
     attrs, console, _ = rendered(out / "report.html", tmp_path)
     # Figure 1, the delivered blow and vent apertures, the latency
     assert attrs.get("figures") == attrs.get("figures-expected") == "4" and console == []
+
+
+@pytest.mark.slow
+def test_a_robust_report_shows_every_case_beside_the_nominal_optimum(tmp_path):
+    text = (SCENARIOS / "robust_rise.yaml").read_text().split("  robust:")[0] + (
+        "  robust:\n    cases:\n      - nominal\n"
+        "      - {faults: [{tank: MBT3, valve: blow, fails: shut, at_s: 0.0}]}\n")
+    scenario = tmp_path / "robust.yaml"
+    scenario.write_text(text)
+    out = tmp_path / "robust"
+    r = run("solve", scenario, "--quiet", "-o", out)
+    assert "worst case RMS roll: robust" in r.stdout
+    page = (out / "report.html").read_text()
+    assert_self_contained(page)
+    assert "Cases (mean): the robust plan and the nominal optimum" in page
+    assert "MBT3.blow shut at 0 s" in page
+    attrs, console, _ = rendered(out / "report.html", tmp_path)
+    # the solve's nine figures and the cases overlaid
+    assert attrs.get("figures") == attrs.get("figures-expected") == "10" and console == []

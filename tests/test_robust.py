@@ -88,6 +88,7 @@ def test_mirror_image_faults_give_a_mirror_image_plan(rise):
                                atol=5e-3)                     # ... to its own side
 
 
+@pytest.mark.slow
 def test_the_shipped_robust_rise_lowers_the_worst_case_at_a_bounded_nominal_cost(tmp_path):
     sc = load_scenario("robust_rise")
     res = solve(sc, quiet=True)

@@ -135,7 +135,12 @@ def what_solves(sc: Scenario) -> str:
     if not sc.optimisation.valves:
         return "simulation only (no optimisation section)"
     names = [c.name for c in free_controls(sc, sc.optimisation)]
-    return f"optimisation of {len(names)} free valve(s) ({', '.join(names)})"
+    out = f"optimisation of {len(names)} free valve(s) ({', '.join(names)})"
+    rb = sc.optimisation.robust
+    if rb is not None:
+        out += (f", one plan for {len(rb.cases)} cases by their {rb.combine} "
+                f"({'; '.join(c.name for c in rb.cases)})")
+    return out
 
 
 def check_against_standard(sc: Scenario, standard, opt: Optimisation | None = None) -> list[str]:

@@ -52,6 +52,9 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         report = report or Reporter.of(quiet, verbose, log)
         if opt.robust is None:
             return resimulate(_solve(scenario, opt, report, warm_start, standard), report)
+        if opt.solver == "fatrop" or opt.after_horizon == "constrain":
+            raise scenario.error("optimisation.robust", "a robust plan is one phase solved by "
+                                 "IPOPT: expected solver ipopt and after_horizon simulate")
         # a robust plan starts from the nominal optimum, and is measured against it
         nominal_opt = dataclasses.replace(opt, robust=None)
         nominal = resimulate(_solve(scenario, nominal_opt, report, warm_start, standard), report)
