@@ -78,6 +78,10 @@ def compare(sc: Scenario, quiet: bool = False, verbose: bool = False, log=print)
     report = Reporter.of(quiet, verbose, log)
     standard = simulate(sc, report=report, label="the scenario's own run")
     opt = sc.optimisation
+    if opt.robust is not None:   # the control sets are compared on the scenario's own boat
+        report.notice(f"compare solves for the nominal boat: the {len(opt.robust.cases)} robust "
+                      "cases are for subopt solve")
+        opt = dataclasses.replace(opt, robust=None)
     report.step("== blow-only")
     blow = solve(sc, dataclasses.replace(opt, controls="blow"), standard=standard, report=report)
     if blow.status == "interrupted":
