@@ -38,7 +38,7 @@ def calls(monkeypatch):
                                nlp=SimpleNamespace(trajectory=lambda it: None))
 
     monkeypatch.setattr(S, "_solve_once", fake)
-    monkeypatch.setattr(S, "_resimulate", lambda r, report: r)
+    monkeypatch.setattr(S, "resimulate", lambda r, report: r)
     return seen
 
 
