@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from subopt.errors import ScenarioError
 from subopt.scenario import Schedule, ValveSchedule, load_scenario
 from subopt.scenario.settings import CaptiveMotion, SimulationSettings
 
@@ -62,3 +63,12 @@ def free(base, *, depth=100.0, speed=2.0, roll=0.0, pitch=0.0, stern=None, bow=N
     return dataclasses.replace(
         sc, vessel=v, tanks=tanks, actuators=act, valves=valves, stop=stop, simulation=simulation,
         motion=FreeMotion(depth=depth, speed=speed, roll=math.radians(roll), pitch=math.radians(pitch)))
+
+
+def assert_refused_in_one_line(path, key: str, message: str) -> None:
+    """Loading the scenario at ``path`` fails with one line, ``path:LINE: key: ...message...``."""
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(path)
+    line = str(e.value)
+    assert f": {key}: " in line and message in line and "\n" not in line
+    assert line.startswith(str(path) + ":")

@@ -22,7 +22,7 @@ from subopt.ocp.solve import solve
 from subopt.scenario import load_scenario
 from subopt.scenario.settings import Disturbance, Fault, Noise
 
-from .conftest import ROOT, SCENARIOS
+from .conftest import ROOT, SCENARIOS, assert_refused_in_one_line
 
 MPC = SCENARIOS / "mpc"
 
@@ -209,11 +209,7 @@ def scenario_with(tmp_path, extra: str):
     ("mpc:\n  scheme: fast\n", "mpc.scheme", "expected one of 'full', 'rti'"),
 ])
 def test_bad_plant_and_mpc_keys_are_refused_in_one_line(tmp_path, extra, key, message):
-    with pytest.raises(ScenarioError) as e:
-        load_scenario(scenario_with(tmp_path, extra))
-    text = str(e.value)
-    assert f": {key}: " in text and message in text and "\n" not in text
-    assert text.startswith(str(tmp_path / "s.yaml") + ":")
+    assert_refused_in_one_line(scenario_with(tmp_path, extra), key, message)
 
 
 def test_the_shipped_closed_loop_scenarios_are_reachable_by_name(tmp_path, monkeypatch):

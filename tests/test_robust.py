@@ -14,13 +14,12 @@ import json
 import numpy as np
 import pytest
 
-from subopt.errors import ScenarioError
 from subopt.ocp.solve import solve
 from subopt.output import save
 from subopt.scenario import load_scenario
 from subopt.scenario.settings import Fault, Plant, Robust, RobustCase
 
-from .conftest import SCENARIOS
+from .conftest import SCENARIOS, assert_refused_in_one_line
 
 
 def robust(sc, cases, combine="mean", **changes):
@@ -146,11 +145,7 @@ def scenario_with(tmp_path, robust_text: str):
      "expected one of 'mean', 'worst'"),
 ])
 def test_bad_robust_keys_are_refused_in_one_line(tmp_path, text, key, message):
-    with pytest.raises(ScenarioError) as e:
-        load_scenario(scenario_with(tmp_path, text))
-    line = str(e.value)
-    assert f": {key}: " in line and message in line and "\n" not in line
-    assert line.startswith(str(tmp_path / "s.yaml") + ":")
+    assert_refused_in_one_line(scenario_with(tmp_path, text), key, message)
 
 
 def test_cases_are_named_by_what_they_change(tmp_path):

@@ -10,12 +10,37 @@ from .. import interrupt, units
 from ..metrics import solve_metrics
 from ..model import column_of
 from ..progress import Reporter
-from ..scenario.settings import Optimisation
+from ..scenario.settings import Optimisation, Scenario
 from ..simulate import simulate
-from .nlp import Nlp
+from .diagnose import diagnose
+from .nlp import Iterate, Nlp
 from .problem import DEPTH, INTEGRAL_TERMS, PITCH, ROLL, ControlSchedule, Problem
 from .result import ObjectiveTerms, OptimalResult, ResimGap
 from .status import USABLE
+
+
+def optimal_result(scenario: Scenario, opt: Optimisation, nlp: Nlp, sol: Iterate, passes: list,
+                   solve_time: float, standard, fallback_Z: np.ndarray) -> OptimalResult:
+    """The NLP's answer as a solve's result, before its re-simulation: its states and
+    controls (``fallback_Z`` where the iterate is NaN), objective and terms, the solver's
+    history, and a diagnosis unless it converged."""
+    X, Z = nlp.states(sol), nlp.controls(sol)
+    phase2 = {}
+    if nlp.T2 is not None:
+        d2 = float(sol.value(nlp.T2))
+        phase2 = {"duration_s": d2, "final_time_s": opt.horizon + d2}
+    res = OptimalResult(
+        scenario=scenario, settings=opt, status=sol.status,
+        solver_status=str(sol.stats.get("return_status")),
+        iterations=sum(p["iterations"] for p in passes),
+        build_time=nlp.build_s, solve_time=solve_time, objective=finite(sol.value(nlp.J)),
+        terms=objective_terms(nlp.prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X,
+        Z=np.where(np.isfinite(Z), Z, fallback_Z), control_names=[c.name for c in nlp.prob.free],
+        standard=standard, phase2=phase2, passes=passes, history=history(sol.stats))
+    res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
+    if sol.status != "converged":
+        res.diagnosis = diagnose(nlp, sol)
+    return res
 
 
 def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:

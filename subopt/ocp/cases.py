@@ -51,8 +51,8 @@ class Case:
         def delivered(k: int, z):
             parts = [z[i] for i in range(z.shape[0])]
             for f, kf, i in acting:
-                if k >= kf:
-                    parts[i] = Z[kf][i] if f.fails == "stuck" else f.aperture(0.0, 0.0)
+                if k >= kf:   # held: what was commanded in the interval it failed in
+                    parts[i] = f.aperture(parts[i], Z[kf][i])
             return ca.vertcat(*parts)
         return delivered
 
@@ -62,17 +62,20 @@ class Case:
         prob = self.prob
         free = {c.name for c in prob.free}
         names = prob.model.control_names
-        acting = [(f, k) for f, k in self.fault_nodes(t_grid) if f.control not in free]
+        acting = []   # (fault, its interval, its valve, the schedule's aperture then)
+        for f, kf in self.fault_nodes(t_grid):
+            if f.control not in free:
+                i = names.index(f.control)
+                acting.append((f, kf, i, prob.fixed_controls(t_grid[kf])[i]))
         if not acting:
             return None
 
         def inputs(k: int):
             t = t_grid[k]
             u = prob.fixed_controls(t)
-            for f, kf in acting:
+            for f, kf, i, held in acting:
                 if k >= kf:
-                    i = names.index(f.control)
-                    u[i] = f.aperture(u[i], prob.fixed_controls(t_grid[kf])[i])
+                    u[i] = f.aperture(u[i], held)
             return u, prob.inputs(t), 1.0 if t >= tracking_from else 0.0
         return inputs
 

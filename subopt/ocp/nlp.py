@@ -245,15 +245,15 @@ class Nlp:
             tie = 0
             for p_, pr in zip(self.case_phases, case_probs):
                 # each interval's cost a variable: the epigraph rows then hold N + nx entries,
-                # not every state of the case (which made their Jacobian 10x dearer)
-                part = 0
+                # not every state of the case (which made their Jacobian 9x dearer)
+                case_cost = pr.terminal_cost(p_.X[-1])
                 for q in p_.stage_costs:
-                    v = opti.variable()
-                    opti.subject_to(v == ca.dot(Wv, q))
-                    self._lifted.append((v, ca.dot(Wv, q)))
-                    part += v
-                opti.subject_to(part + pr.terminal_cost(p_.X[-1]) <= self.epigraph)
-                tie += part + pr.terminal_cost(p_.X[-1])
+                    v, cost = opti.variable(), ca.dot(Wv, q)
+                    opti.subject_to(v == cost)
+                    self._lifted.append((v, cost))
+                    case_cost += v
+                opti.subject_to(case_cost <= self.epigraph)
+                tie += case_cost
             self.J = (self.epigraph + opt.robust.tie_break * tie / len(cases)
                       + opt.weights.rate * self.rate)
         elif cases:

@@ -13,17 +13,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from .. import interrupt
 from ..metrics import Metrics, manoeuvre, solve_metrics
 from ..model import tank_names
 from ..progress import Reporter
 from ..scenario.settings import Fault, Optimisation, Plant, Scenario
 from ..simulate import SimulationResult, simulate, with_faults
-from .answer import departures_of, finite, history, objective_terms, state_gap
+from .answer import departures_of, finite, optimal_result, state_gap
 from .cases import Case, build_cases
-from .diagnose import diagnose
 from .nlp import Iterate, Nlp
 from .problem import ControlSchedule
 from .result import OptimalResult, ResimGap
@@ -107,24 +104,14 @@ def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
 
 
 def _answer(scenario, opt, nlp: Nlp, sol: Iterate, passes, solve_s, nominal) -> OptimalResult:
-    """The robust answer as a solve's result (its first case's states); the nominal solve's
-    passes, iterations and times come first."""
-    X, Z = nlp.states(sol), nlp.controls(sol)
-    Z = np.where(np.isfinite(Z), Z, nominal.Z)   # a NaN iterate: the nominal plan
-    res = OptimalResult(
-        scenario=scenario, settings=opt, status=sol.status,
-        solver_status=str(sol.stats.get("return_status")),
-        iterations=nominal.iterations + sum(p["iterations"] for p in passes),
-        build_time=nominal.build_time + nlp.build_s, solve_time=nominal.solve_time + solve_s,
-        objective=finite(sol.value(nlp.J)),
-        terms=objective_terms(nlp.prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X, Z=Z,
-        control_names=[c.name for c in nlp.prob.free], standard=nominal.standard,
-        passes=[dict(p, stage=f"nominal, {p['stage']}" if p.get("stage") else "nominal")
-                for p in nominal.passes] + passes,
-        history=history(sol.stats))
-    res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
-    if sol.status != "converged":
-        res.diagnosis = diagnose(nlp, sol)
+    """The robust answer as a solve's result (its first case's states; a NaN iterate: the
+    nominal plan); the nominal solve's passes, iterations and times come first."""
+    res = optimal_result(scenario, opt, nlp, sol, passes, solve_s, nominal.standard, nominal.Z)
+    res.iterations += nominal.iterations
+    res.build_time += nominal.build_time
+    res.solve_time += nominal.solve_time
+    res.passes = [dict(p, stage=f"nominal, {p['stage']}" if p.get("stage") else "nominal")
+                  for p in nominal.passes] + passes
     return res
 
 

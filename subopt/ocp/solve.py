@@ -12,14 +12,11 @@ import dataclasses
 import time
 import warnings
 
-import numpy as np
-
 from .. import interrupt
 from ..errors import ScenarioWarning
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
-from .answer import finite, history, objective_terms, resimulate
-from .diagnose import diagnose
+from .answer import optimal_result, resimulate
 from .problem import ControlSchedule, check_against_standard
 from .result import OptimalResult, Replan
 from .robust import solve_robust
@@ -208,29 +205,8 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
         sol = nlp.run(f"optimisation of {prob.nz} valves" + ("" if warm_start is None
                                                               else ", warm start"))
         passes.append(sol.record("optimisation"))
-    solve_time = time.perf_counter() - t_solve
-    sol_stats, status = sol.stats, sol.status
-
-    X, Z = nlp.states(sol), nlp.controls(sol)
-    objective = finite(sol.value(nlp.J))
-    phase2 = {}
-    if nlp.T2 is not None:
-        d2 = float(sol.value(nlp.T2))
-        phase2 = {"duration_s": d2, "final_time_s": opt.horizon + d2}
-
-    Z = np.where(np.isfinite(Z), Z, nlp.scheduled_guess())   # a NaN iterate: the schedule
-    res = OptimalResult(
-        scenario=scenario, settings=opt, status=status,
-        solver_status=str(sol_stats.get("return_status")),
-        iterations=sum(p["iterations"] for p in passes),
-        build_time=nlp.build_s, solve_time=solve_time, objective=objective,
-        terms=objective_terms(prob, opt, nlp, sol, X), t_grid=nlp.t_grid, X=X, Z=Z,
-        control_names=[c.name for c in prob.free], standard=standard, phase2=phase2,
-        passes=passes,
-        history=history(sol_stats))
-    res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
-    if status != "converged":
-        res.diagnosis = diagnose(nlp, sol)
-    return res
+    # a NaN iterate's controls: the schedule
+    return optimal_result(scenario, opt, nlp, sol, passes, time.perf_counter() - t_solve,
+                          standard, nlp.scheduled_guess())
 
 
