@@ -59,6 +59,9 @@ COMMANDS = {
     "mpc": ("the closed loop: re-plan every interval from the measured state of a plant that "
             "differs from the model (faults, coefficients, disturbances, noise)",
             "subopt mpc scenarios/mpc/bottle_failure.yaml --scheme rti"),
+    "sweep": ("one job (simulate, solve, evaluate a plan, compare, mpc) on every case of a "
+              "family of scenarios, on a local Dask cluster or a scheduler's workers",
+              "subopt sweep scenarios/sweeps/uncertainty.yaml --workers 2"),
     "export-valves": ("a solve's plan as a scenario's valves: block (time tables), to "
                       "re-simulate or edit it", "subopt export-valves results/emergency_rise/"
                       "solve -o plan.yaml"),
@@ -92,6 +95,23 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("scenario", help=SCENARIO_HELP)
     _output_options(m, "results/<scenario name>/mpc")
     m.add_argument("--scheme", **cli_option(MpcSettings, "scheme"))
+    w = command("sweep")
+    w.add_argument("sweep", help="the sweep file (YAML: a base scenario, a job and what "
+                   "varies; docs/sweeps.md), or a shipped one: sweeps/uncertainty")
+    w.add_argument("-o", "--output", metavar="DIR",
+                   help="results folder [default: results/<sweep name>/sweep]")
+    w.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="local worker processes [default: one per core]")
+    w.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running Dask scheduler (tcp://HOST:PORT): its workers run the cases "
+                   "instead of a local cluster")
+    w.add_argument("--resume", action="store_true",
+                   help="run only the cases not yet in the results folder")
+    w.add_argument("--replace", action="store_true",
+                   help="start again in a folder that holds earlier results")
+    w.add_argument("--keep-trajectories", action="store_true",
+                   help="write each case's roll, pitch and depth (trajectories/) and their fan")
+    w.add_argument("--quiet", action="store_true", help="no progress: only the final lines")
     for name in ("solve", "compare"):
         o = command(name)
         o.add_argument("scenario", help=SCENARIO_HELP)
@@ -104,6 +124,16 @@ def _parser() -> argparse.ArgumentParser:
         if name == "solve":
             o.add_argument("--warm-start", metavar="DIR", help="start from an earlier solve's results")
     return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return n
 
 
 def _warn(message, category, *args, **kwargs) -> None:
@@ -148,6 +178,8 @@ def _run(args) -> int:
     from .scenario import load_scenario, with_options
     if args.command == "export-valves":
         return _export(args)
+    if args.command == "sweep":
+        return _sweep(args)
     sc = load_scenario(args.scenario)
     if args.command == "check":
         return _check(sc, args)
@@ -254,6 +286,24 @@ def _compare(sc, args) -> int:
     print(c.markdown())
     print(f"results in {out}/")
     return c.exit_code
+
+
+def _sweep(args) -> int:
+    from .progress import Reporter
+    from .sweep.engine import run_sweep, terminal_lines
+    from .sweep.spec import load_sweep
+    if args.workers and args.scheduler:
+        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
+                            "--scheduler")
+    sweep = load_sweep(args.sweep)
+    out = Path(args.output) if args.output else Path("results") / sweep.name / "sweep"
+    run = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
+                    resume=args.resume, replace=args.replace,
+                    keep_trajectories=args.keep_trajectories,
+                    report=Reporter.of(args.quiet, False))
+    print("\n".join(terminal_lines(run)))
+    print(f"results in {run.folder}/")
+    return run.exit_code
 
 
 def _mpc(sc, args) -> int:

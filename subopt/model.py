@@ -10,12 +10,14 @@ Everything here is symbolic and SI; ``simulate.py`` integrates it, the OCP trans
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from . import units
+from .physics import hydrodynamics
 from .physics import tanks as tk
 from .physics import vessel
 from .scenario.settings import Scenario, Schedule
@@ -88,15 +90,18 @@ class Model:
 
 
 def tank_state_expressions(sc: Scenario, x_tanks: ca.SX, quasi_static: tuple[str, ...],
-                           x0_tanks: list, port_depths: list) -> list[list]:
+                           x0_tanks: list, port_depths: list, air=None) -> list[list]:
     """Each tank's (m_F, m_B, p_B), in the order of ``sc.tanks``: its three states, taken in
     turn from ``x_tanks``; or, for a tank named in ``quasi_static`` (its valves stay shut), its
     initial air masses and the pressure of equilibrium with the sea at its flood port
-    (``tanks.quasi_static_pressure``)."""
-    out, k, n = [], 0, len(tk.STATE_NAMES)
+    (``tanks.quasi_static_pressure``). ``air``: the quasi-static tanks' air masses as inputs
+    (``QUASI_STATIC_AIR``), in their order, instead of numbers."""
+    out, k, n, q = [], 0, len(tk.STATE_NAMES), 0
     for i, t in enumerate(sc.tanks):
         if t.name in quasi_static:
             m_f0, m_b0 = x0_tanks[n * i], x0_tanks[n * i + 1]
+            if air is not None:
+                m_b0, q = air[q], q + 1
             out.append([ca.SX(m_f0), ca.SX(m_b0),
                         tk.quasi_static_pressure(t, sc.environment, m_b0, port_depths[i])])
         else:
@@ -253,6 +258,26 @@ def disturbance_schedules(disturbances) -> list[Schedule]:
     return out
 
 
+#: The input name of a coefficient taken as an input (``Scenario.model_parameters``).
+COEFFICIENT_INPUT = "coefficient."
+#: In ``Scenario.model_parameters``: the quasi-static tanks' air masses [kg] as inputs, at
+#: their initial values, so that the model does not depend on the initial depth.
+QUASI_STATIC_AIR = "quasi_static_air"
+
+
+def with_symbolic_coefficients(v, names: tuple[str, ...], symbols: ca.SX):
+    """The vessel with the force coefficients ``names`` replaced by ``symbols``: the model's
+    equations then hold them as inputs, whatever their values."""
+    if not names:
+        return v
+    unknown = sorted(set(names) - hydrodynamics.FORCE_COEFFICIENTS)
+    if unknown:
+        raise ValueError(f"not force coefficients (added-mass terms stay numeric): {unknown}")
+    coeffs = dict(v.hydro.coefficients)
+    coeffs.update({c: symbols[i] for i, c in enumerate(names)})
+    return dataclasses.replace(v, hydro=dataclasses.replace(v.hydro, coefficients=coeffs))
+
+
 def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
                      quasi_static: tuple[str, ...] = (), disturbances: tuple = ()) -> Model:
     """The 6-DOF hull coupled with its tanks (Font et al. 2011, eq. 14). Tanks named in
@@ -267,22 +292,24 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     x = ca.SX.sym("x", n_hull + len(states) + len(acc_names))
     u = ca.SX.sym("u", 2 * len(tanks))
     n_dist = len(DISTURBANCE_INPUTS) if disturbances else 0
-    w = ca.SX.sym("w", len(vessel.ACTUATOR_NAMES) + n_dist)
+    n_act = len(vessel.ACTUATOR_NAMES)
+    coefficients, air_in = _parameter_inputs(sc, qs)
+    w = ca.SX.sym("w", n_act + n_dist + len(coefficients) + len(air_in))
+    v = with_symbolic_coefficients(v, coefficients, w[n_act + n_dist:n_act + n_dist
+                                                      + len(coefficients)])
+    air = [w[n_act + n_dist + len(coefficients) + i] for i in range(len(air_in))]
     eta, nu = x[0:6], x[6:12]
     external = None
     if n_dist:
         parts = [ca.SX(0)] * 6
         for k, (_, j) in enumerate(DISTURBANCE_INPUTS.values()):
-            parts[j] = w[len(vessel.ACTUATOR_NAMES) + k]
+            parts[j] = w[n_act + k]
         external = ca.vertcat(*parts)
     ports, vents = vessel.port_and_vent_depths(tanks, eta)
 
-    mo = sc.motion
-    eta0 = [0.0, 0.0, mo.depth, mo.roll, mo.pitch, mo.heading]
-    nu0 = [mo.speed, 0.0, 0.0, 0.0, 0.0, 0.0]
-    port0, _ = vessel.port_and_vent_depths(tanks, eta0)
-    x0, scale, acc_scale = tank_initial_states(sc, port0)
-    xt = tank_state_expressions(sc, x[n_hull:n_hull + len(states)], qs, x0, ports)
+    eta0, nu0, (x0, scale, acc_scale) = _initial(sc)
+    xt = tank_state_expressions(sc, x[n_hull:n_hull + len(states)], qs, x0, ports,
+                                air if air_in else None)
     ders, accounts, outputs, flows = add_tanks(sc, xt, u, ports, vents, sm)
     water = [t.volume - fl.air_volume for t, fl in zip(tanks, flows)]
     eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment, tanks, eta, nu, w,
@@ -305,16 +332,84 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
         x_lower=np.array([*ETA_BOUNDS[0], *NU_BOUNDS[0], *_dynamic(sc, qs, lo)]),
         x_upper=np.array([*ETA_BOUNDS[1], *NU_BOUNDS[1], *_dynamic(sc, qs, hi)]),
         x=x, u=u, w=w, ode=ca.vertcat(*eta_dot, nu_dot, *_dynamic(sc, qs, ders), *accounts),
-        x0=np.array(eta0 + nu0 + _dynamic(sc, qs, _per_tank(x0, 3)) + [0.0] * len(acc_names)),
+        x0=_initial_vector(sc, qs, eta0, nu0, x0, len(acc_names)),
         x_scale=np.array([*ETA_SCALE, *NU_SCALE, *_dynamic(sc, qs, _per_tank(scale, 3)),
                           *acc_scale]),
         state_names=[f"eta.{s}" for s in vessel.ETA_NAMES] + [f"nu.{s}" for s in vessel.NU_NAMES]
         + states + acc_names,
         control_names=controls,
-        input_names=list(vessel.ACTUATOR_NAMES) + (list(DISTURBANCE_INPUTS) if n_dist else []),
-        inputs=sc.actuators.as_list() + (disturbance_schedules(disturbances) if n_dist else []),
+        input_names=list(vessel.ACTUATOR_NAMES) + (list(DISTURBANCE_INPUTS) if n_dist else [])
+        + [f"{COEFFICIENT_INPUT}{c}" for c in coefficients]
+        + [f"{name}.tank_air_kg" for name in air_in],
+        inputs=_input_schedules(sc, disturbances, coefficients, air_in, x0),
         outputs=outputs, n_dynamic=n_hull + len(states),
         events=events, vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
+
+
+def _parameter_inputs(sc: Scenario, qs: tuple[str, ...]) -> tuple[tuple[str, ...], list[str]]:
+    """The coefficients and the quasi-static tanks whose air the model takes as inputs."""
+    coefficients = tuple(c for c in sc.model_parameters if c != QUASI_STATIC_AIR)
+    air_in = [t.name for t in sc.tanks if t.name in qs] \
+        if QUASI_STATIC_AIR in sc.model_parameters else []
+    return coefficients, air_in
+
+
+def _initial(sc: Scenario):
+    """(eta0, nu0, (tank x0, scale, accounting scale)) of a free run: at rest in its tanks,
+    at the initial depth, attitude and speed."""
+    mo = sc.motion
+    eta0 = [0.0, 0.0, mo.depth, mo.roll, mo.pitch, mo.heading]
+    nu0 = [mo.speed, 0.0, 0.0, 0.0, 0.0, 0.0]
+    port0, _ = vessel.port_and_vent_depths(sc.tanks, eta0)
+    return eta0, nu0, tank_initial_states(sc, port0)
+
+
+def _initial_vector(sc: Scenario, qs, eta0, nu0, x0_tanks, n_acc: int) -> np.ndarray:
+    return np.array(eta0 + nu0 + _dynamic(sc, qs, _per_tank(x0_tanks, 3)) + [0.0] * n_acc)
+
+
+def _input_schedules(sc: Scenario, disturbances, coefficients, air_in, x0_tanks) -> list:
+    """The schedules of w: actuators, disturbances, coefficients and shut tanks' air."""
+    return (sc.actuators.as_list() + (disturbance_schedules(disturbances) if disturbances else [])
+            + [Schedule.constant(float(sc.vessel.hydro.coefficients.get(c, 0.0)))
+               for c in coefficients]
+            + [Schedule.constant(float(x0_tanks[3 * i + 1])) for i, t in enumerate(sc.tanks)
+               if t.name in air_in])
+
+
+def renumbered(model: Model, sc: Scenario, disturbances: tuple = ()) -> Model:
+    """The free model of another scenario with the same equations (``same_equations``): its
+    initial state and input schedules, the equations, scales and bounds ``model``'s. For a
+    sweep's cases, that differ only in what the model takes as inputs, without building it."""
+    qs = model.quasi_static
+    coefficients, air_in = _parameter_inputs(sc, qs)
+    eta0, nu0, (x0, _, _) = _initial(sc)
+    n_acc = model.x.numel() - model.n_dynamic
+    return dataclasses.replace(
+        model, x0=_initial_vector(sc, qs, eta0, nu0, x0, n_acc),
+        inputs=_input_schedules(sc, disturbances, coefficients, air_in, x0))
+
+
+def same_equations(a: Scenario, b: Scenario) -> bool:
+    """Whether two scenarios' free models are one set of equations: they differ at most in the
+    initial state, the actuators' schedules and the coefficients the model takes as inputs
+    (``model_parameters``, the same in both), so that ``renumbered`` gives one from the
+    other's. The rest (the optimisation included) must be equal: what a problem built on the
+    model reads of the scenario is then the same too."""
+    if a.model_parameters != b.model_parameters or not (a.is_free and b.is_free):
+        return False
+    if QUASI_STATIC_AIR not in a.model_parameters and a.motion != b.motion:
+        return False   # the start sets the shut tanks' air, a number in the equations
+
+    def norm(sc: Scenario) -> Scenario:
+        coeffs = dict(sc.vessel.hydro.coefficients)
+        for c in sc.model_parameters:
+            coeffs.pop(c, None)
+        hydro = dataclasses.replace(sc.vessel.hydro, coefficients=coeffs)
+        return dataclasses.replace(sc, vessel=dataclasses.replace(sc.vessel, hydro=hydro),
+                                   motion=None, actuators=None, plant=type(sc.plant)(),
+                                   name="", description="", source="")
+    return norm(a) == norm(b)
 
 
 def build_model(sc: Scenario, smoothing: tk.Smoothing | None = None,

@@ -122,6 +122,26 @@ def time_grid(duration: float, step: float, breakpoints) -> np.ndarray:
 CHUNK = 10
 
 
+#: Integrators built, by model equations (the SX object itself), scale and tolerances: a
+#: model ``renumbered`` for another case shares its equations, and its integrators (35 ms a
+#: simulation). The newest few are kept, each holding its equations so that their id stays
+#: theirs.
+_INTEGRATORS: dict = {}
+_KEEP = 8
+
+
+def segment_integrator(model: Model, rtol: float, atol: float, outputs: int = 1) -> ca.Function:
+    """``make_segment_integrator``, built once per model equations, scale and tolerances."""
+    key = (id(model.ode), model.x_scale.tobytes(), rtol, atol, outputs)
+    hit = _INTEGRATORS.pop(key, None)
+    if hit is None:
+        hit = (model.ode, make_segment_integrator(model, rtol, atol, outputs))
+    _INTEGRATORS[key] = hit   # the newest last
+    while len(_INTEGRATORS) > _KEEP:
+        _INTEGRATORS.pop(next(iter(_INTEGRATORS)))
+    return hit[1]
+
+
 def make_segment_integrator(model: Model, rtol: float, atol: float,
                             outputs: int = 1) -> ca.Function:
     """CVODES over normalised time s in [0, 1]; p = [u_a, u_b, w_a, w_b, length]; the states at
@@ -206,10 +226,10 @@ class Simulator:
     def __init__(self, scenario: Scenario, model: Model | None = None):
         self.scenario, self.model = scenario, model or build_model(scenario)
         set_, model = scenario.simulation, self.model
-        self._integ = make_segment_integrator(model, set_.relative_tolerance,
-                                              set_.absolute_tolerance)
-        self._chunk = make_segment_integrator(model, set_.relative_tolerance,
-                                              set_.absolute_tolerance, CHUNK)
+        self._integ = segment_integrator(model, set_.relative_tolerance,
+                                         set_.absolute_tolerance)
+        self._chunk = segment_integrator(model, set_.relative_tolerance,
+                                         set_.absolute_tolerance, CHUNK)
         self._events = [(name, ca.Function(name, [model.x, model.w], [g]))
                         for name, g in model.events.items()]
         self._input_breaks = [b for s in model.inputs for b in s.breakpoints]

@@ -51,6 +51,14 @@ _ACC = {"udot": (0, 3), "vdot": (1, 3), "wdot": (2, 3), "pdot": (3, 4), "qdot": 
 
 #: The coefficient names a vessel file may give: X_pp, ..., N_rdot.
 ALLOWED = {f"{row}_{t}" for row in ROWS for t in list(_P) + list(_ACC)}
+#: The coefficients of ``forces`` (not of the added-mass matrix, which is numeric): those a
+#: model may take as symbolic inputs (``Scenario.model_parameters``).
+FORCE_COEFFICIENTS = frozenset(f"{row}_{t}" for row in ROWS for t in _P)
+
+
+def _absent(c) -> bool:
+    """A coefficient that adds no term: a numeric zero (a symbolic one always adds its term)."""
+    return isinstance(c, (int, float)) and c == 0.0
 
 
 @dataclass(frozen=True)
@@ -107,7 +115,7 @@ def added_mass_matrix(h: HydroParams, rho: float) -> ca.DM:
     for i, row in enumerate(ROWS):
         for name, (col, power) in _ACC.items():
             c = h.coefficients.get(f"{row}_{name}", 0.0)
-            if c:
+            if not _absent(c):
                 M[i, col] = -c * _dim(rho, h.length, row, power)
     return M
 
@@ -118,7 +126,7 @@ def forces(h: HydroParams, rho: float, m: Motion, speed_width: float = 1e-2) -> 
     for i, row in enumerate(ROWS):
         for term, (fn, power) in _P.items():
             c = h.coefficients.get(f"{row}_{term}", 0.0)
-            if c:
+            if not _absent(c):
                 out[i] = out[i] + c * _dim(rho, h.length, row, power) * fn(m)
     # axial resistance, u |u| with a smooth |u|
     out[0] = out[0] - 0.5 * rho * h.length ** 2 * h.resistance * m.u * smooth.smooth_abs(m.u, speed_width)

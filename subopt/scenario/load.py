@@ -21,7 +21,7 @@ from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fa
                        MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Robust,
                        RobustCase, Scenario,
                        Schedule, SimulationSettings, StopConditions, ValveSchedule, keys_of)
-from .yamlio import REQUIRED, Section, format_path, load_document, suggest
+from .yamlio import REQUIRED, Document, Section, format_path, load_document, suggest
 
 MOTIONS = ("captive", "free")
 VENT_MODELS = ("isentropic", "polynomial", "table")
@@ -80,9 +80,22 @@ def shipped_names(folder: Path = SHIPPED) -> list[str]:
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario file, by path or by the name of a shipped one
     (``emergency_rise``). Raises ScenarioError (one line) on any problem."""
-    if not Path(path).exists() and (found := shipped(str(path))) is not None:
-        path = found
+    path = resolve(path)
     doc = load_document(path, hint=f"; or a shipped scenario: {', '.join(shipped_names())}")
+    return scenario_of(doc, path)
+
+
+def resolve(path: str | Path) -> str | Path:
+    """The file a scenario argument names: the path as given, or the shipped scenario of that
+    name."""
+    if not Path(path).exists() and (found := shipped(str(path))) is not None:
+        return found
+    return path
+
+
+def scenario_of(doc: Document, path: str | Path) -> Scenario:
+    """The scenario of a parsed file (``doc``, possibly changed from the file's own data, as a
+    sweep's case is); ``path``: the file, against which relative paths are resolved."""
     top = Section(doc, (), doc.data)
     name = name_like(top, "name", SCENARIO_NAME, "a name usable as a folder name: letters, "
                      "digits, spaces and _ . , + - ( ), beginning with a letter or digit",

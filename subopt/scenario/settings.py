@@ -435,6 +435,10 @@ class Scenario:
     plant: Plant = field(default_factory=Plant)
     """How the real boat differs from the model, for the closed loop (``subopt mpc``)."""
     mpc: MpcSettings = field(default_factory=MpcSettings)
+    model_parameters: tuple[str, ...] = ()
+    """Hydrodynamic force coefficients (``K_vw``) the model takes as constant inputs at the
+    vessel's values instead of as numbers: cases that differ only in them share one model,
+    one compiled library and one built NLP (a sweep sets them; no scenario key)."""
     warnings: tuple[str, ...] = field(default=(), compare=False)
     """What the file allows but a user should know before the run, one line each
     (``file:line: key: ...``): ``consistency.py``."""

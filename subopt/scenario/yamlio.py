@@ -6,6 +6,7 @@ validation error can say ``file:line: key.path: expected ..., got ...``.
 """
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import re
@@ -71,10 +72,32 @@ def _scalar(node: yaml.ScalarNode) -> Any:
         else yaml.SafeLoader("").construct_object(node)
 
 
+#: Parsed files by (path, size, modification time, name shown): a sweep reads its vessel file
+#: once per case (75 ms a parse of the default boat's). Each caller gets its own copy.
+_PARSED: dict = {}
+
+
 def load_document(path: str | Path, shown_as: str | None = None, hint: str = "") -> Document:
     """Read and parse a YAML file; every failure is a one-line ScenarioError (``hint``: what
-    else the user could have meant, for a missing file)."""
+    else the user could have meant, for a missing file). An unchanged file is parsed once."""
     shown = shown_as or str(path)
+    try:
+        st = Path(path).stat()
+        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns, shown)
+    except OSError:
+        key = None
+    if key in _PARSED:
+        data, lines = _PARSED[key]
+        return Document(shown, copy.deepcopy(data), dict(lines))
+    doc = _parse(path, shown, hint)
+    if key is not None:
+        _PARSED[key] = (copy.deepcopy(doc.data), dict(doc.lines))
+        while len(_PARSED) > 64:   # the oldest out
+            _PARSED.pop(next(iter(_PARSED)))
+    return doc
+
+
+def _parse(path: str | Path, shown: str, hint: str) -> Document:
     p = Path(path)
     if p.is_dir():
         raise ScenarioError("is a directory, expected a YAML scenario file", shown)

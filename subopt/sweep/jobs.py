@@ -1,0 +1,391 @@
+"""One case on a worker: its scenario, the job run on it, its row of results.
+
+What a worker builds once (``_BUILT``, per worker process, kept across its cases):
+
+* the nominal optimum: the base scenario solved as ``subopt solve`` solves it (the plan that
+  ``evaluate`` and ``mpc`` apply, and the start of every re-plan);
+* the template NLP: that optimum's NLP with its stages as parameters (``Nlp(moving=True)``, as
+  the closed loop's), whose model takes the varied coefficients and the shut tanks' air as
+  inputs (``Scenario.model_parameters``). A case whose problem has the template's structure (its
+  functions serialise the same) is solved on it: its initial state, stage inputs and fault set
+  as numbers, warm-started from the nominal optimum. No model, NLP or C library is built for it.
+
+Every case starts from the same point (the nominal optimum, never the previous case's answer),
+so its result does not depend on which worker ran it or in which order: the same sweep gives
+the same ``cases.csv`` on one worker or many.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import socket
+import time
+import warnings
+
+import numpy as np
+
+from ..closedloop.loop import run_closed_loop
+from ..compare import compare
+from ..errors import EXIT_FAILED, SuboptError
+from .. import units
+from ..metrics import CASE_METRICS, PITCH_LIMIT_MARGIN_DEG, Metrics, manoeuvre
+from ..ocp.answer import departures_of, state_gap
+from ..ocp.nlp import Nlp
+from ..model import build_model, renumbered, same_equations
+from ..ocp.problem import ControlSchedule, Problem
+from ..ocp.solve import solve
+from ..ocp.status import EXIT_CODES, USABLE
+from ..scenario.settings import Fault, Scenario
+from ..simulate import scheduled_controls, simulate, with_faults
+from .spec import Case, Sweep
+
+#: The metrics of every row (``Metrics`` fields, the names of ``solve``'s summary.json).
+METRICS = ("max_abs_roll_window_deg", "rms_roll_after_5s_window_deg", "max_pitch_window_deg",
+           "max_abs_roll_deg", "max_pitch_deg", "time_to_stop_depth_s", "final_depth_m",
+           "depth_at_horizon_m", "air_used_kg")
+
+#: A row's status when its worker died twice while running it, or when the job raised.
+DIED, ERROR = "died", "error"
+
+_BUILT: dict = {}
+"""What this worker process built: the nominal optimum and the template NLP, by sweep."""
+
+
+@dataclasses.dataclass
+class Plan:
+    """A fixed plan to evaluate: the free controls on their grid (a results folder's
+    controls.csv, read on the client)."""
+
+    t_grid: np.ndarray
+    Z: np.ndarray
+    names: list[str]
+
+
+def run_case(sweep: Sweep, case: Case, plan: Plan | None = None,
+             keep_trajectory: bool = False) -> tuple[dict, dict | None]:
+    """The case's row, and its run's trajectory if asked (time, roll, pitch, depth); never
+    raises (an exception is the row's status ``error`` and its message). ``plan``: the plan
+    of ``evaluate`` when it is not the nominal optimum."""
+    t0 = time.perf_counter()
+    row = {"case": case.id, "key": case.key, "job": case.job, **case.values,
+           "fault": case.fault_text, "status": ERROR, "exit_code": EXIT_FAILED, "message": ""}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # the case's scenario warnings: the base's, once
+            sc = sweep.scenario(case)
+            row.update(JOBS[case.job](sweep, sc, case, plan))
+    except SuboptError as exc:
+        row.update(status=ERROR, exit_code=exc.exit_code, message=str(exc))
+    except Exception as exc:   # noqa: BLE001 - a case's failure is its row, never the sweep's
+        row.update(status=ERROR, exit_code=EXIT_FAILED, message=f"{type(exc).__name__}: {exc}")
+    run = row.pop("_run", None)
+    row["wall_s"] = time.perf_counter() - t0
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    trajectory = None
+    if keep_trajectory and run is not None:
+        trajectory = {"t_s": run.t, **{k: run[k] for k in ("roll_deg", "pitch_deg", "depth_m")}}
+    return row, trajectory
+
+
+# -- what a worker builds once ---------------------------------------------------------------
+
+def _sweep_key(sweep: Sweep) -> str:
+    return hashlib.sha256(repr((str(sweep.scenario_path), sweep.parameters,
+                                sweep.doc.data)).encode()).hexdigest()[:16]
+
+
+def nominal(sweep: Sweep):
+    """The base scenario's optimum (with the sweep's model inputs), solved once per worker."""
+    key = ("nominal", _sweep_key(sweep))
+    if key not in _BUILT:
+        base = dataclasses.replace(sweep.base, model_parameters=sweep.parameters)
+        t0 = time.perf_counter()
+        res = solve(base, quiet=True)
+        _BUILT[key] = (res, time.perf_counter() - t0)
+    return _BUILT[key][0]
+
+
+def _setup_s(sweep: Sweep) -> float:
+    """What this worker has spent building the nominal optimum and the template [s]."""
+    k = _sweep_key(sweep)
+    return sum(_BUILT[(what, k)][1] for what in ("nominal", "template")
+               if (what, k) in _BUILT)
+
+
+class Template:
+    """The nominal optimum's NLP with its stages as parameters, and the optimum's primal and
+    dual values: each case with its structure is solved on it."""
+
+    def __init__(self, sweep: Sweep, res):
+        t0 = time.perf_counter()
+        sc, opt = res.scenario, res.settings
+        self.nlp = Nlp(sc, opt, res.standard, warm=True, near=True, moving=True)
+        self.prob = self.nlp.prob
+        it, base_nlp = res.iterate, res.nlp
+        same = (base_nlp is not None and base_nlp.opti.nx == self.nlp.opti.nx
+                and base_nlp.opti.ng == self.nlp.opti.ng)
+        if not same:
+            raise RuntimeError("the template NLP differs from the nominal optimum's")
+        self.w = np.array(it.value(base_nlp.opti.x), dtype=float).ravel()
+        self.lam = np.array(it.value(base_nlp.opti.lam_g), dtype=float).ravel()
+        self.Z = np.array(res.Z, dtype=float)
+        self.sim_model = res.resim.model if res.resim is not None else build_model(sc)
+        """The simulation's model of the base scenario (every tank dynamic)."""
+        self.build_s = time.perf_counter() - t0
+
+    def sim_model_of(self, sc: Scenario):
+        """The simulation model of a case with the base's equations, else None (built)."""
+        return renumbered(self.sim_model, sc) if same_equations(sc, self.prob.scenario) \
+            else None
+
+    def problem_of(self, sc: Scenario) -> Problem | None:
+        """The case's problem on this NLP: its numbers (start, schedules, inputs) in the
+        template's equations, if its scenario differs from the base only in what the model
+        takes as inputs and its start is inside the template's bounds; else None."""
+        if not same_equations(sc, self.prob.scenario):
+            return None
+        model = renumbered(self.prob.model, sc)
+        need = [model.state_names.index(n) for n in self.prob.state_names]
+        prob = dataclasses.replace(self.prob, scenario=sc, model=model, x0=model.x0[need])
+        inside = np.all(prob.x0 >= self.prob.x_lower) and np.all(prob.x0 <= self.prob.x_upper)
+        return prob if inside else None
+
+
+def template(sweep: Sweep) -> Template:
+    key = ("template", _sweep_key(sweep))
+    if key not in _BUILT:
+        res = nominal(sweep)
+        tpl = Template(sweep, res)
+        _BUILT[key] = (tpl, tpl.build_s)
+    return _BUILT[key][0]
+
+
+# -- the jobs ---------------------------------------------------------------------------------
+
+def _metrics(m: Metrics, sc: Scenario | None = None) -> dict:
+    """The row's metrics; with the scenario, whether its pitch limit held on the horizon
+    (within ``PITCH_LIMIT_MARGIN_DEG``, as ``subopt solve`` says it)."""
+    out = {k: getattr(m, k) for k in METRICS}
+    limit = None if sc is None else sc.optimisation.pitch_max
+    if limit is not None and m.max_pitch_window_deg is not None:
+        out["pitch_limit_met"] = bool(m.max_pitch_window_deg
+                                      <= units.rad_to_deg(limit) + PITCH_LIMIT_MARGIN_DEG)
+    return out
+
+
+def _simulation_row(res, sc: Scenario) -> dict:
+    ended = res.status in ("completed", "stopped")   # a stop event is the run's normal end
+    horizon = sc.optimisation.horizon if sc.optimisation.valves else None
+    return {"status": res.status, "exit_code": res.exit_code,
+            "message": "" if ended else res.message, "_run": res,
+            **_metrics(manoeuvre(res, horizon), sc if horizon is not None else None)}
+
+
+def _simulate(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
+    """The case's own schedules, with its fault."""
+    names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
+    controls = with_faults(scheduled_controls(sc), sc.plant.faults, names)
+    return _simulation_row(simulate(sc, _sim_model(sweep, sc), controls=controls), sc)
+
+
+def _evaluate(sweep: Sweep, sc: Scenario, case: Case, plan: Plan | None) -> dict:
+    """A fixed plan (the nominal optimum, or a results folder's) applied to the case, with its
+    fault: what the plan does when the boat is not the one it was made for."""
+    if plan is None:
+        res = nominal(sweep)
+        plan = Plan(res.t_grid, res.Z, res.control_names)
+    names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
+    commanded = PlanControls(sc, plan, names)
+    res = simulate(sc, _sim_model(sweep, sc),
+                   controls=with_faults(commanded, sc.plant.faults, names))
+    return _simulation_row(res, sc)
+
+
+def _sim_model(sweep: Sweep, sc: Scenario):
+    """The base scenario's simulation model renumbered for the case when it has its
+    equations (built once per worker), else None (``simulate`` builds the case's)."""
+    key = ("sim_model", _sweep_key(sweep))
+    if key not in _BUILT:
+        base = dataclasses.replace(sweep.base, model_parameters=sweep.parameters)
+        _BUILT[key] = (base, build_model(base))
+    base, model = _BUILT[key]
+    return renumbered(model, sc) if same_equations(sc, base) else None
+
+
+class PlanControls:
+    """A plan's free controls on its grid, the case's schedules elsewhere: (t, side) -> u."""
+
+    def __init__(self, sc: Scenario, plan: Plan, names: list[str]):
+        self.schedules, self.plan = scheduled_controls(sc), plan
+        self.index = [names.index(n) for n in plan.names]
+        self.breakpoints = tuple(plan.t_grid) + self.schedules.breakpoints
+
+    def __call__(self, t: float, side: str = "right") -> np.ndarray:
+        u = self.schedules(t, side)
+        tg = self.plan.t_grid
+        inside = tg[0] <= t < tg[-1] if side == "right" else tg[0] < t <= tg[-1]
+        if inside:
+            k = int(np.searchsorted(tg, t, side="right" if side == "right" else "left")) - 1
+            k = min(max(k, 0), len(self.plan.Z) - 1)
+            u[self.index] = self.plan.Z[k]
+        return u
+
+
+def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
+    """The case re-planned for its own boat, its fault known from its time on: on the
+    template when it fits, else on an NLP of its own; re-simulated with its fault."""
+    t0 = time.perf_counter()
+    opt = sc.optimisation
+    if opt.robust is not None:
+        raise sweep.error("job", "a sweep solves one boat per case: expected a scenario "
+                                 "without optimisation.robust")
+    setup = _setup_s(sweep)
+    tpl = template(sweep)
+    setup = _setup_s(sweep) - setup
+    t0 += setup
+    prob = tpl.problem_of(sc)
+    reused = prob is not None
+    if reused:
+        nlp, start = tpl.nlp, (tpl.w, tpl.lam)
+    else:   # other equations: an NLP of its own, from its own run (deterministic, not kept)
+        nlp = Nlp(sc, opt, simulate(sc), moving=True)
+        prob, start = nlp.prob, None
+    build_s = time.perf_counter() - t0
+    it, tries = _plan_case(nlp, prob, sc, tpl, start)
+    X, Z = nlp.states(it), nlp.controls(it)
+    Z = np.where(np.isfinite(Z), Z, tpl.Z)
+    names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
+    controls = with_faults(ControlSchedule(prob, nlp.t_grid, Z), sc.plant.faults, names)
+    resim = simulate(sc, tpl.sim_model_of(sc), controls=controls)
+    status = it.status
+    gap = state_gap(prob, nlp.t_grid, X, resim)
+    departs = departures_of(opt, gap, resim) if status in USABLE else []
+    if departs:
+        status = "inconsistent"
+    return {"status": status, "exit_code": EXIT_CODES.get(status, EXIT_FAILED),
+            "message": "; ".join(departs) or ("" if status in USABLE else
+                                              f"IPOPT: {it.stats.get('return_status')}"),
+            "objective": _finite(it.value(nlp.J)) if status != "invalid_number" else None,
+            "iterations": it.iterations, "tries": tries, "reused_build": reused,
+            "setup_s": setup, "build_s": build_s, "solve_s": it.wall_s,
+            "gap_roll_deg": gap.max_abs_roll_deg, "gap_depth_m": gap.max_abs_depth_m,
+            "_run": resim,
+            **_metrics(manoeuvre(resim, opt.horizon), sc)}
+
+
+def _plan_case(nlp: Nlp, prob: Problem, sc: Scenario, tpl: Template, start):
+    """Solve the case on ``nlp``: its stages and fault as parameters; from ``start`` (the
+    nominal optimum's primal and dual values) with the warm-start options, and if that fails
+    (or without a start) from the case's scheduled controls with the usual ones."""
+    faults = sc.plant.faults
+    _set_case(nlp, prob, sc, faults, held=_held(faults, tpl))
+    opti = nlp.opti
+    tries = 0
+    if start is not None:
+        tries += 1
+        if not (nlp.warm and nlp.near):
+            nlp.warm_solver(True, near=True)
+        opti.set_initial(opti.x, start[0])
+        opti.set_initial(opti.lam_g, start[1])
+        it = nlp.run("sweep case, from the nominal optimum")
+        if it.status in USABLE:
+            return it, tries
+        first = it
+    else:
+        first = None
+    tries += 1
+    nlp.warm_solver(False)
+    nlp.set_guess(simulate(sc, controls=with_faults(
+        scheduled_controls(sc), faults, prob.model.control_names)), nlp.scheduled_guess())
+    it = nlp.run("sweep case, cold")
+    if first is not None:
+        it.wall_s += first.wall_s
+        it.iterations += first.iterations
+    nlp.warm_solver(True, near=True)   # the template's options for the next case
+    return it, tries
+
+
+def _held(faults: tuple[Fault, ...], tpl: Template) -> dict[str, float]:
+    """What a stuck valve holds in a plan made knowing it sticks: the nominal plan's aperture
+    (or the schedule's) where it fails; the plan is then free only where the valve is."""
+    out = {}
+    names = [c.name for c in tpl.prob.free]
+    for f in faults:
+        if f.fails != "stuck":
+            continue
+        k = min(int(round(f.at / (tpl.nlp.t_grid[1] - tpl.nlp.t_grid[0]))), len(tpl.Z) - 1)
+        if f.control in names:
+            out[f.control] = float(tpl.Z[k, names.index(f.control)])
+        else:
+            j = tpl.prob.model.control_names.index(f.control)
+            out[f.control] = float(tpl.prob.fixed_controls(f.at)[j])
+    return out
+
+
+def _set_case(nlp: Nlp, prob: Problem, sc: Scenario, faults, held: dict[str, float]) -> None:
+    """The case's numbers in a moving NLP: initial state, stage inputs from its own schedules
+    (coefficients and shut tanks' air among them), and its faults from the grid node nearest
+    their time (a free valve by its bounds, a scheduled one in its stage inputs)."""
+    times = nlp.t_grid[:-1]
+    N = len(times)
+    h = np.diff(nlp.t_grid)
+    uf = np.array([prob.fixed_controls(t) for t in times]).T
+    w = np.array([prob.inputs(t) for t in times]).T
+    on = np.array([1.0 if t >= sc.optimisation.pitch_tracking_from else 0.0 for t in times])
+    lo, hi = nlp.lo_free.copy(), nlp.hi_free.copy()
+    names = [c.name for c in prob.free]
+    for f in faults:
+        k = min(int(round(f.at / h[0])), N)
+        value = f.aperture(0.0, held.get(f.control, 0.0))
+        uf[prob.model.control_names.index(f.control), k:] = value
+        if f.control in names:
+            i = names.index(f.control)
+            lo[i, k:] = hi[i, k:] = value
+    nlp.set_stages(h, uf, w, on, np.zeros(len(nlp.path_times)))
+    nlp.set_bounds(lo, hi)
+    nlp.set_initial_state(prob.x0)
+
+
+def _compare(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
+    """standard, blow-only and blow+vent on the case (its fault is not modelled by compare:
+    refused at load). The row's metrics are blow+vent's; each run's own are prefixed."""
+    cmp = compare(sc, quiet=True)
+    both = cmp.both if cmp.both is not None else cmp.blow
+    row = {"status": both.status, "exit_code": cmp.exit_code,
+           "message": "" if both.ok else f"blow+vent ended {both.status}",
+           "objective": both.objective, "iterations": both.iterations,
+           "solve_s": both.solve_time, "_run": both.resim, **_metrics(both.metrics.optimal, sc)}
+    runs = (("standard", cmp.blow.metrics.standard), ("blow_only", cmp.blow.metrics.optimal),
+            ("blow_vent", both.metrics.optimal))
+    for name, m in runs:
+        row.update({f"{name}.{k}": getattr(m, k) for k in CASE_METRICS})
+    return row
+
+
+def _mpc(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
+    """The closed loop of the base scenario on the case's boat as its plant (its vessel,
+    initial state and fault), from the nominal optimum. The row's metrics are the closed
+    loop's; the open-loop plan's on the same plant are prefixed ``open_loop.``."""
+    base = dataclasses.replace(sweep.base, model_parameters=sweep.parameters)
+    plant = dataclasses.replace(base.plant, vessel=sc.vessel, tanks=sc.tanks, motion=sc.motion,
+                                faults=sc.plant.faults)
+    out = run_closed_loop(dataclasses.replace(base, plant=plant), plan=nominal(sweep))
+    row = {"status": out.status, "exit_code": out.exit_code, "message": out.message,
+           "iterations": sum(s.iterations for s in out.steps),
+           "solve_s": sum(s.wall_s for s in out.steps), "_run": out.closed}
+    if "closed_loop" in out.metrics:
+        row.update(_metrics(out.metrics["closed_loop"], sc))
+        row.update({f"open_loop.{k}": getattr(out.metrics["open_loop"], k)
+                    for k in CASE_METRICS})
+    return row
+
+
+JOBS = {"simulate": _simulate, "evaluate": _evaluate, "solve": _solve, "compare": _compare,
+        "mpc": _mpc}
+
+
+def _finite(v) -> float | None:
+    x = float(v)
+    return x if np.isfinite(x) else None
+
