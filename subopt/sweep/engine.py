@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,6 +126,11 @@ def run_sweep(sweep: Sweep, folder: Path, *, workers: int | None = None,
                                   RETRIES_IF_WORKER_DIES}):
                 run.interrupted = _run(distributed, sweep, todo, plan, store, workers,
                                        scheduler, keep_trajectories, report, run, runner)
+    except EngineError:
+        store.close(finished=False)
+        if not resume and not store.rows:   # nothing ran: the folder this call made goes
+            shutil.rmtree(store.folder, ignore_errors=True)
+        raise
     finally:
         store.close(finished=not run.interrupted)
         run.rows = store.ordered()
@@ -185,7 +191,7 @@ class Progress:
 
     def __init__(self, report: Reporter, total: int, skipped: int, workers: int):
         self.report, self.total, self.skipped, self.workers = report, total, skipped, workers
-        self.done = self.failed = 0
+        self.done = self.failed = self._tenth = 0
         self.t0 = time.perf_counter()
         report.start(f"sweep on {workers} worker(s)")
         self._show()
@@ -205,6 +211,11 @@ class Progress:
                 + (f", about {_duration(left)} left" if left is not None else "")
                 + (f" ({self.skipped} already in the folder)" if self.skipped else ""))
         self.report.update(text, force=self.done == self.total)
+        # not on a terminal (a log file, a batch job): a line at every tenth of the cases
+        tenth = 10 * self.done // max(self.total, 1)
+        if tenth > self._tenth and not _on_terminal(self.report):
+            self._tenth = tenth
+            self.report.notice(f"  sweep: {text}")
 
     def end(self) -> None:
         self.report.end(f"{self.done} cases, {self.failed} failed, in "
@@ -213,6 +224,10 @@ class Progress:
     def stopped(self, why: str) -> None:
         self.report.end(f"{why} after {self.done} of {self.total} cases: they are kept; "
                         "--resume runs the others")
+
+
+def _on_terminal(report: Reporter) -> bool:
+    return bool(getattr(report.stream, "isatty", lambda: False)())
 
 
 def _duration(s: float) -> str:

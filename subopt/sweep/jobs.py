@@ -125,10 +125,12 @@ class Template:
         it, base_nlp = res.iterate, res.nlp
         same = (base_nlp is not None and base_nlp.opti.nx == self.nlp.opti.nx
                 and base_nlp.opti.ng == self.nlp.opti.ng)
-        if not same:
-            raise RuntimeError("the template NLP differs from the nominal optimum's")
-        self.w = np.array(it.value(base_nlp.opti.x), dtype=float).ravel()
-        self.lam = np.array(it.value(base_nlp.opti.lam_g), dtype=float).ravel()
+        self.start = None
+        """The nominal optimum's primal and dual values, every case's start; None when the
+        nominal did not converge (each case then starts from its own scheduled run)."""
+        if same and res.status in USABLE:
+            self.start = (np.array(it.value(base_nlp.opti.x), dtype=float).ravel(),
+                          np.array(it.value(base_nlp.opti.lam_g), dtype=float).ravel())
         self.Z = np.array(res.Z, dtype=float)
         self.sim_model = res.resim.model if res.resim is not None else build_model(sc)
         """The simulation's model of the base scenario (every tank dynamic)."""
@@ -194,6 +196,9 @@ def _evaluate(sweep: Sweep, sc: Scenario, case: Case, plan: Plan | None) -> dict
     fault: what the plan does when the boat is not the one it was made for."""
     if plan is None:
         res = nominal(sweep)
+        if res.status not in USABLE:
+            raise SuboptError(f"the nominal optimum (the plan to evaluate) ended {res.status}: "
+                              f"no plan to evaluate ({sweep.base.source})")
         plan = Plan(res.t_grid, res.Z, res.control_names)
     names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
     commanded = PlanControls(sc, plan, names)
@@ -247,7 +252,7 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     prob = tpl.problem_of(sc)
     reused = prob is not None
     if reused:
-        nlp, start = tpl.nlp, (tpl.w, tpl.lam)
+        nlp, start = tpl.nlp, tpl.start
     else:   # other equations: an NLP of its own, from its own run (deterministic, not kept)
         nlp = Nlp(sc, opt, simulate(sc), moving=True)
         prob, start = nlp.prob, None

@@ -259,6 +259,12 @@ def load_sweep(path: str | Path) -> Sweep:
                                    "'samples', or a random value under vary")
     names = [t.name for t in base.tanks]
     faults = tuple(_read_faults(top, names))
+    if "compare" in jobs and any(f is not None for f in faults):
+        raise top.error("faults", "compare runs the scenario's own boat, without faults: "
+                                  "expected only 'none', or the jobs solve and evaluate")
+    if "mpc" in jobs and plan != "nominal":
+        raise top.error("plan", "the closed loop starts from the nominal optimum: expected "
+                                "plan: nominal with job mpc")
     top.finish()
     sweep = Sweep(name=name, source=doc.file, scenario_path=base_path, jobs=jobs, plan=plan,
                   samples=samples, seed=seed, variables=variables, faults=faults, base=base,

@@ -48,30 +48,13 @@ class Store:
                  replace: bool = False):
         self.folder, self.sweep, self.cases = Path(folder), sweep, cases
         self.by_key = {c.key: c for c in cases}
-        self._check(resume, replace)
+        check(self.folder, resume, replace)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.rows: dict[str, dict] = self._read() if resume else {}
         self._written = 0.0
         self.started = time.time()
         write_json(self.folder / "sweep.json", self._manifest(finished=False))
         self._log = open(self.folder / "cases.jsonl", "a" if resume else "w", encoding="utf-8")
-
-    def _check(self, resume: bool, replace: bool) -> None:
-        f = self.folder
-        if f.is_dir() and (f / "sweep.json").is_file():
-            if resume or replace:
-                if replace and not resume:
-                    shutil.rmtree(f)
-                return
-            raise OutputError(f"{f}: holds an earlier sweep's results: expected --resume to "
-                              "run only the cases not yet in it, --replace to start again, or "
-                              "another folder (-o); nothing was written")
-        if resume:
-            raise OutputError(f"{f}: no sweep's results to resume (no sweep.json): expected "
-                              "the folder of an interrupted sweep")
-        check_target(f, "sweep", replace)   # refuses what is not subopt's
-        if replace and f.is_dir() and any(f.iterdir()):
-            shutil.rmtree(f)   # another command's results, replaced as asked
 
     def _read(self) -> dict[str, dict]:
         """The rows already in cases.jsonl, by key; a line cut by a crash is skipped (its case
@@ -144,6 +127,8 @@ class Store:
         return True
 
     def close(self, finished: bool) -> None:
+        if self._log.closed:
+            return
         self._log.close()
         self.write_table()
         write_json(self.folder / "sweep.json", self._manifest(finished))
@@ -156,6 +141,26 @@ class Store:
                 "finished_cases": sum(counts.values()), "by_status": counts,
                 "complete": finished and sum(counts.values()) == len(self.cases),
                 "started": self.started, "versions": versions()}
+
+
+def check(f: Path, resume: bool, replace: bool) -> None:
+    """Refuse a folder a sweep cannot write (``files.check_target``'s rules, and an earlier
+    sweep's results without --resume or --replace), before any work; with --replace, remove
+    what it replaces."""
+    if f.is_dir() and (f / "sweep.json").is_file():
+        if resume or replace:
+            if replace and not resume:
+                shutil.rmtree(f)
+            return
+        raise OutputError(f"{f}: holds an earlier sweep's results: expected --resume to "
+                          "run only the cases not yet in it, --replace to start again, or "
+                          "another folder (-o); nothing was written")
+    if resume:
+        raise OutputError(f"{f}: no sweep's results to resume (no sweep.json): expected "
+                          "the folder of an interrupted sweep")
+    check_target(f, "sweep", replace)   # refuses what is not subopt's
+    if replace and f.is_dir() and any(f.iterdir()):
+        shutil.rmtree(f)   # another command's results, replaced as asked
 
 
 def cell(v) -> str:
