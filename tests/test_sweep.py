@@ -418,3 +418,86 @@ def _stop(procs: list[subprocess.Popen]) -> None:
             p.wait(timeout=20)
         except subprocess.TimeoutExpired:
             p.kill()
+
+
+@pytest.mark.slow
+def test_compare_and_mpc_rows_carry_each_run(tmp_path):
+    """compare's row holds its three runs, blow+vent's as the row's own metrics; mpc's the
+    closed loop's, the open-loop plan's beside it; on the nominal boat the closed loop is the
+    plan (the model is the plant)."""
+    sw = load_sweep(sweep_file(tmp_path, "job: [compare, mpc]\n"))
+    rows = {c.job: jobs.run_case(sw, c)[0] for c in sw.cases()}
+    cmp, mpc = rows["compare"], rows["mpc"]
+    assert cmp["status"] == "converged" and mpc["status"] == "converged", (cmp, mpc)
+    assert cmp["rms_roll_after_5s_window_deg"] == cmp["blow_vent.rms_roll_after_5s_window_deg"]
+    assert cmp["standard.rms_roll_after_5s_window_deg"] > 5 * cmp["blow_vent.rms_roll_after_5s_window_deg"]
+    assert cmp["blow_only.rms_roll_after_5s_window_deg"] >= cmp["blow_vent.rms_roll_after_5s_window_deg"] - 0.02
+    assert mpc["rms_roll_after_5s_window_deg"] == pytest.approx(
+        mpc["open_loop.rms_roll_after_5s_window_deg"], abs=0.02)
+
+
+@pytest.mark.slow
+def test_a_plan_from_a_folder_is_the_plan_evaluated(tmp_path):
+    """evaluate with plan: FOLDER applies that folder's controls.csv: the nominal optimum's,
+    written there, gives the nominal's own metrics; the scenario's schedules as a 'plan'
+    give the standard run's."""
+    from subopt.files import controls_csv, write_atomic
+    sw0 = load_sweep(sweep_file(tmp_path, "job: evaluate\n"))
+    res = jobs.nominal(sw0)
+    folder = tmp_path / "plan"
+    folder.mkdir()
+    write_atomic(folder / "controls.csv", controls_csv(res.t_grid, res.Z, res.control_names))
+    sw = load_sweep(sweep_file(tmp_path, f"job: evaluate\nplan: {folder}\n", "f.yaml"))
+    from subopt.sweep.engine import _plan
+    row = jobs.run_case(sw, sw.cases()[0], _plan(sw))[0]
+    assert row["rms_roll_after_5s_window_deg"] == pytest.approx(
+        res.metrics.optimal.rms_roll_after_5s_window_deg, rel=1e-6)
+    half = np.full_like(res.Z, 0.5)   # tanks 2-5 blown at 0.5, vents shut: scenario 1
+    half[:, [i for i, n in enumerate(res.control_names) if n.endswith(".vent")]] = 0.0
+    write_atomic(folder / "controls.csv", controls_csv(res.t_grid, half, res.control_names))
+    row = jobs.run_case(sw, sw.cases()[0], _plan(sw))[0]
+    assert row["rms_roll_after_5s_window_deg"] == pytest.approx(
+        res.metrics.standard.rms_roll_after_5s_window_deg, rel=1e-6)
+
+
+def test_the_summary_counts_and_compares_case_by_case(tmp_path):
+    """summary.md from rows alone: counts by status, percentiles over the measured cases
+    only, the pitch limit count, and re-planning paired by case."""
+    from subopt.sweep.summary import markdown, summarise
+    sw = load_sweep(sweep_file(tmp_path, """job: [evaluate, solve]
+vary:
+  motion.initial.speed_mps: [1.8, 2.0, 2.2]
+"""))
+    cases = sw.cases()
+    rows = []
+    for c in cases:
+        v = c.values["motion.initial.speed_mps"]
+        rms = (1.0 if c.job == "evaluate" else 0.5) * v
+        rows.append({"case": c.id, "job": c.job, **c.values, "fault": "none",
+                     "status": "stopped" if c.job == "evaluate" else "converged",
+                     "rms_roll_after_5s_window_deg": rms, "max_pitch_window_deg": 20.0 + v,
+                     "max_abs_roll_window_deg": rms, "pitch_limit_met": True, "message": ""})
+    rows[-1].update(status="infeasible", rms_roll_after_5s_window_deg=99.0)   # not counted
+    s = summarise(sw, rows, len(cases))
+    assert s["counts"] == {"evaluate": {"stopped": 3}, "solve": {"converged": 2, "infeasible": 1}}
+    p = s["jobs"]["solve"]["percentiles"]["rms_roll_after_5s_window_deg"]
+    assert p["n"] == 2 and p["max"] == pytest.approx(1.0)
+    rp = s["replanning"]["rms_roll_after_5s_window_deg"]
+    assert rp["n"] == 2 and rp["improved"] == 2 and rp["median_change"] == pytest.approx(-0.95)
+    text = markdown(sw, rows, cases)
+    assert "| solve | infeasible | 1 |" in text and "What re-planning buys" in text
+    assert "case 5 (solve, speed_mps=2.2): infeasible" in text
+
+
+@pytest.mark.slow
+def test_kept_trajectories_are_each_case_s_run(tmp_path):
+    p = sweep_file(tmp_path, "job: simulate\nvary:\n  motion.initial.depth_m: [95.0, 105.0]\n")
+    run = run_sweep(load_sweep(p), tmp_path / "out", workers=1, keep_trajectories=True)
+    assert run.exit_code == 0
+    for r in run.rows:
+        t = np.loadtxt(tmp_path / "out" / "trajectories" / f"case_{r['case']}.csv",
+                       delimiter=",", skiprows=1)
+        assert t[0, 3] == pytest.approx(r["motion.initial.depth_m"])   # t, roll, pitch, depth
+        assert t[-1, 3] == pytest.approx(10.0, abs=1e-3) and t[-1, 0] == pytest.approx(
+            r["time_to_stop_depth_s"])
+    assert (tmp_path / "out" / "sweep_trajectories.png").is_file()
