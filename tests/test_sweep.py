@@ -100,6 +100,8 @@ def test_a_case_scenario_holds_its_values_and_its_fault(tmp_path):
      "vary.vessel.scaled_coefficients.K_vx", "K_vx"),
     ("job: solve\nvary:\n  motion.initial.depth_m: {gauss: [1, 2]}\n", "vary.motion.initial.depth_m",
      "expected one distribution"),
+    ("job: solve\nsamples: 50\nvary:\n  motion.initial.depth_m: {normal: {mean: 20, std: 10}}\n",
+     "vary.motion.initial.depth_m", "a draw of normal [20.0, 10.0]"),
     ("job: solve\nsamples: 4\nvary:\n  motion.initial.depth_m: {uniform: [110, 90]}\n",
      "vary.motion.initial.depth_m.uniform", "low < high"),
     ("job: solve\nvary:\n  motion.initial.depth_m: {uniform: [90, 110]}\n", "samples",

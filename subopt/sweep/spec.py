@@ -108,12 +108,16 @@ class Sweep:
     def error(self, key: str, message: str) -> ScenarioError:
         return ScenarioError(message, self.source, self.lines.get(key), key)
 
+    def draws(self) -> dict[str, np.ndarray]:
+        """Each random value's draws, one per sample, in the file's order of the values."""
+        rng = np.random.default_rng(self.seed)
+        return {v.name: _draw(rng, v, self.samples) for v in self.variables if v.random}
+
     def cases(self) -> list[Case]:
         """Every case, in order: samples x grid x faults x jobs."""
-        rng = np.random.default_rng(self.seed)
         rand = [v for v in self.variables if v.random]
         grid = [v for v in self.variables if not v.random]
-        draws = {v.name: _draw(rng, v, self.samples) for v in rand}
+        draws = self.draws()
         n_samples = self.samples if rand else 1
         digest = _file_digest(self.scenario_path)
         out = []
@@ -349,11 +353,13 @@ def _read_faults(top: Section, names: list[str]) -> list[Fault | None]:
 
 
 def _check_paths(sweep: Sweep) -> None:
-    """Every varied path is a key of the scenario, and every value of a grid (and the centre
-    of a distribution) is one the key takes: tried on the scenario before any work."""
+    """Every varied path is a key of the scenario, and every value of a grid and the smallest
+    and largest draw of a random value are ones the key takes (a key's valid values are an
+    interval): tried on the scenario before any work."""
+    draws = sweep.draws()
     for v in sweep.variables:
-        probe = v.values if v.kind == "grid" else (v.values[0],) if v.kind == "normal" \
-            else v.values
+        probe = v.values if v.kind == "grid" else (float(draws[v.name].min()),
+                                                   float(draws[v.name].max()))
         for x in probe:
             case = Case(-1, {v.name: x}, None, "", "")
             data = copy.deepcopy(sweep.doc.data)
@@ -366,5 +372,7 @@ def _check_paths(sweep: Sweep) -> None:
                 scenario_of(Document(sweep.doc.file, data, sweep.doc.lines), sweep.scenario_path)
             except ScenarioError as exc:
                 got = exc.message if not exc.key else f"{exc.key}: {exc.message}"
-                raise sweep.error(f"vary.{v.name}", f"the scenario refuses {describe(case)}: "
-                                  f"{got}") from None
+                drawn = "" if v.kind == "grid" else (
+                    f" (a draw of {v.kind} {list(v.values)}; narrow it, or fewer samples)")
+                raise sweep.error(f"vary.{v.name}", f"the scenario refuses {describe(case)}"
+                                  f"{drawn}: {got}") from None
