@@ -112,6 +112,8 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--keep-trajectories", action="store_true",
                    help="write each case's roll, pitch and depth (trajectories/) and their fan")
     w.add_argument("--quiet", action="store_true", help="no progress: only the final lines")
+    w.add_argument("--check", action="store_true",
+                   help="validate the sweep file and count its cases; run nothing, write nothing")
     for name in ("solve", "compare"):
         o = command(name)
         o.add_argument("scenario", help=SCENARIO_HELP)
@@ -291,11 +293,14 @@ def _compare(sc, args) -> int:
 def _sweep(args) -> int:
     from .progress import Reporter
     from .sweep.engine import run_sweep, terminal_lines
-    from .sweep.spec import load_sweep
+    from .sweep.spec import describe_sweep, load_sweep
     if args.workers and args.scheduler:
         raise ScenarioError("--workers is for the local cluster: expected either --workers or "
                             "--scheduler")
     sweep = load_sweep(args.sweep)
+    if args.check:
+        print(f"{args.sweep}: ok: {describe_sweep(sweep)}")
+        return EXIT_OK
     out = Path(args.output) if args.output else Path("results") / sweep.name / "sweep"
     run = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
                     resume=args.resume, replace=args.replace,

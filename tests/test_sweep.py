@@ -128,6 +128,16 @@ def test_a_bad_sweep_exits_2_with_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_check_counts_the_cases_and_writes_nothing(tmp_path):
+    p = sweep_file(tmp_path, SMALL)
+    r = subprocess.run([str(BIN / "subopt"), "sweep", str(p), "--check", "-o",
+                        str(tmp_path / "out")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert ("24 cases (3 samples x 2 grid points x 2 fault entries x 2 jobs)" in r.stdout
+            and "model inputs: K_vw" in r.stdout)
+    assert not (tmp_path / "out").exists()
+
+
 def test_the_shipped_sweeps_load():
     for name in ("uncertainty", "depth_speed"):
         sw = load_sweep(f"sweeps/{name}")

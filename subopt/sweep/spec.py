@@ -161,6 +161,24 @@ class Sweep:
                 "model_parameters": list(self.parameters)}
 
 
+def describe_sweep(sweep: Sweep) -> str:
+    """What ``subopt sweep --check`` says: the cases and how they are made."""
+    n = len(sweep.cases())
+    grid = 1
+    for v in sweep.variables:
+        grid *= len(v.values) if not v.random else 1
+    parts = [f"{sweep.samples} samples" if any(v.random for v in sweep.variables) else None,
+             f"{grid} grid points" if grid > 1 else None,
+             f"{len(sweep.faults)} fault entries" if len(sweep.faults) > 1 else None,
+             f"{len(sweep.jobs)} jobs" if len(sweep.jobs) > 1 else None]
+    made = " x ".join(p for p in parts if p) or "one case"
+    inputs = [c for c in sweep.parameters if c != QUASI_STATIC_AIR]
+    return (f"sweep '{sweep.name}' of {sweep.scenario_path.name}: {n} cases ({made}); jobs "
+            f"{', '.join(sweep.jobs)}; varied: "
+            + (", ".join(v.name for v in sweep.variables) or "nothing")
+            + (f"; model inputs: {', '.join(inputs)}" if inputs else ""))
+
+
 def describe(case: Case) -> str:
     """The case in a few words: its values and its fault."""
     parts = [f"{k.rsplit('.', 1)[-1]}={v:.4g}" for k, v in case.values.items()]
