@@ -32,7 +32,7 @@ from .. import units
 from ..metrics import CASE_METRICS, PITCH_LIMIT_MARGIN_DEG, Metrics, manoeuvre
 from ..ocp.answer import departures_of, state_gap
 from ..ocp.nlp import Nlp
-from ..model import build_model, renumbered, same_equations
+from ..model import build_model, renumbered, same_equations, tank_names
 from ..ocp.problem import ControlSchedule, Problem
 from ..ocp.solve import solve
 from ..ocp.status import EXIT_CODES, USABLE
@@ -186,9 +186,8 @@ def _simulation_row(res, sc: Scenario) -> dict:
 
 def _simulate(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     """The case's own schedules, with its fault."""
-    names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
-    controls = with_faults(scheduled_controls(sc), sc.plant.faults, names)
-    return _simulation_row(simulate(sc, _sim_model(sweep, sc), controls=controls), sc)
+    return _simulation_row(simulate(sc, _sim_model(sweep, sc),
+                                    controls=_faulted(sc, scheduled_controls(sc))), sc)
 
 
 def _evaluate(sweep: Sweep, sc: Scenario, case: Case, plan: Plan | None) -> dict:
@@ -200,11 +199,14 @@ def _evaluate(sweep: Sweep, sc: Scenario, case: Case, plan: Plan | None) -> dict
             raise SuboptError(f"the nominal optimum (the plan to evaluate) ended {res.status}: "
                               f"no plan to evaluate ({sweep.base.source})")
         plan = Plan(res.t_grid, res.Z, res.control_names)
-    names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
-    commanded = PlanControls(sc, plan, names)
     res = simulate(sc, _sim_model(sweep, sc),
-                   controls=with_faults(commanded, sc.plant.faults, names))
+                   controls=_faulted(sc, PlanControls(sc, plan, tank_names(sc)[2])))
     return _simulation_row(res, sc)
+
+
+def _faulted(sc: Scenario, commanded):
+    """The commanded apertures as the case's failed valves deliver them."""
+    return with_faults(commanded, sc.plant.faults, tank_names(sc)[2])
 
 
 def _sim_model(sweep: Sweep, sc: Scenario):
@@ -260,9 +262,8 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     it, tries = _plan_case(nlp, prob, sc, tpl, start)
     X, Z = nlp.states(it), nlp.controls(it)
     Z = np.where(np.isfinite(Z), Z, tpl.Z)
-    names = [f"{t.name}.{k}" for t in sc.tanks for k in ("blow", "vent")]
-    controls = with_faults(ControlSchedule(prob, nlp.t_grid, Z), sc.plant.faults, names)
-    resim = simulate(sc, tpl.sim_model_of(sc), controls=controls)
+    resim = simulate(sc, tpl.sim_model_of(sc),
+                     controls=_faulted(sc, ControlSchedule(prob, nlp.t_grid, Z)))
     status = it.status
     gap = state_gap(prob, nlp.t_grid, X, resim)
     departs = departures_of(opt, gap, resim) if status in USABLE else []
@@ -301,8 +302,8 @@ def _plan_case(nlp: Nlp, prob: Problem, sc: Scenario, tpl: Template, start):
         first = None
     tries += 1
     nlp.warm_solver(False)
-    nlp.set_guess(simulate(sc, controls=with_faults(
-        scheduled_controls(sc), faults, prob.model.control_names)), nlp.scheduled_guess())
+    nlp.set_guess(simulate(sc, controls=_faulted(sc, scheduled_controls(sc))),
+                  nlp.scheduled_guess())
     it = nlp.run("sweep case, cold")
     if first is not None:
         it.wall_s += first.wall_s
