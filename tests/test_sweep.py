@@ -108,6 +108,10 @@ def test_a_case_scenario_holds_its_values_and_its_fault(tmp_path):
      "need a number of samples"),
     ("job: solve\nsamples: 3\nvary:\n  motion.initial.depth_m: [90]\n", "samples",
      "no value is random"),
+    ("job: solve\nvary:\n  optimisation.valves.MBT3.blow: [[0.0, 1.0], 0.5]\n",
+     "vary.optimisation.valves.MBT3.blow", "not both"),
+    ("job: solve\nvary:\n  optimisation.valves.MBT3.blow: [[0.0, 1.5]]\n",
+     "vary.optimisation.valves.MBT3.blow", "the scenario refuses"),
     ("job: solv\n", "job", "did you mean 'solve'"),
     ("job: [solve, solve]\n", "job[1]", "listed twice"),
     ("job: solve\nplan: nominal\n", "plan", "only evaluate and mpc apply a plan"),
@@ -220,6 +224,30 @@ vary:
     assert rows[1]["rms_roll_after_5s_window_deg"] == pytest.approx(
         own.metrics.optimal.rms_roll_after_5s_window_deg, abs=0.01)
     assert rows[1]["iterations"] < own.iterations   # from the nominal optimum, one grid
+
+
+@pytest.mark.slow
+def test_a_valve_s_bounds_vary_on_the_same_build(tmp_path):
+    """A grid of a valve's bounds (a list-valued key): each case on the worker's NLP, its
+    bounds as parameters; the plan keeps within them and is the plan of the case's own solve."""
+    from subopt.ocp.solve import solve
+    sw = load_sweep(sweep_file(tmp_path, """job: solve
+vary:
+  optimisation.valves.MBT3.blow: [[0.0, 1.0], [0.0, 0.4]]
+"""))
+    cases = sw.cases()
+    assert cases[1].values["optimisation.valves.MBT3.blow"] == (0.0, 0.4)
+    rows = [jobs.run_case(sw, c)[0] for c in cases]
+    assert all(r["reused_build"] and r["status"] == "converged" for r in rows)
+    assert rows[1]["objective"] > rows[0]["objective"]   # a tighter bound costs
+    sc = sw.scenario(cases[1])
+    own = solve(dataclasses.replace(sc, model_parameters=()), quiet=True)
+    assert own.status == "converged"
+    assert rows[1]["objective"] == pytest.approx(own.objective, rel=1e-4)
+    assert own.value("MBT3.blow").max() <= 0.4 + 1e-6
+    tpl = jobs.template(sw)
+    i = [c.name for c in tpl.prob.free].index("MBT3.blow")
+    assert np.max(tpl.nlp.opti.value(tpl.nlp.hi)[i]) == pytest.approx(0.4)   # the last case's
 
 
 @pytest.mark.slow

@@ -59,7 +59,9 @@ def histograms(sweep: Sweep, rows: list[dict]) -> Figure:
 
 def scatter(sweep: Sweep, rows: list[dict]) -> Figure | None:
     """Each varied value (rows of axes) against each metric (columns), one colour per job."""
-    names = [v.name for v in sweep.variables if len(set(r.get(v.name) for r in rows)) > 1]
+    names = [v.name for v in sweep.variables   # the numbers that vary (not a list's values)
+             if not isinstance(v.values[0], tuple)
+             and len({r.get(v.name) for r in rows}) > 1]
     if not names:
         return None
     fig = Figure(figsize=(4 * len(SCATTERED), 3 * len(names)))

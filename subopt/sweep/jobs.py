@@ -33,7 +33,7 @@ from ..metrics import CASE_METRICS, PITCH_LIMIT_MARGIN_DEG, Metrics, manoeuvre
 from ..ocp.answer import departures_of, state_gap
 from ..ocp.nlp import Nlp
 from ..model import build_model, renumbered, same_equations, tank_names
-from ..ocp.problem import ControlSchedule, Problem
+from ..ocp.problem import ControlSchedule, Problem, free_controls
 from ..ocp.solve import solve
 from ..ocp.status import EXIT_CODES, USABLE
 from ..scenario.settings import Fault, Scenario
@@ -339,8 +339,11 @@ def _set_case(nlp: Nlp, prob: Problem, sc: Scenario, faults, held: dict[str, flo
     uf = np.array([prob.fixed_controls(t) for t in times]).T
     w = np.array([prob.inputs(t) for t in times]).T
     on = np.array([1.0 if t >= sc.optimisation.pitch_tracking_from else 0.0 for t in times])
-    lo, hi = nlp.lo_free.copy(), nlp.hi_free.copy()
+    # the case's own bounds of the free valves (the template's controls, by name)
+    own = {c.name: (c.lower, c.upper) for c in free_controls(sc, sc.optimisation)}
     names = [c.name for c in prob.free]
+    lo = np.array([[own[n][0]] * N for n in names], dtype=float).reshape(len(names), N)
+    hi = np.array([[own[n][1]] * N for n in names], dtype=float).reshape(len(names), N)
     for f in faults:
         k = min(int(round(f.at / h[0])), N)
         value = f.aperture(0.0, held.get(f.control, 0.0))

@@ -43,8 +43,9 @@ class Variable:
     path: tuple[str, ...]
     kind: str
     """``normal``, ``uniform`` (random, one draw per sample), ``grid`` (every value)."""
-    values: tuple[float, ...]
-    """normal: (mean, std); uniform: (low, high); grid: the values."""
+    values: tuple
+    """normal: (mean, std); uniform: (low, high); grid: the values (numbers, or lists of
+    numbers for a key whose value is a list: a valve's bounds)."""
     line: int | None = None
 
     @property
@@ -62,7 +63,7 @@ class Case:
     key."""
 
     id: int
-    values: dict[str, float]
+    values: dict[str, float | tuple[float, ...]]
     fault: Fault | None
     job: str
     key: str
@@ -124,7 +125,7 @@ class Sweep:
         for s in range(n_samples):
             for point in itertools.product(*[g.values for g in grid]):
                 values = {v.name: float(draws[v.name][s]) for v in rand}
-                values.update({g.name: float(x) for g, x in zip(grid, point)})
+                values.update({g.name: x for g, x in zip(grid, point)})
                 for fault in self.faults:
                     for job in self.jobs:
                         out.append(Case(len(out), values, fault, job,
@@ -137,7 +138,8 @@ class Sweep:
         inputs."""
         data = copy.deepcopy(self.doc.data)
         for name, value in case.values.items():
-            _set(data, tuple(name.split(".")), value)
+            _set(data, tuple(name.split(".")), list(value) if isinstance(value, tuple)
+                 else value)
         if case.fault is not None:
             plant = data.setdefault("plant", {})
             plant["faults"] = list(plant.get("faults") or []) + [_fault_data(case.fault)]
@@ -181,10 +183,14 @@ def describe_sweep(sweep: Sweep) -> str:
 
 def describe(case: Case) -> str:
     """The case in a few words: its values and its fault."""
-    parts = [f"{k.rsplit('.', 1)[-1]}={v:.4g}" for k, v in case.values.items()]
+    parts = [f"{k.rsplit('.', 1)[-1]}={_text(v)}" for k, v in case.values.items()]
     if case.fault is not None:
         parts.append(case.fault_text)
     return ", ".join(parts) or "the base scenario"
+
+
+def _text(v) -> str:
+    return f"[{', '.join(f'{x:.4g}' for x in v)}]" if isinstance(v, tuple) else f"{v:.4g}"
 
 
 def _draw(rng: np.random.Generator, v: Variable, n: int) -> np.ndarray:
@@ -324,7 +330,9 @@ def _read_vary(sec: Section | None) -> list[Variable]:
         if isinstance(value, list):
             if not value:
                 raise sec.error(key, "expected a list of at least one value (a grid)")
-            vals = tuple(_number(sec, where + (i,), v) for i, v in enumerate(value))
+            vals = tuple(_grid_value(sec, where + (i,), v) for i, v in enumerate(value))
+            if len({isinstance(v, tuple) for v in vals}) > 1:
+                raise sec.error(key, "expected a grid of numbers or a grid of lists, not both")
             out.append(Variable(path, "grid", vals, line))
         elif isinstance(value, dict):
             if len(value) != 1 or next(iter(value)) not in DISTRIBUTIONS:
@@ -340,6 +348,15 @@ def _read_vary(sec: Section | None) -> list[Variable]:
 
 def _number(sec: Section, path, value) -> float:
     return check_number(sec.doc, path, value)
+
+
+def _grid_value(sec: Section, path, value):
+    """A grid's value: a number, or a list of numbers (a key whose value is a list)."""
+    if isinstance(value, list):
+        if not value:
+            raise sec.doc.error(path, "expected a number or a list of numbers, got an empty list")
+        return tuple(_number(sec, path + (i,), x) for i, x in enumerate(value))
+    return _number(sec, path, value)
 
 
 def _read_distribution(sec: Section, path, kind: str, spec) -> tuple[float, float]:
@@ -382,7 +399,7 @@ def _check_paths(sweep: Sweep) -> None:
             case = Case(-1, {v.name: x}, None, "", "")
             data = copy.deepcopy(sweep.doc.data)
             try:
-                _set(data, v.path, x)
+                _set(data, v.path, list(x) if isinstance(x, tuple) else x)
             except KeyError as exc:
                 raise sweep.error(f"vary.{v.name}", f"{exc.args[0]} is a value, not a section "
                                   "of keys: expected the dotted path of a scenario key") from None

@@ -171,6 +171,8 @@ def cell(v) -> str:
         return "true" if v else "false"
     if isinstance(v, float):
         return "" if not math.isfinite(v) else f"{v:.10g}"
+    if isinstance(v, (list, tuple)):   # a list-valued key's value (a valve's bounds)
+        return "[" + ", ".join(cell(x) for x in v) + "]"
     return str(v)
 
 

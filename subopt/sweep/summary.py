@@ -75,7 +75,8 @@ def replanning(rows: list[dict], names: list[str]) -> dict | None:
 
 def _case_of(r: dict, names: list[str]) -> tuple:
     """What makes a row the same case under another job: its values and its fault."""
-    return tuple(r.get(n) for n in names) + (r.get("fault"),)
+    value = (lambda v: tuple(v) if isinstance(v, list) else v)   # noqa: E731 - as read back
+    return tuple(value(r.get(n)) for n in names) + (r.get("fault"),)
 
 
 def summarise(sweep: Sweep, rows: list[dict], total: int) -> dict:
