@@ -182,7 +182,11 @@ def _run(args) -> int:
         return _export(args)
     if args.command == "sweep":
         return _sweep(args)
-    sc = load_scenario(args.scenario)
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError:
+        _refuse_a_sweep_file(args.scenario, args.command)
+        raise
     if args.command == "check":
         return _check(sc, args)
     if args.command == "simulate":
@@ -200,6 +204,18 @@ def _run(args) -> int:
             raise ScenarioError(f"{OPTIONS_ON_THE_COMMAND_LINE[name][0]} must be {why}")
     sc = with_options(sc, given)
     return _solve(sc, args) if args.command == "solve" else _compare(sc, args)
+
+
+def _refuse_a_sweep_file(path: str, command: str) -> None:
+    """A sweep file given where a scenario is expected: say so, not its first missing key."""
+    from .scenario.yamlio import load_document
+    try:
+        data = load_document(path).data
+    except ScenarioError:
+        return
+    if "job" in data and "scenario" in data:
+        raise ScenarioError(f"a sweep file, not a scenario: expected subopt sweep {path}"
+                            + (" --check" if command == "check" else ""), path)
 
 
 def _export(args) -> int:

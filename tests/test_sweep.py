@@ -142,6 +142,14 @@ def test_check_counts_the_cases_and_writes_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_sweep_file_given_as_a_scenario_is_named_as_one():
+    p = SCENARIOS / "sweeps" / "depth_speed.yaml"
+    r = subprocess.run([str(BIN / "subopt"), "check", str(p)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip() == (f"error: {p}: a sweep file, not a scenario: expected subopt "
+                                f"sweep {p} --check")
+
+
 def test_the_shipped_sweeps_load():
     for name in ("uncertainty", "depth_speed"):
         sw = load_sweep(f"sweeps/{name}")
