@@ -124,6 +124,18 @@ def test_a_bad_sweep_is_refused_in_one_line(tmp_path, text, key, message):
     refused(sweep_file(tmp_path, text), key, message)
 
 
+def test_a_base_the_re_plan_cannot_take_is_refused(tmp_path):
+    robust = sweep_file(tmp_path, "job: solve\n", "r.yaml")
+    robust.write_text(robust.read_text().replace(str(RISE), str(SCENARIOS / "robust_rise.yaml")))
+    refused(robust, "job", "without optimisation.robust")
+    whole = tmp_path / "whole.yaml"
+    whole.write_text(RISE.read_text().replace("vessel: vessels/", f"vessel: {SCENARIOS}/vessels/")
+                     .replace("after_horizon: simulate", "after_horizon: constrain"))
+    p = tmp_path / "w.yaml"
+    p.write_text(f"scenario: {whole}\njob: [evaluate, mpc]\n")
+    refused(p, "job", "after_horizon: simulate")
+
+
 def test_a_bad_sweep_exits_2_with_one_line(tmp_path):
     p = sweep_file(tmp_path, "job: solve\nvary:\n  motion.initial.depth_m: [-5.0]\n")
     r = subprocess.run([str(BIN / "subopt"), "sweep", str(p), "-o", str(tmp_path / "out")],

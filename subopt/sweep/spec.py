@@ -290,6 +290,15 @@ def load_sweep(path: str | Path) -> Sweep:
     if "compare" in jobs and any(f is not None for f in faults):
         raise top.error("faults", "compare runs the scenario's own boat, without faults: "
                                   "expected only 'none', or the jobs solve and evaluate")
+    opt = base.optimisation
+    replans = [j for j in jobs if j in ("solve", "mpc")]
+    if replans and opt.robust is not None:
+        raise top.error("job", f"job {replans[0]!r} plans each case for its own boat: expected "
+                               f"a base scenario without optimisation.robust ({base.source}); "
+                               "evaluate applies its robust plan to every case")
+    if replans and opt.after_horizon == "constrain":
+        raise top.error("job", f"job {replans[0]!r} re-plans the horizon on one NLP: expected "
+                               f"after_horizon: simulate in {base.source}")
     if "mpc" in jobs and plan != "nominal":
         raise top.error("plan", "the closed loop starts from the nominal optimum: expected "
                                 "plan: nominal with job mpc")
