@@ -393,10 +393,11 @@ def renumbered(model: Model, sc: Scenario, disturbances: tuple = ()) -> Model:
 def same_equations(a: Scenario, b: Scenario) -> bool:
     """Whether two scenarios' free models are one set of equations: they differ at most in the
     initial state, the actuators' schedules, the coefficients the model takes as inputs
-    (``model_parameters``, the same in both) and the free valves' bounds, so that
-    ``renumbered`` gives one from the other's. The rest (the optimisation's other settings
-    included) must be equal: what a problem built on the model reads of the scenario is then
-    the same too, its control bounds aside (an NLP's parameters)."""
+    (``model_parameters``, the same in both), the free valves' bounds and the path
+    constraints' limits, so that ``renumbered`` gives one from the other's. The rest (the
+    optimisation's other settings included) must be equal: what a problem built on the model
+    reads of the scenario is then the same too, but for those bounds and limits (a sweep's
+    NLP takes them as parameters)."""
     if a.model_parameters != b.model_parameters or not (a.is_free and b.is_free):
         return False
     if QUASI_STATIC_AIR not in a.model_parameters and a.motion != b.motion:
@@ -408,12 +409,13 @@ def same_equations(a: Scenario, b: Scenario) -> bool:
             coeffs.pop(c, None)
         hydro = dataclasses.replace(sc.vessel.hydro, coefficients=coeffs)
         # the free valves' bounds are the NLP's parameters: which valves are free counts
-        free = {t: {k: b is not None for k, b in kinds.items()}
-                for t, kinds in sc.optimisation.valves.items()}
+        # and so are the path constraints' limits: which of them are set counts
+        opt = sc.optimisation
+        free = {t: {k: b is not None for k, b in kinds.items()} for t, kinds in opt.valves.items()}
+        limits = {k: getattr(opt, k) is not None for k in ("pitch_max", "roll_max", "depth_min")}
         return dataclasses.replace(sc, vessel=dataclasses.replace(sc.vessel, hydro=hydro),
                                    motion=None, actuators=None, plant=type(sc.plant)(),
-                                   optimisation=dataclasses.replace(sc.optimisation,
-                                                                    valves=free),
+                                   optimisation=dataclasses.replace(opt, valves=free, **limits),
                                    name="", description="", source="")
     return norm(a) == norm(b)
 

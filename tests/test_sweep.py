@@ -206,12 +206,16 @@ def test_what_a_case_may_change_and_keep_the_equations():
                                                                  speed=1.5)),
             dataclasses.replace(base, actuators=dataclasses.replace(base.actuators,
                                                                     stern_planes=Schedule.constant(-0.2))),
-            with_coefficient(base, "K_vw", 0.08)]
+            with_coefficient(base, "K_vw", 0.08),
+            dataclasses.replace(base, optimisation=dataclasses.replace(base.optimisation,
+                                                                       pitch_max=0.4))]
     other = [with_coefficient(base, "M_w", 0.01),
              dataclasses.replace(base, tanks=(dataclasses.replace(base.tanks[0], volume=60.0),
                                               *base.tanks[1:])),
              dataclasses.replace(base, optimisation=dataclasses.replace(base.optimisation,
                                                                         horizon=25.0)),
+             dataclasses.replace(base, optimisation=dataclasses.replace(base.optimisation,
+                                                                        roll_max=0.1)),
              dataclasses.replace(base, stop=dataclasses.replace(base.stop, depth=12.0)),
              dataclasses.replace(base, model_parameters=("K_vw",))]
     assert all(same_equations(sc, base) for sc in same)
@@ -268,6 +272,28 @@ vary:
     tpl = jobs.template(sw)
     i = [c.name for c in tpl.prob.free].index("MBT3.blow")
     assert np.max(tpl.nlp.opti.value(tpl.nlp.hi)[i]) == pytest.approx(0.4)   # the last case's
+
+
+@pytest.mark.slow
+def test_a_pitch_limit_varies_on_the_same_build(tmp_path):
+    """The pitch limit as the NLP's parameter: a tighter one is held by the plan (at the
+    collocation points; the re-simulation between them within 0.1 deg), costs roll, and gives
+    the optimum of the case's own solve, its re-simulated pitch too."""
+    from subopt.ocp.solve import solve
+    sw = load_sweep(sweep_file(tmp_path, """job: solve
+vary:
+  optimisation.constraints.pitch_max_deg: [25.0, 21.0]
+"""))
+    rows = [jobs.run_case(sw, c)[0] for c in sw.cases()]
+    assert all(r["reused_build"] and r["status"] == "converged" for r in rows), rows
+    assert rows[0]["max_pitch_window_deg"] > 22.0              # the 25 deg optimum goes above 21
+    assert rows[1]["max_pitch_window_deg"] <= 21.1
+    assert rows[1]["objective"] > rows[0]["objective"]
+    own = solve(dataclasses.replace(sw.scenario(sw.cases()[1]), model_parameters=()), quiet=True)
+    assert own.status == "converged"
+    assert rows[1]["objective"] == pytest.approx(own.objective, rel=1e-4)
+    assert rows[1]["max_pitch_window_deg"] == pytest.approx(
+        own.metrics.optimal.max_pitch_window_deg, abs=0.01)
 
 
 @pytest.mark.slow

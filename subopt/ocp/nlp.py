@@ -113,7 +113,7 @@ class Nlp:
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
                  moving: bool = False, near_options: dict | None = None,
-                 cases: list | None = None):
+                 cases: list | None = None, path_limits: bool = False):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
         another problem's answer otherwise (``IPOPT_WARM``). ``moving``: a closed loop's NLP,
@@ -123,7 +123,8 @@ class Nlp:
         the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans). ``cases``: a robust
         plan's boats (``cases.Case``): each its own states, path constraints and objective,
         the controls shared; the first is the one ``phase``, ``states`` and ``set_initial_state``
-        speak of."""
+        speak of. ``path_limits``: the path constraints' limits are parameters too
+        (``set_path_limits``; a sweep's cases differ in them)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.report = report
@@ -206,6 +207,13 @@ class Nlp:
         self.path_rows = []   # (name, nominal time, MX value, lower, upper, display factor)
         n_points = sum(len(p_.path_points) for p_, _, _ in every)
         self.p_relax = opti.parameter(n_points) if moving else None
+        # a path constraint's limits: numbers, or parameters (lower, upper) per constraint
+        limits = [(pc.lower, pc.upper) for pc in prob.path]
+        self.p_limits = None
+        if path_limits and not cases:
+            self.p_limits = opti.parameter(len(prob.path), 2)
+            limits = [(self.p_limits[i, 0], self.p_limits[i, 1]) for i in range(len(prob.path))]
+            self.set_path_limits([(pc.lower, pc.upper) for pc in prob.path])
         j = 0
         named = {id(p_): f" ({c.name})" for p_, c in zip(self.case_phases, self.cases)}
         for p_, pr, _ in every:
@@ -216,12 +224,13 @@ class Nlp:
                 for i, pc in enumerate(pr.path):
                     self.path_rows.append((pc.name + named.get(id(p_), ""), tp, vals[i],
                                            pc.lower, pc.upper, pc.scale))
+                    lower, upper = limits[i] if pr is prob else (pc.lower, pc.upper)
                     if np.isfinite(pc.upper):
                         up = vals[i] if relax is None else vals[i] - relax
-                        opti.subject_to(up <= pc.upper, pc.scale)
+                        opti.subject_to(up <= upper, pc.scale)
                     if np.isfinite(pc.lower):
                         down = vals[i] if relax is None else vals[i] + relax
-                        opti.subject_to(down >= pc.lower, pc.scale)
+                        opti.subject_to(down >= lower, pc.scale)
         if opt.final_depth_max is not None:
             for p_, pr in zip(self.case_phases, case_probs):
                 opti.subject_to(p_.X[-1][pr.index(DEPTH)] <= opt.final_depth_max)
@@ -320,6 +329,12 @@ class Nlp:
         opti.set_value(self.p_w, w)
         opti.set_value(self.p_on, on)
         opti.set_value(self.p_relax, relax)
+
+    def set_path_limits(self, limits: list[tuple[float, float]]) -> None:
+        """The path constraints' (lower, upper) limits (``path_limits``), in the order of the
+        problem's ``path`` (an infinite side is not a constraint: its parameter is unused)."""
+        vals = np.array(limits, dtype=float).reshape(-1, 2)
+        self.opti.set_value(self.p_limits, np.where(np.isfinite(vals), vals, 0.0))
 
     def set_bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
         """The free controls' bounds per interval (rows: controls, columns: intervals)."""

@@ -221,13 +221,9 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     integrand = ca.vertcat(roll_ms, pitch_ms, effort)   # unweighted, in INTEGRAL_TERMS order
     air_t = air_used(xfull) / 1000.0
     terminal = W.final_depth * depth + W.air * air_t
-    path = []
-    if opt.pitch_max is not None:
-        path.append(PathConstraint("pitch", pitch, -np.inf, opt.pitch_max, DEG))
-    if opt.roll_max is not None:
-        path.append(PathConstraint("roll", roll, -opt.roll_max, opt.roll_max, DEG))
-    if opt.depth_min is not None:
-        path.append(PathConstraint("depth", depth, opt.depth_min, np.inf, 1.0))
+    exprs = {"pitch": pitch, "roll": roll, "depth": depth}
+    path = [PathConstraint(name, exprs[name], lo, hi, scale)
+            for name, lo, hi, scale in path_limits(opt)]
 
     # only the states the objective and the constraints see, directly or through the others'
     # dynamics, enter the NLP (the default rise: all but x_n, y_n and psi, which no force
@@ -258,6 +254,19 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
         x_lower=model.x_lower[need], x_upper=model.x_upper[need],
         state_names=[model.state_names[j] for j in need], quasi_static=list(qs),
         path_fn=ca.Function("path", [x], [ca.vertcat(*[p.expr for p in path])]))
+
+
+def path_limits(opt: Optimisation) -> list[tuple[str, float, float, float]]:
+    """The path constraints the settings ask for: (name, lower, upper, scale) in the order
+    the NLP holds them (pitch and roll [rad], depth [m])."""
+    out = []
+    if opt.pitch_max is not None:
+        out.append(("pitch", -np.inf, opt.pitch_max, DEG))
+    if opt.roll_max is not None:
+        out.append(("roll", -opt.roll_max, opt.roll_max, DEG))
+    if opt.depth_min is not None:
+        out.append(("depth", opt.depth_min, np.inf, 1.0))
+    return out
 
 
 def observed_states(xdot: ca.SX, outputs: ca.SX, x: ca.SX) -> list[int]:

@@ -33,7 +33,7 @@ from ..metrics import CASE_METRICS, PITCH_LIMIT_MARGIN_DEG, Metrics, manoeuvre
 from ..ocp.answer import departures_of, state_gap
 from ..ocp.nlp import Nlp
 from ..model import build_model, renumbered, same_equations, tank_names
-from ..ocp.problem import ControlSchedule, Problem, free_controls
+from ..ocp.problem import ControlSchedule, Problem, free_controls, path_limits
 from ..ocp.solve import solve
 from ..ocp.status import EXIT_CODES, USABLE
 from ..scenario.settings import Fault, Scenario
@@ -120,7 +120,8 @@ class Template:
     def __init__(self, sweep: Sweep, res):
         t0 = time.perf_counter()
         sc, opt = res.scenario, res.settings
-        self.nlp = Nlp(sc, opt, res.standard, warm=True, near=True, moving=True)
+        self.nlp = Nlp(sc, opt, res.standard, warm=True, near=True, moving=True,
+                       path_limits=True)
         self.prob = self.nlp.prob
         it, base_nlp = res.iterate, res.nlp
         same = (base_nlp is not None and base_nlp.opti.nx == self.nlp.opti.nx
@@ -256,7 +257,7 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     if reused:
         nlp, start = tpl.nlp, tpl.start
     else:   # other equations: an NLP of its own, from its own run (deterministic, not kept)
-        nlp = Nlp(sc, opt, simulate(sc), moving=True)
+        nlp = Nlp(sc, opt, simulate(sc), moving=True, path_limits=True)
         prob, start = nlp.prob, None
     build_s = time.perf_counter() - t0
     it, tries = _plan_case(nlp, prob, sc, tpl, start)
@@ -353,6 +354,7 @@ def _set_case(nlp: Nlp, prob: Problem, sc: Scenario, faults, held: dict[str, flo
             lo[i, k:] = hi[i, k:] = value
     nlp.set_stages(h, uf, w, on, np.zeros(len(nlp.path_times)))
     nlp.set_bounds(lo, hi)
+    nlp.set_path_limits([(lo_, hi_) for _, lo_, hi_, _ in path_limits(sc.optimisation)])
     nlp.set_initial_state(prob.x0)
 
 
