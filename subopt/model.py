@@ -408,8 +408,8 @@ def same_equations(a: Scenario, b: Scenario) -> bool:
         for c in sc.model_parameters:
             coeffs.pop(c, None)
         hydro = dataclasses.replace(sc.vessel.hydro, coefficients=coeffs)
-        # the free valves' bounds are the NLP's parameters: which valves are free counts
-        # and so are the path constraints' limits: which of them are set counts
+        # the free valves' bounds and the path constraints' limits are the NLP's parameters:
+        # only which valves are free and which limits are set count
         opt = sc.optimisation
         free = {t: {k: b is not None for k, b in kinds.items()} for t, kinds in opt.valves.items()}
         limits = {k: getattr(opt, k) is not None for k in ("pitch_max", "roll_max", "depth_min")}

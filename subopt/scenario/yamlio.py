@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import hashlib
 import math
 import re
 from pathlib import Path
@@ -72,19 +73,20 @@ def _scalar(node: yaml.ScalarNode) -> Any:
         else yaml.SafeLoader("").construct_object(node)
 
 
-#: Parsed files by (path, size, modification time, name shown): a sweep reads its vessel file
-#: once per case (75 ms a parse of the default boat's). Each caller gets its own copy.
+#: Parsed files by (the name shown, a hash of their bytes): a sweep reads its vessel file once
+#: per case (75 ms a parse of the default boat's, 20 us a hash). Keyed by the content, not the
+#: modification time (whose clock is coarse: two writes within a few ms share it). Each caller
+#: gets its own copy.
 _PARSED: dict = {}
 
 
 def load_document(path: str | Path, shown_as: str | None = None, hint: str = "") -> Document:
     """Read and parse a YAML file; every failure is a one-line ScenarioError (``hint``: what
-    else the user could have meant, for a missing file). An unchanged file is parsed once."""
+    else the user could have meant, for a missing file). Unchanged bytes are parsed once."""
     shown = shown_as or str(path)
     try:
-        st = Path(path).stat()
-        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns, shown)
-    except OSError:
+        key = (shown, hashlib.sha256(Path(path).read_bytes()).hexdigest())
+    except OSError:   # a missing file, a folder: _parse says which
         key = None
     if key in _PARSED:
         data, lines = _PARSED[key]
