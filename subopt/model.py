@@ -393,11 +393,9 @@ def renumbered(model: Model, sc: Scenario, disturbances: tuple = ()) -> Model:
 def same_equations(a: Scenario, b: Scenario) -> bool:
     """Whether two scenarios' free models are one set of equations: they differ at most in the
     initial state, the actuators' schedules, the coefficients the model takes as inputs
-    (``model_parameters``, the same in both), the free valves' bounds and the path
-    constraints' limits, so that ``renumbered`` gives one from the other's. The rest (the
-    optimisation's other settings included) must be equal: what a problem built on the model
-    reads of the scenario is then the same too, but for those bounds and limits (a sweep's
-    NLP takes them as parameters)."""
+    (``model_parameters``, the same in both) and what the model does not read (the valve
+    schedules, the optimisation, the closed loop, the run's settings), so that ``renumbered``
+    gives one from the other's. Whether they pose one NLP: ``ocp.problem.same_problem``."""
     if a.model_parameters != b.model_parameters or not (a.is_free and b.is_free):
         return False
     if QUASI_STATIC_AIR not in a.model_parameters and a.motion != b.motion:
@@ -408,15 +406,10 @@ def same_equations(a: Scenario, b: Scenario) -> bool:
         for c in sc.model_parameters:
             coeffs.pop(c, None)
         hydro = dataclasses.replace(sc.vessel.hydro, coefficients=coeffs)
-        # the free valves' bounds and the path constraints' limits are the NLP's parameters:
-        # only which valves are free and which limits are set count
-        opt = sc.optimisation
-        free = {t: {k: b is not None for k, b in kinds.items()} for t, kinds in opt.valves.items()}
-        limits = {k: getattr(opt, k) is not None for k in ("pitch_max", "roll_max", "depth_min")}
         return dataclasses.replace(sc, vessel=dataclasses.replace(sc.vessel, hydro=hydro),
-                                   motion=None, actuators=None, plant=type(sc.plant)(),
-                                   optimisation=dataclasses.replace(opt, valves=free, **limits),
-                                   name="", description="", source="")
+                                   motion=None, actuators=None, valves=None, optimisation=None,
+                                   plant=None, mpc=None, simulation=None, name="",
+                                   description="", source="")
     return norm(a) == norm(b)
 
 

@@ -65,10 +65,11 @@ def free(base, *, depth=100.0, speed=2.0, roll=0.0, pitch=0.0, stern=None, bow=N
         motion=FreeMotion(depth=depth, speed=speed, roll=math.radians(roll), pitch=math.radians(pitch)))
 
 
-def assert_refused_in_one_line(path, key: str, message: str) -> None:
-    """Loading the scenario at ``path`` fails with one line, ``path:LINE: key: ...message...``."""
+def assert_refused_in_one_line(path, key: str, message: str, load=load_scenario) -> None:
+    """Loading the file at ``path`` (a scenario, or what ``load`` reads) fails with one line,
+    ``path:LINE: key: ...message...``."""
     with pytest.raises(ScenarioError) as e:
-        load_scenario(path)
+        load(path)
     line = str(e.value)
     assert f": {key}: " in line and message in line and "\n" not in line
     assert line.startswith(str(path) + ":")

@@ -16,7 +16,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from subopt.errors import ScenarioError
 from subopt.model import QUASI_STATIC_AIR, build_model
 from subopt.scenario import Schedule, load_scenario
 from subopt.simulate import simulate
@@ -25,7 +24,7 @@ from subopt.sweep.engine import run_sweep
 from subopt.sweep.spec import load_sweep
 from subopt.sweep.store import deterministic
 
-from .conftest import SCENARIOS
+from .conftest import SCENARIOS, assert_refused_in_one_line
 
 RISE = SCENARIOS / "emergency_rise.yaml"
 BIN = Path(sys.executable).parent
@@ -37,13 +36,8 @@ def sweep_file(tmp_path: Path, text: str, name: str = "s.yaml") -> Path:
     return p
 
 
-def refused(path: Path, key: str, message: str) -> str:
-    with pytest.raises(ScenarioError) as e:
-        load_sweep(path)
-    line = str(e.value)
-    assert line.startswith(f"{path}:") and f": {key}: " in line and message in line, line
-    assert "\n" not in line
-    return line
+def refused(path: Path, key: str, message: str) -> None:
+    assert_refused_in_one_line(path, key, message, load=load_sweep)
 
 
 # -- the sweep file -----------------------------------------------------------------------------
@@ -193,9 +187,11 @@ def test_a_coefficient_as_input_is_the_same_model():
 
 
 def test_what_a_case_may_change_and_keep_the_equations():
-    """The start, the actuators and the coefficients taken as inputs keep the equations; a
-    coefficient that is a number, a tank, the horizon or the stop depth do not."""
+    """The start, the actuators, the coefficients taken as inputs and the pitch limit's value
+    keep the NLP; a coefficient that is a number, a tank, the horizon, a limit that was not
+    set or the stop depth do not. The horizon and the limits are not the model's."""
     from subopt.model import same_equations
+    from subopt.ocp.problem import same_problem
     base = dataclasses.replace(load_scenario(RISE), model_parameters=("K_vw", QUASI_STATIC_AIR))
     hydro = base.vessel.hydro
 
@@ -218,8 +214,9 @@ def test_what_a_case_may_change_and_keep_the_equations():
                                                                         roll_max=0.1)),
              dataclasses.replace(base, stop=dataclasses.replace(base.stop, depth=12.0)),
              dataclasses.replace(base, model_parameters=("K_vw",))]
-    assert all(same_equations(sc, base) for sc in same)
-    assert not any(same_equations(sc, base) for sc in other)
+    assert all(same_problem(sc, base) for sc in same)
+    assert not any(same_problem(sc, base) for sc in other)
+    assert all(same_equations(sc, base) for sc in same + other[2:4])   # the horizon, a limit
     # the start alone, without the shut tanks' air as inputs, changes the equations
     plain = dataclasses.replace(base, model_parameters=("K_vw",))
     deeper = dataclasses.replace(plain, motion=dataclasses.replace(plain.motion, depth=110.0))

@@ -13,6 +13,7 @@ the re-simulation.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -20,7 +21,7 @@ import numpy as np
 
 from .. import units
 from ..errors import ScenarioError
-from ..model import Model, build_model
+from ..model import Model, build_model, same_equations
 from ..scenario.settings import Optimisation, Scenario
 
 DEG = units.RAD_PER_DEG
@@ -269,6 +270,19 @@ def path_limits(opt: Optimisation) -> list[tuple[str, float, float, float]]:
     return out
 
 
+def same_problem(a: Scenario, b: Scenario) -> bool:
+    """Whether two scenarios pose one NLP up to its parameters: the same model equations
+    (``model.same_equations``), valve schedules and optimisation settings, but for the free
+    valves' bounds and the path constraints' limits, which a sweep's NLP takes as parameters
+    (only which valves are free and which limits are set count)."""
+    def structure(opt: Optimisation) -> Optimisation:
+        free = {t: {k: b is not None for k, b in kinds.items()} for t, kinds in opt.valves.items()}
+        limits = {k: getattr(opt, k) is not None for k in ("pitch_max", "roll_max", "depth_min")}
+        return dataclasses.replace(opt, valves=free, **limits)
+    return (same_equations(a, b) and a.valves == b.valves
+            and structure(a.optimisation) == structure(b.optimisation))
+
+
 def observed_states(xdot: ca.SX, outputs: ca.SX, x: ca.SX) -> list[int]:
     """Positions in x of the states the outputs depend on, directly or through the dynamics
     of states they depend on (the closure over the structural Jacobian of xdot), in order."""
@@ -297,11 +311,18 @@ class ControlSchedule:
     def __call__(self, t: float, side: str = "right") -> np.ndarray:
         p = self.problem
         u = p.fixed_controls(t, side)
-        tg = self.t_grid
-        inside = tg[0] <= t < tg[-1] if side == "right" else tg[0] < t <= tg[-1]
-        if inside:
-            k = np.searchsorted(tg, t, side="right" if side == "right" else "left") - 1
-            k = min(max(k, 0), len(self.Z) - 1)
+        k = interval_at(self.t_grid, t, side)
+        if k is not None:
             for i, c in enumerate(p.free):
                 u[c.index] = self.Z[k, i]
         return u
+
+
+def interval_at(t_grid: np.ndarray, t: float, side: str = "right") -> int | None:
+    """The control interval of ``t_grid`` that holds time t (at a node, the one from t on if
+    ``side`` is right, the one up to t if left), or None outside the grid."""
+    inside = t_grid[0] <= t < t_grid[-1] if side == "right" else t_grid[0] < t <= t_grid[-1]
+    if not inside:
+        return None
+    k = int(np.searchsorted(t_grid, t, side="right" if side == "right" else "left")) - 1
+    return min(max(k, 0), len(t_grid) - 2)

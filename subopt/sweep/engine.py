@@ -25,7 +25,7 @@ from ..errors import EXIT_FAILED, EXIT_INTERRUPTED, SuboptError
 from ..files import read_controls_csv, write_atomic
 from ..progress import QUIET, Reporter
 from . import figures, summary
-from .jobs import DIED, ERROR, Plan, run_case
+from .jobs import DIED, ERROR, Plan, row_of, run_case
 from .spec import Case, Sweep, describe
 from .store import Store
 
@@ -56,10 +56,7 @@ class SweepRun:
 
     @property
     def by_status(self) -> dict[str, int]:
-        out: dict[str, int] = {}
-        for r in self.rows:
-            out[r["status"]] = out.get(r["status"], 0) + 1
-        return out
+        return summary.by_status(self.rows)
 
     @property
     def failed(self) -> int:
@@ -181,9 +178,7 @@ def _outcome(future, case: Case) -> tuple[dict, dict | None]:
         status = DIED if killed else ERROR
         message = (f"its worker died {RETRIES_IF_WORKER_DIES + 1} times while running it"
                    if killed else f"{type(exc).__name__}: {exc}")
-        return ({"case": case.id, "key": case.key, "job": case.job, **case.values,
-                 "fault": case.fault_text, "status": status, "exit_code": EXIT_FAILED,
-                 "message": message}, None)
+        return row_of(case, status, message), None
 
 
 class Progress:

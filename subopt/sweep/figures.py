@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from .. import plots, units
 from .spec import Sweep
-from .summary import MEASURED, SUMMARISED
+from .summary import MEASURED, SUMMARISED, measured
 
 #: The metrics drawn against each varied value.
 SCATTERED = ("rms_roll_after_5s_window_deg", "max_pitch_window_deg", "max_pitch_deg")
@@ -22,11 +22,11 @@ COLOURS = {"simulate": "0.4", "evaluate": "tab:orange", "solve": "tab:blue",
 
 
 def _values(rows, job, key):
-    return np.array([r[key] for r in rows if r["job"] == job and r["status"] in MEASURED
-                     and r.get(key) is not None], dtype=float)
+    return np.array([r[key] for r in measured(rows, job) if r.get(key) is not None],
+                    dtype=float)
 
 
-def _left_out(rows, sweep: Sweep) -> str:
+def _left_out(rows) -> str:
     n = sum(r["status"] not in MEASURED for r in rows)
     return f" ({n} case(s) that did not end normally left out)" if n else ""
 
@@ -52,7 +52,7 @@ def histograms(sweep: Sweep, rows: list[dict]) -> Figure:
         ax.set_xlabel(SUMMARISED[key], fontsize=8)
         ax.set_ylabel("cases")
         ax.legend(fontsize=7)
-    fig.suptitle(f"Sweep {sweep.name}: {len(rows)} cases{_left_out(rows, sweep)}", fontsize=10)
+    fig.suptitle(f"Sweep {sweep.name}: {len(rows)} cases{_left_out(rows)}", fontsize=10)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.09, hspace=0.35, wspace=0.3)
     return fig
 
@@ -70,8 +70,8 @@ def scatter(sweep: Sweep, rows: list[dict]) -> Figure | None:
         for j, key in enumerate(SCATTERED):
             ax = axes[i, j]
             for job in sweep.jobs:
-                pts = [(r[name], r[key]) for r in rows if r["job"] == job
-                       and r["status"] in MEASURED and r.get(key) is not None]
+                pts = [(r[name], r[key]) for r in measured(rows, job)
+                       if r.get(key) is not None]
                 if pts:
                     x, y = np.array(pts, dtype=float).T
                     ax.plot(x, y, "o", ms=3, alpha=0.7, color=COLOURS[job], label=job)
@@ -80,7 +80,7 @@ def scatter(sweep: Sweep, rows: list[dict]) -> Figure | None:
             if i == 0 and j == 0:
                 ax.legend(fontsize=7)
     fig.suptitle(f"Sweep {sweep.name}: each varied value against each metric"
-                 f"{_left_out(rows, sweep)}", fontsize=10)
+                 f"{_left_out(rows)}", fontsize=10)
     fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.08, hspace=0.4, wspace=0.3)
     return fig
 

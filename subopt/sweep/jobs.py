@@ -6,9 +6,9 @@ What a worker builds once (``_BUILT``, per worker process, kept across its cases
   ``evaluate`` and ``mpc`` apply, and the start of every re-plan);
 * the template NLP: that optimum's NLP with its stages as parameters (``Nlp(moving=True)``, as
   the closed loop's), whose model takes the varied coefficients and the shut tanks' air as
-  inputs (``Scenario.model_parameters``). A case whose problem has the template's structure (its
-  functions serialise the same) is solved on it: its initial state, stage inputs and fault set
-  as numbers, warm-started from the nominal optimum. No model, NLP or C library is built for it.
+  inputs (``Scenario.model_parameters``). A case that poses the base's NLP up to its parameters
+  (``ocp.problem.same_problem``) is solved on it: its initial state, stage inputs, bounds, path
+  limits and fault set as numbers, warm-started from the nominal optimum. No model, NLP or C library is built for it.
 
 Every case starts from the same point (the nominal optimum, never the previous case's answer),
 so its result does not depend on which worker ran it or in which order: the same sweep gives
@@ -30,10 +30,11 @@ from ..compare import compare
 from ..errors import EXIT_FAILED, SuboptError
 from .. import units
 from ..metrics import CASE_METRICS, PITCH_LIMIT_MARGIN_DEG, Metrics, manoeuvre
-from ..ocp.answer import departures_of, state_gap
+from ..ocp.answer import departures_of, finite, state_gap
 from ..ocp.nlp import Nlp
 from ..model import build_model, renumbered, same_equations, tank_names
-from ..ocp.problem import ControlSchedule, Problem, free_controls, path_limits
+from ..ocp.problem import (ControlSchedule, Problem, free_controls, interval_at, path_limits,
+                           same_problem)
 from ..ocp.solve import solve
 from ..ocp.status import EXIT_CODES, USABLE
 from ..scenario.settings import Fault, Scenario
@@ -62,14 +63,21 @@ class Plan:
     names: list[str]
 
 
+def row_of(case: Case, status: str = ERROR, message: str = "") -> dict:
+    """A row's head: the case (id, key, job, values, fault) and its status, failed until the
+    job says otherwise."""
+    return {"case": case.id, "key": case.key, "job": case.job, **case.values,
+            "fault": case.fault_text, "status": status, "exit_code": EXIT_FAILED,
+            "message": message}
+
+
 def run_case(sweep: Sweep, case: Case, plan: Plan | None = None,
              keep_trajectory: bool = False) -> tuple[dict, dict | None]:
     """The case's row, and its run's trajectory if asked (time, roll, pitch, depth); never
     raises (an exception is the row's status ``error`` and its message). ``plan``: the plan
     of ``evaluate`` when it is not the nominal optimum."""
     t0 = time.perf_counter()
-    row = {"case": case.id, "key": case.key, "job": case.job, **case.values,
-           "fault": case.fault_text, "status": ERROR, "exit_code": EXIT_FAILED, "message": ""}
+    row = row_of(case)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")   # the case's scenario warnings: the base's, once
@@ -99,9 +107,8 @@ def nominal(sweep: Sweep):
     """The base scenario's optimum (with the sweep's model inputs), solved once per worker."""
     key = ("nominal", _sweep_key(sweep))
     if key not in _BUILT:
-        base = dataclasses.replace(sweep.base, model_parameters=sweep.parameters)
         t0 = time.perf_counter()
-        res = solve(base, quiet=True)
+        res = solve(sweep.model_base, quiet=True)
         _BUILT[key] = (res, time.perf_counter() - t0)
     return _BUILT[key][0]
 
@@ -133,20 +140,13 @@ class Template:
             self.start = (np.array(it.value(base_nlp.opti.x), dtype=float).ravel(),
                           np.array(it.value(base_nlp.opti.lam_g), dtype=float).ravel())
         self.Z = np.array(res.Z, dtype=float)
-        self.sim_model = res.resim.model if res.resim is not None else build_model(sc)
-        """The simulation's model of the base scenario (every tank dynamic)."""
         self.build_s = time.perf_counter() - t0
-
-    def sim_model_of(self, sc: Scenario):
-        """The simulation model of a case with the base's equations, else None (built)."""
-        return renumbered(self.sim_model, sc) if same_equations(sc, self.prob.scenario) \
-            else None
 
     def problem_of(self, sc: Scenario) -> Problem | None:
         """The case's problem on this NLP: its numbers (start, schedules, inputs) in the
-        template's equations, if its scenario differs from the base only in what the model
-        takes as inputs and its start is inside the template's bounds; else None."""
-        if not same_equations(sc, self.prob.scenario):
+        template's equations, if it poses the base's NLP up to its parameters and its start is
+        inside the template's bounds; else None."""
+        if not same_problem(sc, self.prob.scenario):
             return None
         model = renumbered(self.prob.model, sc)
         need = [model.state_names.index(n) for n in self.prob.state_names]
@@ -215,10 +215,8 @@ def _sim_model(sweep: Sweep, sc: Scenario):
     equations (built once per worker), else None (``simulate`` builds the case's)."""
     key = ("sim_model", _sweep_key(sweep))
     if key not in _BUILT:
-        base = dataclasses.replace(sweep.base, model_parameters=sweep.parameters)
-        _BUILT[key] = (base, build_model(base))
-    base, model = _BUILT[key]
-    return renumbered(model, sc) if same_equations(sc, base) else None
+        _BUILT[key] = build_model(sweep.model_base)
+    return renumbered(_BUILT[key], sc) if same_equations(sc, sweep.model_base) else None
 
 
 class PlanControls:
@@ -231,11 +229,8 @@ class PlanControls:
 
     def __call__(self, t: float, side: str = "right") -> np.ndarray:
         u = self.schedules(t, side)
-        tg = self.plan.t_grid
-        inside = tg[0] <= t < tg[-1] if side == "right" else tg[0] < t <= tg[-1]
-        if inside:
-            k = int(np.searchsorted(tg, t, side="right" if side == "right" else "left")) - 1
-            k = min(max(k, 0), len(self.plan.Z) - 1)
+        k = interval_at(self.plan.t_grid, t, side)
+        if k is not None:
             u[self.index] = self.plan.Z[k]
         return u
 
@@ -245,9 +240,6 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     template when it fits, else on an NLP of its own; re-simulated with its fault."""
     t0 = time.perf_counter()
     opt = sc.optimisation
-    if opt.robust is not None:
-        raise sweep.error("job", "a sweep solves one boat per case: expected a scenario "
-                                 "without optimisation.robust")
     setup = _setup_s(sweep)
     tpl = template(sweep)
     setup = _setup_s(sweep) - setup
@@ -263,7 +255,7 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     it, tries = _plan_case(nlp, prob, sc, tpl, start)
     X, Z = nlp.states(it), nlp.controls(it)
     Z = np.where(np.isfinite(Z), Z, tpl.Z)
-    resim = simulate(sc, tpl.sim_model_of(sc),
+    resim = simulate(sc, _sim_model(sweep, sc),
                      controls=_faulted(sc, ControlSchedule(prob, nlp.t_grid, Z)))
     status = it.status
     gap = state_gap(prob, nlp.t_grid, X, resim)
@@ -273,7 +265,7 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     return {"status": status, "exit_code": EXIT_CODES.get(status, EXIT_FAILED),
             "message": "; ".join(departs) or ("" if status in USABLE else
                                               f"IPOPT: {it.stats.get('return_status')}"),
-            "objective": _finite(it.value(nlp.J)) if status != "invalid_number" else None,
+            "objective": finite(it.value(nlp.J)) if status != "invalid_number" else None,
             "iterations": it.iterations, "tries": tries, "reused_build": reused,
             "setup_s": setup, "build_s": build_s, "solve_s": it.wall_s,
             "gap_roll_deg": gap.max_abs_roll_deg, "gap_depth_m": gap.max_abs_depth_m,
@@ -378,7 +370,7 @@ def _mpc(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     """The closed loop of the base scenario on the case's boat as its plant (its vessel,
     initial state and fault), from the nominal optimum. The row's metrics are the closed
     loop's; the open-loop plan's on the same plant are prefixed ``open_loop.``."""
-    base = dataclasses.replace(sweep.base, model_parameters=sweep.parameters)
+    base = sweep.model_base
     plant = dataclasses.replace(base.plant, vessel=sc.vessel, tanks=sc.tanks, motion=sc.motion,
                                 faults=sc.plant.faults)
     out = run_closed_loop(dataclasses.replace(base, plant=plant), plan=nominal(sweep))
@@ -395,8 +387,4 @@ def _mpc(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
 JOBS = {"simulate": _simulate, "evaluate": _evaluate, "solve": _solve, "compare": _compare,
         "mpc": _mpc}
 
-
-def _finite(v) -> float | None:
-    x = float(v)
-    return x if np.isfinite(x) else None
 

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..model import QUASI_STATIC_AIR
 from ..physics.hydrodynamics import FORCE_COEFFICIENTS
-from ..scenario.load import SHIPPED, load_scenario, read_fault, resolve, scenario_of, shipped
+from ..scenario.load import SHIPPED, read_fault, resolve, scenario_of, shipped
 from ..scenario.settings import Fault, Scenario
 from ..scenario.yamlio import (Document, Section, check_number, format_path, load_document,
                                suggest)
@@ -106,6 +106,12 @@ class Sweep:
                      if v.path[:2] == COEFFICIENT_PATH and len(v.path) == 3
                      and v.path[2] in FORCE_COEFFICIENTS) + (QUASI_STATIC_AIR,)
 
+    @property
+    def model_base(self) -> Scenario:
+        """The base scenario with the sweep's model inputs (``parameters``): what a worker
+        solves and builds once."""
+        return dataclasses.replace(self.base, model_parameters=self.parameters)
+
     def error(self, key: str, message: str) -> ScenarioError:
         return ScenarioError(message, self.source, self.lines.get(key), key)
 
@@ -136,22 +142,25 @@ class Sweep:
         """The case's scenario: the base file's data with the case's values (and its fault in
         ``plant.faults``), read by the scenario loader; the varied coefficients as model
         inputs."""
-        data = copy.deepcopy(self.doc.data)
-        for name, value in case.values.items():
-            _set(data, tuple(name.split(".")), list(value) if isinstance(value, tuple)
-                 else value)
-        if case.fault is not None:
-            plant = data.setdefault("plant", {})
-            plant["faults"] = list(plant.get("faults") or []) + [_fault_data(case.fault)]
-        doc = Document(self.doc.file, data, self.doc.lines)
         try:
-            sc = scenario_of(doc, self.scenario_path)
+            sc = self._scenario_with(case.values, case.fault)
         except ScenarioError as exc:
             key = next((n for n in case.values if exc.key and exc.key.startswith(n)), None)
             where = f"vary.{key}" if key else "faults" if case.fault else "scenario"
             raise self.error(where, f"case {case.id} ({describe(case)}): the scenario refuses "
                              f"it: {exc.key + ': ' if exc.key else ''}{exc.message}") from None
         return dataclasses.replace(sc, model_parameters=self.parameters)
+
+    def _scenario_with(self, values: dict, fault: Fault | None) -> Scenario:
+        """The base file's data with ``values`` set (and ``fault`` in ``plant.faults``), read
+        by the scenario loader; its errors as the loader raises them."""
+        data = copy.deepcopy(self.doc.data)
+        for name, value in values.items():
+            _set(data, tuple(name.split(".")), value)
+        if fault is not None:
+            plant = data.setdefault("plant", {})
+            plant["faults"] = list(plant.get("faults") or []) + [_fault_data(fault)]
+        return scenario_of(Document(self.doc.file, data, self.doc.lines), self.scenario_path)
 
     def resolved(self) -> dict:
         """The sweep as resolved (sweep.json): every setting, the variables and the faults."""
@@ -215,9 +224,10 @@ def _fault_data(f: Fault) -> dict:
     return {"tank": f.tank, "valve": f.valve, "fails": f.fails, "at_s": f.at}
 
 
-def _set(data: dict, path: tuple[str, ...], value: float) -> None:
-    """Set a dotted key in the scenario's data, making the mappings on the way; a vessel given
-    by its file name becomes ``{file: NAME, ...}`` (the loader's form of a changed vessel)."""
+def _set(data: dict, path: tuple[str, ...], value) -> None:
+    """Set a dotted key in the scenario's data (a list-valued key's value given as a tuple),
+    making the mappings on the way; a vessel given by its file name becomes
+    ``{file: NAME, ...}`` (the loader's form of a changed vessel)."""
     node = data
     for i, key in enumerate(path[:-1]):
         child = node.get(key)
@@ -228,7 +238,7 @@ def _set(data: dict, path: tuple[str, ...], value: float) -> None:
         if not isinstance(child, dict):
             raise KeyError(format_path(path[:i + 1]))
         node = child
-    node[path[-1]] = value
+    node[path[-1]] = list(value) if isinstance(value, tuple) else value
 
 
 # -- reading the file -------------------------------------------------------------------------
@@ -258,8 +268,8 @@ def load_sweep(path: str | Path) -> Sweep:
         raise top.error("scenario", f"no such scenario file {base_path} (a path relative to "
                                     "the sweep file, or a shipped scenario's name)")
     base_path = base_path.resolve()   # the workers' working folder may be another
-    base = load_scenario(base_path)
     base_doc = load_document(base_path)
+    base = scenario_of(base_doc, base_path)
     jobs = _read_jobs(top)
     plan = top.string("plan", "nominal")
     if top.value.get("plan") is not None and not {"evaluate", "mpc"} & set(jobs):
@@ -406,14 +416,11 @@ def _check_paths(sweep: Sweep) -> None:
                                                    float(draws[v.name].max()))
         for x in probe:
             case = Case(-1, {v.name: x}, None, "", "")
-            data = copy.deepcopy(sweep.doc.data)
             try:
-                _set(data, v.path, list(x) if isinstance(x, tuple) else x)
+                sweep._scenario_with(case.values, None)
             except KeyError as exc:
                 raise sweep.error(f"vary.{v.name}", f"{exc.args[0]} is a value, not a section "
                                   "of keys: expected the dotted path of a scenario key") from None
-            try:
-                scenario_of(Document(sweep.doc.file, data, sweep.doc.lines), sweep.scenario_path)
             except ScenarioError as exc:
                 got = exc.message if not exc.key else f"{exc.key}: {exc.message}"
                 drawn = "" if v.kind == "grid" else (

@@ -27,6 +27,7 @@ from ..errors import OutputError
 from ..files import check_target, csv_text, jsonable, write_atomic, write_json
 from .jobs import DIED, METRICS
 from .spec import Case, Sweep
+from .summary import by_status
 
 #: The columns of cases.csv before the varied values, and after them.
 HEAD = ("case", "key", "job")
@@ -134,9 +135,7 @@ class Store:
         write_json(self.folder / "sweep.json", self._manifest(finished))
 
     def _manifest(self, finished: bool) -> dict:
-        counts: dict[str, int] = {}
-        for r in getattr(self, "rows", {}).values():
-            counts[r["status"]] = counts.get(r["status"], 0) + 1
+        counts = by_status(self.rows.values())
         return {"command": "sweep", "sweep": self.sweep.resolved(), "cases": len(self.cases),
                 "finished_cases": sum(counts.values()), "by_status": counts,
                 "complete": finished and sum(counts.values()) == len(self.cases),

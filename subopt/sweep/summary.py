@@ -30,6 +30,14 @@ def measured(rows: list[dict], job: str) -> list[dict]:
     return [r for r in rows if r["job"] == job and r["status"] in MEASURED]
 
 
+def by_status(rows) -> dict[str, int]:
+    """status -> number of cases."""
+    out: dict[str, int] = {}
+    for r in rows:
+        out[r["status"]] = out.get(r["status"], 0) + 1
+    return out
+
+
 def counts(rows: list[dict]) -> dict[str, dict[str, int]]:
     """job -> status -> number of cases."""
     out: dict[str, dict[str, int]] = {}
