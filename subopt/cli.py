@@ -256,11 +256,16 @@ def _check(sc, args) -> int:
 
 
 def _target(sc, args) -> Path:
-    """The results folder, refused before any work if it cannot be one (``check_target``)."""
+    """The results folder, refused before any work if it cannot be one (``check_target``);
+    then, if the run will draw figures, the processes that will draw them are started, to
+    ready matplotlib while it works (``drawing``)."""
     from .files import check_target
     from .output import default_folder
     out = Path(args.output) if args.output else default_folder(sc, args.command)
     check_target(out, args.command, args.replace)
+    if not args.no_plots:
+        from .drawing import start
+        start()
     return out
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, plots, report, units, writers
+from . import __version__, drawing, plots, report, units, writers
 from .closedloop import ClosedLoopResult
 from .compare import Comparison
 from .files import (actuators_csv, check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
@@ -66,12 +66,20 @@ def bundled_solver_versions() -> dict[str, str]:
     return out
 
 
+def _version(package: str) -> str:
+    """An installed package's version, without importing it (matplotlib takes 0.4 s)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "not installed"
+
+
 def software_versions() -> dict[str, str]:
     import casadi
-    import matplotlib
     import yaml
     out = {"subopt": __version__, "casadi": casadi.__version__, "numpy": np.__version__,
-           "matplotlib": matplotlib.__version__, "pyyaml": yaml.__version__,
+           "matplotlib": _version("matplotlib"), "pyyaml": yaml.__version__,
            "python": platform.python_version(), "omp_num_threads": solver_threads()}
     out.update(bundled_solver_versions())
     return out
@@ -221,7 +229,7 @@ def _write_simulation(res: SimulationResult, folder: Path, fmt: str, with_plots:
     write_atomic(folder / "trajectory.csv", trajectory_csv(res))
     summary = simulation_summary(res)
     write_json(folder / "summary.json", summary)
-    pngs = plots.write(plots.simulation_figures(res), folder, fmt) if with_plots else {}
+    pngs = drawing.write(plots.simulation_figures(res), folder, fmt) if with_plots else {}
     write_atomic(folder / "report.html", report.simulation_page(res, summary, pngs))
 
 
@@ -243,7 +251,7 @@ def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
             write_atomic(sub / "nominal_plan.csv", trajectory_csv(c.nominal_plan))
     summary = solve_summary(r, command)
     write_json(folder / "summary.json", summary)
-    pngs = plots.write(plots.solve_figures(r), folder, fmt) if with_plots else {}
+    pngs = drawing.write(plots.solve_figures(r), folder, fmt) if with_plots else {}
     write_atomic(folder / "report.html", report.solve_page(r, summary, pngs))
     return summary
 
@@ -260,7 +268,7 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
         sub = folder / COMPARE_FOLDERS[name]
         sub.mkdir()
         summaries[name] = _write_solve(r, sub, fmt, with_plots, command="compare")
-    pngs = plots.write(plots.comparison_figures(c), folder, fmt) if with_plots else {}
+    pngs = drawing.write(plots.comparison_figures(c), folder, fmt) if with_plots else {}
     write_atomic(folder / "report.html", report.comparison_page(c, pngs, summaries))
 
 
@@ -273,7 +281,7 @@ def _write_closed_loop(c: ClosedLoopResult, folder: Path, fmt: str, with_plots: 
                                                            c.plan.control_names))
     write_atomic(folder / "steps.csv", steps_csv(c))
     write_json(folder / "summary.json", summary)
-    pngs = (plots.write(plots.closed_loop_figures(c), folder, fmt)
+    pngs = (drawing.write(plots.closed_loop_figures(c), folder, fmt)
             if with_plots and c.closed is not None else {})
     write_atomic(folder / "report.html", report.closed_loop_page(c, summary, pngs))
 
@@ -309,7 +317,8 @@ for _kind, _figures in ((SimulationResult, plots.simulation_figures),
                         (OptimalResult, plots.solve_figures),
                         (Comparison, plots.comparison_figures),
                         (ClosedLoopResult, plots.closed_loop_figures)):
-    writers.register(_kind, save, _figures)
+    writers.register(_kind, save, lambda result, _drawings=_figures:
+                     plots.made(_drawings(result)))
 
 
 # -- what the terminal shows ---------------------------------------------------------------

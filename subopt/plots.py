@@ -1,28 +1,54 @@
-"""Figures, written to files with matplotlib's headless Agg backend.
+"""Figures, drawn with matplotlib's headless Agg backend.
 
 Data stay in the result objects; this module only draws them. Units for people: bar, degrees,
-tonnes; the conversions go through ``subopt.units``.
+tonnes; the conversions go through ``subopt.units``. A run's figures are *drawings*: each file
+name with a function of this module and its arguments (``functools.partial``), which makes the
+figure when called (``solve_figures``, ...). Their arguments are data (simulated runs, tanks,
+labels), never a solver, so that they can be sent to another process and drawn there
+(``drawing.write``).
 """
 from __future__ import annotations
 
 import io
-from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
-import matplotlib
+from . import units
+from .files import write_atomic
 
-matplotlib.use("Agg")
-from matplotlib.figure import Figure  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-from . import units  # noqa: E402
-from .files import write_atomic  # noqa: E402
+
+def _figure(**options) -> Figure:
+    """A new figure on the headless Agg backend; matplotlib is imported by the first (0.4 s
+    that a command drawing nothing, or drawing in another process, does not pay)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    return Figure(**options)
+
+
+def ready(warm: bool = False) -> None:
+    """matplotlib imported; ``warm``: and a small figure rendered (its fonts loaded)."""
+    fig = _figure(figsize=(1, 1))
+    if warm:
+        fig.add_subplot().set_title("warm")
+        render(fig)
+
+
+#: zlib's level for the PNGs: 3 against PIL's default 6 renders a solve's nine figures in
+#: 1.40 s against 1.64-2.08 s, for 12 % more bytes (docs/performance.md, *End to end*).
+PNG_COMPRESSION = 3
 
 
 def render(fig: Figure, fmt: str = "png") -> bytes:
     """The figure as bytes. Its margins are set where it is made (``_margins``): a 'tight'
     bounding box draws every figure twice (2.5 s against 1.4 s for a solve's nine)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=120)
+    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if fmt == "png" else {}
+    fig.savefig(buf, format=fmt, dpi=120, **extra)
     return buf.getvalue()
 
 
@@ -46,7 +72,7 @@ def status_title(title: str, status: str) -> str:
 def tank_figure(result, tank: str, status: str | None = None, run: str | None = None) -> Figure:
     """Four panels for one tank: bottle pressure, tank pressure, water expelled, air flows."""
     t = result.t
-    fig = _margins(Figure(figsize=(10, 7)), left=0.08, top=0.92)
+    fig = _margins(_figure(figsize=(10, 7)), left=0.08, top=0.92)
     ax = fig.subplots(2, 2, sharex=True)
     ax[0, 0].plot(t, units.pa_to_bar(result[f"{tank}.bottle_pressure_pa"]))
     ax[0, 0].set_ylabel("bottle pressure [bar]")
@@ -69,31 +95,39 @@ def tank_figure(result, tank: str, status: str | None = None, run: str | None = 
     return fig
 
 
-def tank_figures(result, status: str | None = None, run: str | None = None) -> dict[str, Figure]:
-    return {f"tank_{t.name}": tank_figure(result, t.name, status, run)
+#: A run's figures: each file name with the function that makes its figure.
+Drawings = dict[str, Callable[[], "Figure"]]
+
+
+def tank_figures(result, status: str | None = None, run: str | None = None) -> Drawings:
+    return {f"tank_{t.name}": partial(tank_figure, result, t.name, status, run)
             for t in result.scenario.tanks}
 
 
-def write(figures: dict[str, Figure], out_dir: Path, fmt: str = "png") -> dict[str, bytes]:
-    """Each figure to ``out_dir/NAME.fmt``; returns each one's PNG (the same bytes when the
-    format is png), for the report."""
-    def one(item):
-        name, fig = item
+def made(drawings: Drawings) -> dict[str, Figure]:
+    """The figures themselves (``result.plot()``)."""
+    return {name: make() for name, make in drawings.items()}
+
+
+def draw(items, out_dir: Path, fmt: str) -> dict[str, bytes]:
+    """Make, render and write each (name, drawing or figure) to ``out_dir/NAME.fmt``; returns
+    each one's PNG (the same bytes when the format is png), for the report."""
+    out = {}
+    for name, make in items:
+        fig = make() if callable(make) else make
         data = render(fig, fmt)
         write_atomic(Path(out_dir) / f"{name}.{fmt}", data)
-        return name, data if fmt == "png" else render(fig, "png")
-    # two threads: Agg draws partly outside Python's lock (1.4 s against 1.9 s for nine)
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(pool.map(one, figures.items()))
+        out[name] = data if fmt == "png" else render(fig, "png")
+    return out
 
 
-def simulation_figures(res) -> dict[str, Figure]:
+def simulation_figures(res) -> Drawings:
     """A simulation's figures: the tank panels and, for a free hull, Figure 1."""
     out = tank_figures(res)
     if res.scenario.is_free:
         sc = res.scenario
-        out["motion"] = motion_figure([(sc.name, res, "-")], sc.name, res.status,
-                                      stop_depth=sc.stop.depth)
+        out["motion"] = partial(motion_figure, [(sc.name, res, "-")], sc.name, res.status,
+                                stop_depth=sc.stop.depth)
     return out
 
 
@@ -107,7 +141,7 @@ def motion_figure(runs, title: str, status: str = "completed", *, horizon: float
     the optimal one solid, as in the paper. ``whole_rise``: the pitch limit holds to the stop
     depth (``after_horizon: constrain``), not on the horizon only.
     """
-    fig = _margins(Figure(figsize=(8, 8)), left=0.11, top=0.93)
+    fig = _margins(_figure(figsize=(8, 8)), left=0.11, top=0.93)
     ax = fig.subplots(3, 1, sharex=True)
     for label, res, style in runs:
         ax[0].plot(res.t, res["depth_m"], style, label=label)
@@ -151,7 +185,7 @@ def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float
                  free: tuple[str, ...] = ()) -> Figure:
     """The paper's Figures 2 (blow) and 3 (vent): aperture of each tank against time. A
     valve not in ``free`` followed its schedule: its curve says so, not the run's label."""
-    fig = _margins(Figure(figsize=(9, 2.0 * len(tanks) + 1)), left=0.12,
+    fig = _margins(_figure(figsize=(9, 2.0 * len(tanks) + 1)), left=0.12,
                    top=1.0 - 0.6 / (2.0 * len(tanks) + 1))
     ax = fig.subplots(len(tanks), 1, sharex=True, squeeze=False)[:, 0]
     for a, tank in zip(ax, tanks):
@@ -169,19 +203,6 @@ def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float
     return fig
 
 
-def comparison_figure(c) -> Figure:
-    """Figure 1 of a comparison: the standard run dashed, the two optima; a run that did not
-    converge carries its status in its label, and the title says so."""
-    def label(name, r):
-        return name if r.ok else f"{name} [{r.status}]"
-    styles = {"blow-only": "-.", "blow+vent": "-", "whole rise": ":"}
-    runs = [("standard", c.standard, "--")] + [(label(n, r), r.resim, styles[n])
-                                              for n, r in c.optima]
-    names = ", ".join(n for n, _ in c.optima)
-    return motion_figure(runs, f"{c.scenario.name}: standard, {names}",
-                         "converged" if c.ok else "not all converged", **_marks(c.blow))
-
-
 def _marks(r) -> dict:
     st = r.settings
     return {"horizon": st.horizon, "stop_depth": r.scenario.stop.depth,
@@ -192,7 +213,7 @@ def _marks(r) -> dict:
 def actuator_figure(runs, names: list[str], title: str, status: str, horizon: float) -> Figure:
     """The free actuators against time (``runs`` as ``motion_figure``'s): the planned angles
     as flown in the re-simulation, beside the standard's schedule."""
-    fig = _margins(Figure(figsize=(8, 2.2 * len(names) + 1)), left=0.11,
+    fig = _margins(_figure(figsize=(8, 2.2 * len(names) + 1)), left=0.11,
                    top=1.0 - 0.6 / (2.2 * len(names) + 1))
     ax = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
     for a, name in zip(ax, names):
@@ -212,7 +233,7 @@ def actuator_figure(runs, names: list[str], title: str, status: str, horizon: fl
 RUN_NAMES = {"blow": "blow-only", "blow+vent": "blow+vent"}
 
 
-def solve_figures(r) -> dict[str, Figure]:
+def solve_figures(r) -> Drawings:
     """Figure 1 (standard dashed, optimal solid), Figures 2-3, tank panels of the optimum;
     every title names the run (its control set) and its status."""
     run = RUN_NAMES.get(r.settings.controls, r.settings.controls)
@@ -223,48 +244,63 @@ def solve_figures(r) -> dict[str, Figure]:
     tanks = [r.scenario.tanks[i] for i in sorted({names.index(c.split(".")[0])
                                                   for c in r.control_names})]
     free = tuple(r.control_names)
-    out = {"figure1_depth_pitch_roll": motion_figure(runs, title, r.status, **_marks(r))}
+    out = {"figure1_depth_pitch_roll": partial(motion_figure, runs, title, r.status,
+                                               **_marks(r))}
     for n, kind in ((2, "blow"), (3, "vent")):
-        out[f"figure{n}_{kind}"] = valve_figure(runs, kind, tanks, title, r.status,
-                                                r.settings.horizon, free)
+        out[f"figure{n}_{kind}"] = partial(valve_figure, runs, kind, tanks, title, r.status,
+                                           r.settings.horizon, free)
     if r.actuator_plan is not None:
-        out["figure4_actuators"] = actuator_figure(runs, r.actuator_plan[2], title, r.status,
-                                                   r.settings.horizon)
+        out["figure4_actuators"] = partial(actuator_figure, runs, r.actuator_plan[2], title,
+                                           r.status, r.settings.horizon)
     out.update(tank_figures(r.resim, status=r.status, run=f"{run} optimum, re-simulated"))
     if r.robust is not None:
-        out["robust_cases"] = robust_figure(r)
+        st = r.settings
+        out["robust_cases"] = partial(
+            robust_figure, [(c.name, c.robust_plan, c.nominal_plan) for c in r.robust.cases],
+            f"{r.scenario.name}: robust plan ({r.robust.combine}) on each case, solid; "
+            "nominal optimum, dashed", r.status, st.horizon,
+            None if st.pitch_max is None else units.rad_to_deg(st.pitch_max))
     return out
 
 
-def robust_figure(r) -> Figure:
-    """A robust plan's cases overlaid: pitch and roll of each case under the robust plan
-    (solid) and the nominal optimum (dashed), one colour per case."""
-    fig = _margins(Figure(figsize=(8, 6.5)), left=0.11, top=0.92)
+def robust_figure(cases, title: str, status: str, horizon: float,
+                  pitch_limit_deg: float | None) -> Figure:
+    """A robust plan's cases overlaid: pitch and roll of each case (name, run under the robust
+    plan, run under the nominal optimum) under the robust plan (solid) and the nominal
+    optimum (dashed), one colour per case."""
+    fig = _margins(_figure(figsize=(8, 6.5)), left=0.11, top=0.92)
     ax = fig.subplots(2, 1, sharex=True)
-    for i, c in enumerate(r.robust.cases):
+    for i, (name, robust, nominal) in enumerate(cases):
         colour = f"C{i % 10}"
-        for res, style, plan in ((c.robust_plan, "-", "robust plan"),
-                                 (c.nominal_plan, "--", "nominal optimum")):
+        for res, style, plan in ((robust, "-", "robust plan"), (nominal, "--", "nominal optimum")):
             ax[0].plot(res.t, res["pitch_deg"], style, color=colour, lw=1.2)
             ax[1].plot(res.t, res["roll_deg"], style, color=colour, lw=1.2,
-                       label=f"{c.name}: {plan}")
-    st = r.settings
-    if st.pitch_max is not None:
-        ax[0].axhline(units.rad_to_deg(st.pitch_max), color="tab:red", ls=":", lw=1.0)
+                       label=f"{name}: {plan}")
+    if pitch_limit_deg is not None:
+        ax[0].axhline(pitch_limit_deg, color="tab:red", ls=":", lw=1.0)
     for a in ax:
-        a.axvline(st.horizon, color="0.6", lw=0.8)
+        a.axvline(horizon, color="0.6", lw=0.8)
         a.grid(True, alpha=0.3)
     ax[0].set_ylabel("pitch [deg] (+ bow up)")
     ax[1].set_ylabel("roll [deg] (+ starboard down)")
     ax[1].set_xlabel("time [s]")
     ax[1].legend(fontsize=7, ncol=2)
-    fig.suptitle(status_title(f"{r.scenario.name}: robust plan ({r.robust.combine}) on each "
-                              "case, solid; nominal optimum, dashed", r.status))
+    fig.suptitle(status_title(title, status))
     return fig
 
 
-def comparison_figures(c) -> dict[str, Figure]:
-    return {"figure1_comparison": comparison_figure(c)}
+def comparison_figures(c) -> Drawings:
+    """Figure 1 of a comparison: the standard run dashed, the optima; a run that did not
+    converge carries its status in its label, and the title says so."""
+    def label(name, r):
+        return name if r.ok else f"{name} [{r.status}]"
+    styles = {"blow-only": "-.", "blow+vent": "-", "whole rise": ":"}
+    runs = [("standard", c.standard, "--")] + [(label(n, r), r.resim, styles[n])
+                                              for n, r in c.optima]
+    names = ", ".join(n for n, _ in c.optima)
+    return {"figure1_comparison": partial(
+        motion_figure, runs, f"{c.scenario.name}: standard, {names}",
+        "converged" if c.ok else "not all converged", **_marks(c.blow))}
 
 
 #: How each closed-loop run is drawn: its label and line style.
@@ -272,7 +308,7 @@ CLOSED_LOOP_RUNS = {"closed_loop": ("closed loop", "-"), "open_loop": ("open-loo
                     "standard": ("standard", "--")}
 
 
-def closed_loop_figures(c) -> dict[str, Figure]:
+def closed_loop_figures(c) -> Drawings:
     """A closed loop (``closedloop.ClosedLoopResult``): Figure 1 of the three runs on the same
     plant, the apertures the valves delivered (faults included) in closed loop against the
     open-loop plan, and each re-plan's latency against the interval."""
@@ -282,34 +318,35 @@ def closed_loop_figures(c) -> dict[str, Figure]:
     title = f"{sc.name}: closed loop ({c.scheme}) on the plant"
     marks = {"horizon": st.horizon, "stop_depth": sc.stop.depth,
              "pitch_limit_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)}
-    out = {"figure1_closed_loop": motion_figure(runs, title, c.status, **marks)}
+    out = {"figure1_closed_loop": partial(motion_figure, runs, title, c.status, **marks)}
     names = [t.name for t in sc.tanks]
     free = tuple(c.plan.control_names)
     tanks = [sc.tanks[i] for i in sorted({names.index(n.split(".")[0]) for n in free})]
     for kind in ("blow", "vent"):
-        out[f"applied_{kind}"] = valve_figure(runs[:2], kind, tanks,
-                                              f"{sc.name}: delivered in closed loop", c.status,
-                                              st.horizon, free)
-    out["latency"] = latency_figure(c)
+        out[f"applied_{kind}"] = partial(valve_figure, runs[:2], kind, tanks,
+                                         f"{sc.name}: delivered in closed loop", c.status,
+                                         st.horizon, free)
+    out["latency"] = partial(latency_figure, c.steps, c.interval_s,
+                             f"{sc.name}: re-plan latency ({c.scheme})", c.status)
     return out
 
 
-def latency_figure(c) -> Figure:
+def latency_figure(steps, interval_s: float, title: str, status: str) -> Figure:
     """Each re-plan's latency (and, for RTI, its preparation) against the interval."""
-    fig = _margins(Figure(figsize=(8, 4)), left=0.11, top=0.88)
+    fig = _margins(_figure(figsize=(8, 4)), left=0.11, top=0.88)
     ax = fig.subplots()
-    t = [s.t_s for s in c.steps]
-    ax.plot(t, [s.wall_s for s in c.steps], "o-", ms=3, label="latency (measurement to controls)")
-    if any(s.prepare_s for s in c.steps):
-        ax.plot(t, [s.prepare_s for s in c.steps], "s:", ms=3, label="preparation (before it)")
-    bad = [s for s in c.steps if s.fallback]
+    t = [s.t_s for s in steps]
+    ax.plot(t, [s.wall_s for s in steps], "o-", ms=3, label="latency (measurement to controls)")
+    if any(s.prepare_s for s in steps):
+        ax.plot(t, [s.prepare_s for s in steps], "s:", ms=3, label="preparation (before it)")
+    bad = [s for s in steps if s.fallback]
     if bad:
         ax.plot([s.t_s for s in bad], [s.wall_s for s in bad], "rx", label="fallback")
-    ax.axhline(c.interval_s, color="tab:red", ls=":", lw=1.0, label=f"interval {c.interval_s:g} s")
+    ax.axhline(interval_s, color="tab:red", ls=":", lw=1.0, label=f"interval {interval_s:g} s")
     ax.set_yscale("log")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("wall time [s]")
     ax.grid(True, alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.suptitle(status_title(f"{c.scenario.name}: re-plan latency ({c.scheme})", c.status))
+    fig.suptitle(status_title(title, status))
     return fig

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .. import plots, units
+from .. import drawing, units
 from .spec import Sweep
 from .summary import MEASURED, SUMMARISED, measured
 
@@ -130,5 +130,5 @@ def figures(sweep: Sweep, rows: list[dict], folder: Path) -> dict[str, Figure]:
 
 def write(sweep: Sweep, rows: list[dict], folder: Path) -> list[str]:
     figs = figures(sweep, rows, folder)
-    plots.write(figs, folder)
+    drawing.write(figs, folder)
     return [f"{n}.png" for n in figs]

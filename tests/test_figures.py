@@ -1,0 +1,122 @@
+"""Where the figures are drawn (``drawing``): the drawing processes, a process forked at the
+time and this one draw the same files, byte for byte; a failed drawing is raised with its
+traceback; a lost process's figures are drawn here; importing subopt does not import
+matplotlib."""
+import os
+import subprocess
+import sys
+from functools import partial
+
+import pytest
+
+from subopt import drawing, plots, simulate
+
+from .conftest import captive
+
+
+@pytest.fixture(scope="module")
+def sim(blow_test):
+    return simulate(captive(blow_test, duration=5.0))
+
+
+@pytest.fixture
+def drawers():
+    """The two drawing processes a command starts, stopped afterwards."""
+    drawing.start()
+    assert len(drawing._DRAWERS) == 2
+    yield drawing._DRAWERS
+    for proc, conn in drawing._DRAWERS:
+        conn.close()
+        proc.join(5)
+    drawing._DRAWERS.clear()
+
+
+def panels(sim, n=4):
+    """n copies of one tank's panels, under n names: each process draws two of four."""
+    make = plots.tank_figures(sim)["tank_MBT2"]
+    return {f"panel_{i}": make for i in range(n)}
+
+
+def broken():
+    raise ValueError("no such column")
+
+
+def written(folder, pngs):
+    for name, data in pngs.items():
+        assert (folder / f"{name}.png").read_bytes() == data
+    return pngs
+
+
+def test_drawing_processes_draw_what_this_process_draws(sim, tmp_path, drawers):
+    for d in ("drawers", "here"):
+        (tmp_path / d).mkdir()
+    theirs = written(tmp_path / "drawers", drawing.write(panels(sim), tmp_path / "drawers"))
+    ours = written(tmp_path / "here", plots.draw(list(panels(sim).items()), tmp_path / "here",
+                                                 "png"))
+    assert list(theirs) == [f"panel_{i}" for i in range(4)]   # the order given
+    assert theirs == ours
+    assert all(p.is_alive() for p, _ in drawers)   # they stay, for the next batch
+
+
+def test_a_process_forked_at_the_time_draws_the_same(sim, tmp_path):
+    assert not drawing._DRAWERS
+    forked = written(tmp_path, drawing.write(panels(sim), tmp_path))
+    assert forked == plots.draw(list(panels(sim).items()), tmp_path, "png")
+
+
+def test_a_failed_drawing_is_raised_with_its_traceback(sim, tmp_path, drawers):
+    figures = {"fine": panels(sim)["panel_0"], "broken": broken}   # the second process's
+    with pytest.raises(RuntimeError, match="(?s)a drawing process.*ValueError: no such column"):
+        drawing.write(figures, tmp_path)
+    # and where the figures are drawn in a process forked at the time
+    drawers[0][0].kill()
+    drawers[1][0].kill()
+    for proc, _ in drawers:
+        proc.join()
+    with pytest.raises(RuntimeError, match="(?s)their process.*ValueError: no such column"):
+        drawing.write(figures, tmp_path)
+
+
+def test_a_lost_drawing_process_leaves_its_figures_to_this_one(sim, tmp_path, drawers):
+    lost = drawers[1]
+    lost[0].kill()
+    lost[0].join()
+    pngs = written(tmp_path, drawing.write(panels(sim), tmp_path))
+    assert len(pngs) == 4 and pngs["panel_1"] == pngs["panel_0"]
+    assert lost not in drawing._DRAWERS
+
+
+def test_a_lost_forked_process_leaves_its_figures_to_this_one(sim, tmp_path):
+    parent = os.getpid()
+    make = panels(sim)["panel_0"]
+
+    def dies_in_the_child():
+        if os.getpid() != parent:
+            os._exit(9)     # as a process killed from outside would end
+        return make()
+    pngs = written(tmp_path, drawing.write({"here": make, "lost": dies_in_the_child}, tmp_path))
+    assert pngs["lost"] == pngs["here"]
+
+
+def test_a_drawing_that_is_not_data_is_drawn_all_the_same(sim, tmp_path, drawers):
+    make = panels(sim)["panel_0"]
+    figures = {"a": make, "b": lambda: make()}   # a lambda does not pickle
+    pngs = written(tmp_path, drawing.write(figures, tmp_path))
+    assert pngs["a"] == pngs["b"]
+
+
+def test_a_solves_drawings_are_data(rise):
+    """What a solve draws pickles without its solver (the model without its expressions)."""
+    import dataclasses
+    sc = dataclasses.replace(rise, simulation=dataclasses.replace(rise.simulation, duration=3.0))
+    res = simulate(sc)
+    figures = {**plots.simulation_figures(res),
+               "robust": partial(plots.robust_figure, [("case", res, res)], "t", "converged",
+                                 30.0, 25.0)}
+    assert drawing._pickled(list(figures.items()), "out", "png") is not None
+
+
+def test_importing_subopt_does_not_import_matplotlib():
+    code = "import sys, subopt, subopt.cli; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
