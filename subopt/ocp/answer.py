@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import interrupt, units
 from ..metrics import solve_metrics
-from ..model import column_of
+from ..model import column_of, renumbered, same_equations
 from ..progress import Reporter
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import simulate
@@ -54,8 +54,9 @@ def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
     before it start each other from their NLP trajectories."""
     if res.status == "interrupted":
         interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
-    res.resim = simulate(flown_scenario(res), controls=ControlSchedule(res.nlp.prob, res.t_grid,
-                                                                       res.Z),
+    flown = flown_scenario(res)
+    res.resim = simulate(flown, _standard_model(res.standard, flown),
+                         controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z),
                          report=report, label="re-simulation of the answer")
     if res.status == "interrupted":
         interrupt.reset()
@@ -67,6 +68,17 @@ def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
         res.status = "inconsistent"
         res.inconsistency = "; ".join(departs)
     return res
+
+
+def _standard_model(standard, flown: Scenario):
+    """The standard run's model renumbered for the flown scenario, when they are one set of
+    equations (they differ in valve and actuator schedules only): no second build, and the
+    standard run's integrators (0.13 s of a re-simulation); else None (``simulate`` builds)."""
+    sc, m = standard.scenario, standard.model
+    if not (sc.is_free and not m.quasi_static and same_equations(sc, flown)):
+        return None
+    model = renumbered(m, flown)
+    return model if len(model.inputs) == len(m.input_names) else None   # no disturbances
 
 
 def flown_scenario(res: OptimalResult) -> Scenario:
