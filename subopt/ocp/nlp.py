@@ -20,7 +20,7 @@ from ..progress import QUIET, Reporter
 from .threads import set_solver_threads
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, Trajectory
-from .problem import DEPTH, INTEGRAL_TERMS, build_problem
+from .problem import DEPTH, INTEGRAL_TERMS, problem_for
 from .status import USABLE, map_status
 from .transcription import Phase, make_transcription
 
@@ -128,7 +128,7 @@ class Nlp:
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.report = report
-        prob = self.prob = cases[0].prob if cases else build_problem(scenario, opt)
+        prob = self.prob = cases[0].prob if cases else problem_for(scenario, opt)
         if cases and (moving or opt.after_horizon == "constrain" or opt.solver == "fatrop"):
             raise ValueError("a robust plan is one phase, solved by IPOPT, not re-planned")
         if prob.actuators and (moving or cases):

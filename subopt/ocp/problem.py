@@ -230,6 +230,27 @@ def shut_tanks(sc: Scenario, opt: Optimisation, free: list[FreeControl]) -> tupl
                          for s_ in (sc.valves[t.name].blow, sc.valves[t.name].vent)))
 
 
+#: Settings that shape the grid and its solve, not the problem: the grids of a continuation
+#: differ in these only.
+GRID_ONLY = ("intervals", "after_intervals", "tolerance")
+
+#: The last problem built, with its scenario: the next grid of a continuation takes it
+#: (``problem_for``) instead of building the same again (0.1 s).
+_LAST: list = []
+
+
+def problem_for(sc: Scenario, opt: Optimisation) -> Problem:
+    """``build_problem``'s problem, the last one if it was built from this scenario and from
+    settings that differ from these in the grid only (``GRID_ONLY``)."""
+    if _LAST and _LAST[0] is sc and all(
+            getattr(_LAST[1], f.name) == getattr(opt, f.name)
+            for f in dataclasses.fields(opt) if f.name not in GRID_ONLY):
+        return dataclasses.replace(_LAST[2], settings=opt)
+    prob = build_problem(sc, opt)
+    _LAST[:] = [sc, opt, prob]
+    return prob
+
+
 def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     opt = opt or sc.optimisation
     if not sc.is_free:
