@@ -3,12 +3,14 @@
     python -m benchmarks.end_to_end [-N 30] [--repeat 3] [--json FILE]
 
 Each repeat runs the phases of `subopt solve scenarios/emergency_rise.yaml` in this process,
-the compiled library cached (a first, untimed solve builds it): importing subopt, loading the
-scenario, the scenario's own run, building the NLPs and solvers, the solver calls, the
-re-simulation of the answer, and writing the results folder (figures, report, files); then the
-whole command once more as a subprocess, interpreter start included. It reports the median of
-each phase and the ratio of the command's wall time to the solver's own time (the target of
-issue 18: at most 3). A solve that did not converge is reported and not counted.
+the compiled library cached (a first, untimed solve builds it), as the command does them (its
+drawing processes started first): importing subopt, loading the scenario, the scenario's own
+run, building the NLPs and solvers, the solver calls, the re-simulation of the answer, and
+writing the results folder (figures, report, files); then the whole command as a subprocess,
+interpreter start included, with its figures and without (``--no-plots``), alternately. It
+reports the median of each phase and the ratio of the command's wall time to the solver's own
+time (the target of issue 18: at most 3). A solve that did not converge is reported and not
+counted.
 """
 from __future__ import annotations
 
@@ -29,7 +31,8 @@ def phases(N: int, folder: Path) -> dict:
     t0 = time.perf_counter()
     import dataclasses
 
-    from subopt import load_scenario, simulate, solve
+    from subopt import drawing, load_scenario, simulate, solve
+    drawing.start()   # as the command does, once per process
     t1 = time.perf_counter()
     sc = load_scenario(SCENARIO)
     sc = dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, intervals=N))
@@ -47,10 +50,11 @@ def phases(N: int, folder: Path) -> dict:
             "write_s": t5 - t4, "total_s": t5 - t0}
 
 
-def command_wall(N: int, folder: Path) -> float:
+def command_wall(N: int, folder: Path, *options: str) -> float:
     t = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "subopt", "solve", str(SCENARIO), "-N", str(N),
-                          "--quiet", "--replace", "-o", str(folder)], capture_output=True, text=True)
+                          "--quiet", "--replace", "-o", str(folder), *options],
+                         capture_output=True, text=True)
     if run.returncode != 0:
         raise RuntimeError(run.stderr.strip().splitlines()[-1] if run.stderr.strip() else "failed")
     return time.perf_counter() - t
@@ -65,21 +69,27 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as d:
         phases(a.N, Path(d) / "warm-up")            # builds the compiled library if needed
         runs = [phases(a.N, Path(d) / f"run{i}") for i in range(a.repeat)]
-        walls = [command_wall(a.N, Path(d) / "cli") for _ in range(a.repeat)]
+        walls, bare = [], []
+        for _ in range(a.repeat):
+            walls.append(command_wall(a.N, Path(d) / "cli"))
+            bare.append(command_wall(a.N, Path(d) / "bare", "--no-plots"))
     ok = [r for r in runs if r["converged"]]
     if not ok:
         print("no converged solve: nothing to report")
         return 1
     med = {k: statistics.median(r[k] for r in ok) for k in ok[0] if k != "converged"}
-    wall = statistics.median(walls)
+    wall, wall_bare = statistics.median(walls), statistics.median(bare)
     print(f"N = {a.N}, {len(ok)} of {len(runs)} solves converged; medians:")
     for k, v in med.items():
         print(f"  {k:16s} {v:6.2f} s")
     print(f"  command wall     {wall:6.2f} s  (subprocess, interpreter start included)")
-    print(f"ratio command wall / solver: {wall / med['solver_s']:.1f} (target 3)")
+    print(f"  ... --no-plots   {wall_bare:6.2f} s")
+    print(f"ratio command wall / solver: {wall / med['solver_s']:.1f} (target 3); "
+          f"without figures {wall_bare / med['solver_s']:.1f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"N": a.N, "phases_median_s": med,
-                                            "command_wall_s": wall, "runs": runs,
+                                            "command_wall_s": wall,
+                                            "command_wall_no_plots_s": wall_bare, "runs": runs,
                                             "ratio": wall / med["solver_s"]}, indent=1))
     return 0
 
