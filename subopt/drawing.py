@@ -1,15 +1,15 @@
 """Where a run's figures are drawn: in two processes of their own, beside the one that solves.
 
 matplotlib draws in Python, under one lock: a solve's nine figures took 2.65 s in one process,
-2.4 s on two threads and 1.5 s in two processes; and importing matplotlib takes 0.4 s. So a
+2.4 s on two threads and 1.4-1.6 s in two processes; and importing matplotlib takes 0.4 s. So a
 command that will write figures starts two drawing processes first (``start``): each imports
 matplotlib and draws a figure for nothing while the command simulates and solves, on the core
 the solver leaves idle. ``write`` then sends each of them half of the run's drawings
-(``plots``: data, no solver) and waits for their PNGs. Without them (the Python API, a sweep's
-workers), every other figure is drawn in a process forked at that moment, which shares the
-results' memory, and the rest in this one. A drawing process that is lost leaves its figures
-to this one; one whose drawing fails raises here, with its traceback. docs/performance.md,
-*End to end*.
+(``plots``: data, no solver) and waits for their PNGs. Without them (the Python API), every
+other figure is drawn in a process forked at that moment, which shares the results' memory,
+and the rest in this one; in a process that may not fork (``_can_fork``), all in this one. A
+drawing process that is lost leaves its figures to this one; one whose drawing fails raises
+here, with its traceback. docs/performance.md, *End to end*.
 """
 from __future__ import annotations
 

@@ -113,17 +113,19 @@ class Nlp:
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
                  moving: bool = False, near_options: dict | None = None,
-                 cases: list | None = None, path_limits: bool = False):
+                 far_options: dict | None = None, cases: list | None = None,
+                 path_limits: bool = False):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
         another problem's answer otherwise (``IPOPT_WARM``). ``moving``: a closed loop's NLP,
         whose stages are parameters (``set_stages``): each interval's duration, fixed valves,
         actuators and tracking flag, and whether each path point is constrained; at their
         defaults it is the same problem. ``near_options``: IPOPT's options for a start near
-        the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans). ``cases``: a robust
-        plan's boats (``cases.Case``): each its own states, path constraints and objective,
-        the controls shared; the first is the one ``phase``, ``states`` and ``set_initial_state``
-        speak of. ``path_limits``: the path constraints' limits are parameters too
+        the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans); ``far_options``: for
+        a start from another problem's answer, in place of ``IPOPT_WARM`` (a robust plan's,
+        ``IPOPT_ROBUST``). ``cases``: a robust plan's boats (``cases.Case``): each its own
+        states, path constraints and objective, the controls shared; the first is the one
+        ``phase``, ``states`` and ``set_initial_state`` speak of. ``path_limits``: the path constraints' limits are parameters too
         (``set_path_limits``; a sweep's cases differ in them)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
@@ -145,6 +147,7 @@ class Nlp:
         x0 = opti.variable(prob.nx)
         opti.subject_to(x0 == self.p_x0, ca.DM(prob.x_scale))
         self.near_options = near_options or IPOPT_NEAR
+        self.far_options = far_options or IPOPT_WARM
         durations = [h] * N
         stages = None   # k -> stage k's parameters (u_fixed, w, tracking on), when moving
         if moving:
@@ -476,7 +479,7 @@ class Nlp:
     @property
     def ipopt_warm(self) -> dict:
         """IPOPT's warm-start options in force (``warm_solver``)."""
-        return self.near_options if self.near else IPOPT_WARM
+        return self.near_options if self.near else self.far_options
 
     def use_solver_options(self, opts: tuple) -> None:
         """Set nlpsol options (``solver_options``' form) and build the solver for them."""
@@ -638,6 +641,12 @@ IPOPT_WARM = {"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9,
 #: ladder): the barrier parameter where a solve to the default tolerance ends, tol /
 #: (barrier_tol_factor + 1) = 1e-6 / 11, so a start from the answer pays no last barrier stage.
 IPOPT_NEAR = {**IPOPT_WARM, "mu_init": 1e-6 / 11}
+
+#: ... and for a robust plan from the nominal optimum, whose neighbourhood the robust optimum
+#: is not: a larger barrier parameter. Measured from the nominal optimum of the default rise
+#: (docs/performance.md, *Robust plans*): robust_rise in 46 iterations against 160 that ended
+#: infeasible and 63 more with the usual options; 4 cases by their mean 57 against 291.
+IPOPT_ROBUST = {**IPOPT_WARM, "mu_init": 1e-4}
 
 
 def solver_options(opt: Optimisation, verbose: bool, expand: bool, warm: bool = False,

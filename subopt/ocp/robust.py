@@ -21,7 +21,7 @@ from ..scenario.settings import Fault, Optimisation, Plant, Scenario
 from ..simulate import SimulationResult, simulate, with_faults
 from .answer import departures_of, finite, optimal_result, state_gap
 from .cases import Case, build_cases
-from .nlp import Iterate, Nlp
+from .nlp import IPOPT_ROBUST, Iterate, Nlp
 from .problem import ControlSchedule
 from .result import OptimalResult, ResimGap
 from .status import USABLE
@@ -80,7 +80,7 @@ def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
 
     report.step(f"== robust plan: {len(cases)} cases, combined by their {opt.robust.combine}")
     nlp = Nlp(scenario, opt, nominal.standard, report=report, warm=True, near=False,
-              cases=cases)
+              far_options=IPOPT_ROBUST, cases=cases)
     if nlp.p_regret is not None and nominal.objective is not None:
         bound = (1.0 + opt.robust.regret_max) * nominal.objective
         nlp.opti.set_value(nlp.p_regret, bound)
