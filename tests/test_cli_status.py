@@ -95,7 +95,8 @@ def test_invalid_number_names_the_function_and_time(tmp_path, capsys, monkeypatc
         p.f = ca.Function("f", [x, z, uf, w], [p.f(x, z, uf, w) + nan])
         return p
 
-    monkeypatch.setattr("subopt.ocp.nlp.build_problem", poisoned)
+    monkeypatch.setattr(problem_module, "build_problem", poisoned)
+    monkeypatch.setattr(problem_module, "_LAST", [])   # no problem of another test's
     code, stdout, s = solve_small(capsys, tmp_path / "o", RISE, "--solver", "ipopt",
                                   "--derivatives", "sx")
     assert (code, s["status"]) == (6, "invalid_number"), stdout

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import subopt.ocp.nlp as nlp_module
+import subopt.ocp.problem as problem_module
 from benchmarks import paper_method
 from subopt.ocp.solve import EXIT_CODES, STATUSES, WarmStart, map_status, solve
 
@@ -86,13 +87,14 @@ def test_the_scaling_changes_the_path_not_the_optimum(rise, blow_only, monkeypat
     magnitudes the solver takes another path to the same optimum. (With no scaling at all
     IPOPT does not converge in 1000 iterations, N = 10 or 30: the reason scaling is on.)"""
     opt = dataclasses.replace(rise.optimisation, controls="blow")
-    build = nlp_module.build_problem
+    build = problem_module.build_problem
 
     def tripled(*args):
         prob = build(*args)
         prob.x_scale = 3.0 * prob.x_scale
         return prob
-    monkeypatch.setattr(nlp_module, "build_problem", tripled)
+    monkeypatch.setattr(problem_module, "build_problem", tripled)
+    monkeypatch.setattr(problem_module, "_LAST", [])   # no problem of another test's
     r = solve(rise, opt, quiet=True, standard=blow_only.standard)
     assert r.status == "converged", r.solver_status
     assert r.objective == pytest.approx(blow_only.objective, rel=1e-4)
