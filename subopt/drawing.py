@@ -89,17 +89,22 @@ def _serve(conn, others) -> None:
     for c in others:
         c.close()
     from . import plots
-    plots.ready(warm=True)
+    plots.ready(warm=True)   # while the command works
     while True:
         try:
             batch = conn.recv_bytes()
         except (EOFError, OSError):
             return
-        try:
-            items, out_dir, fmt = pickle.loads(batch)
-            conn.send(("ok", plots.draw(items, out_dir, fmt)))
-        except BaseException:   # noqa: BLE001 - the command raises it, with this traceback
-            conn.send(("error", traceback.format_exc()))
+        _reply(conn, lambda: _here(*pickle.loads(batch)))
+
+
+def _reply(conn, drawn) -> None:
+    """In a drawing process: ("ok", the PNGs ``drawn()`` returns, having drawn and written
+    them) sent back, or ("error", the traceback) for the command to raise."""
+    try:
+        conn.send(("ok", drawn()))
+    except BaseException:   # noqa: BLE001 - the command raises it, with this traceback
+        conn.send(("error", traceback.format_exc()))
 
 
 class _Pickler(pickle.Pickler):
@@ -186,10 +191,7 @@ def _forked(items, out_dir: Path, fmt: str):
 
     def child():
         _own_signals()
-        try:
-            send.send(("ok", _here(items, out_dir, fmt)))
-        except BaseException:   # noqa: BLE001 - the parent raises it, with this traceback
-            send.send(("error", traceback.format_exc()))
+        _reply(send, lambda: _here(items, out_dir, fmt))
 
     proc = _fork(child, (), "subopt-figures")
     send.close()

@@ -203,10 +203,15 @@ def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float
     return fig
 
 
+def _pitch_limit_deg(st) -> float | None:
+    """The settings' pitch limit in degrees, None without one."""
+    return None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)
+
+
 def _marks(r) -> dict:
     st = r.settings
     return {"horizon": st.horizon, "stop_depth": r.scenario.stop.depth,
-            "pitch_limit_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max),
+            "pitch_limit_deg": _pitch_limit_deg(st),
             "whole_rise": st.after_horizon == "constrain"}
 
 
@@ -259,7 +264,7 @@ def solve_figures(r) -> Drawings:
             robust_figure, [(c.name, c.robust_plan, c.nominal_plan) for c in r.robust.cases],
             f"{r.scenario.name}: robust plan ({r.robust.combine}) on each case, solid; "
             "nominal optimum, dashed", r.status, st.horizon,
-            None if st.pitch_max is None else units.rad_to_deg(st.pitch_max))
+            _pitch_limit_deg(st))
     return out
 
 
@@ -317,7 +322,7 @@ def closed_loop_figures(c) -> Drawings:
             (("closed_loop", c.closed), ("open_loop", c.open_loop), ("standard", c.standard))]
     title = f"{sc.name}: closed loop ({c.scheme}) on the plant"
     marks = {"horizon": st.horizon, "stop_depth": sc.stop.depth,
-             "pitch_limit_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)}
+             "pitch_limit_deg": _pitch_limit_deg(st)}
     out = {"figure1_closed_loop": partial(motion_figure, runs, title, c.status, **marks)}
     names = [t.name for t in sc.tanks]
     free = tuple(c.plan.control_names)

@@ -125,8 +125,9 @@ class Nlp:
         a start from another problem's answer, in place of ``IPOPT_WARM`` (a robust plan's,
         ``IPOPT_ROBUST``). ``cases``: a robust plan's boats (``cases.Case``): each its own
         states, path constraints and objective, the controls shared; the first is the one
-        ``phase``, ``states`` and ``set_initial_state`` speak of. ``path_limits``: the path constraints' limits are parameters too
-        (``set_path_limits``; a sweep's cases differ in them)."""
+        ``phase``, ``states`` and ``set_initial_state`` speak of. ``path_limits``: the path
+        constraints' limits are parameters too (``set_path_limits``; a sweep's cases differ in
+        them)."""
         t0 = time.perf_counter()
         self.scenario, self.opt, self.standard = scenario, opt, standard
         self.report = report
