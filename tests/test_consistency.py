@@ -116,3 +116,29 @@ def test_a_resimulation_that_departs_is_inconsistent_not_optimal(tmp_path, capsy
     assert s["solver"]["status"] == "Solve_Succeeded"
     assert "deg of roll off the NLP (tolerance 0.001)" in s["inconsistency"]
     assert "NOT OPTIMAL (inconsistent: " in out and "optimal after" not in out
+
+
+@pytest.mark.parametrize("changes, key, words", [
+    ({"pitch_max_deg: 25.0": "pitch_max_deg: 0.4"}, "optimisation.constraints.pitch_max_deg",
+     "pitch_max_deg 0.4: degrees, not radians?"),
+    ({"horizon_s: 30.0": "horizon_s: 0.5"}, "optimisation.horizon_s",
+     "horizon_s 0.5: seconds, not minutes?"),
+    ({"duration_s: 300.0": "duration_s: 5.0", "horizon_s: 30.0": "horizon_s: 5.0"},
+     "simulation.duration_s", "seconds, not minutes?"),
+])
+def test_a_unit_slip_is_named_before_the_run(tmp_path, changes, key, words):
+    """Values valid but implausible for their unit are warned of by `subopt check` (one line,
+    file:line: key), and the scenario still loads."""
+    import subprocess
+    import sys
+    text = (SCENARIOS / "emergency_rise.yaml").read_text()
+    for old, new in changes.items():
+        assert old in text
+        text = text.replace(old, new)
+    p = tmp_path / "slip.yaml"
+    p.write_text(text.replace("vessel: vessels/generic_70m.yaml", "vessel: generic_70m"))
+    r = subprocess.run([sys.executable, "-m", "subopt", "check", str(p)], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr
+    lines = [line for line in r.stderr.splitlines() if line.startswith("warning:")]
+    assert any(f"{p}:" in line and key in line and words in line for line in lines), r.stderr

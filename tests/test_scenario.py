@@ -333,3 +333,43 @@ def test_a_partial_nlp_smoothing_keeps_the_nlps_other_widths(tmp_path):
     sm = load_scenario(p).optimisation.smoothing
     assert sm.flood_port_dp == 1000.0 and sm.tank_volume == 2.0
     assert load_scenario(p).smoothing.tank_volume == 0.02   # the simulation's own stay
+
+
+@pytest.mark.parametrize("discharge, key, expected", [
+    ("{model: isentropic, coefficients: [0.1, 0.2]}", "tanks[0].vent.discharge.coefficients",
+     "a key of model 'polynomial'"),
+    ("{model: polynomial}", "tanks[0].vent.discharge", "missing required key 'coefficients'"),
+    ("{model: table, pressure_ratio: [0.2, 0.1], mu: [0.5, 0.6]}",
+     "tanks[0].vent.discharge.pressure_ratio", "strictly increasing"),
+    ("{model: isentropic, coefficient: 1.5}", "tanks[0].vent.discharge.coefficient",
+     "got 1.5"),
+])
+def test_a_vent_discharge_law_is_checked_by_its_declared_keys(tmp_path, discharge, key, expected):
+    text = BASE.replace("discharge: {model: isentropic, coefficient: 0.6}",
+                        f"discharge: {discharge}")
+    err = error_of(write(tmp_path, text))
+    assert err.key == key and expected in str(err)
+
+
+def test_a_vent_discharge_law_by_its_declared_keys_reaches_the_tank(tmp_path):
+    text = BASE.replace("discharge: {model: isentropic, coefficient: 0.6}",
+                        "discharge: {model: polynomial, coefficients: [0.1, 0.2, 0.3]}")
+    d = load_scenario(write(tmp_path, text)).tanks[0].vent_discharge
+    assert d.model == "polynomial" and d.polynomial == (0.1, 0.2, 0.3)
+    assert load_scenario(SCENARIOS / "blow_test.yaml").tanks[0].vent_discharge.coefficient == 0.6
+
+
+def test_options_changed_from_python_are_checked_as_the_file_is():
+    """``with_options``: a value out of its declared range, or settings that contradict the
+    scenario (the time to the stop depth weighed with that phase out of the NLP), are
+    refused at the key, as a file's are."""
+    from subopt.scenario import with_options
+    rise = load_scenario(SCENARIOS / "emergency_rise.yaml")
+    with pytest.raises(ScenarioError, match="at least 2") as info:
+        with_options(rise, {"intervals": 1})
+    assert info.value.key == "optimisation.intervals"
+    whole = load_scenario(SCENARIOS / "emergency_rise_whole.yaml")
+    with pytest.raises(ScenarioError, match="only with after_horizon: constrain") as info:
+        with_options(whole, {"after_horizon": "simulate"})
+    assert info.value.key == "optimisation.objective.time" and info.value.line is not None
+    assert with_options(rise, {"intervals": 50, "solver": None}).optimisation.intervals == 50

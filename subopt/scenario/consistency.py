@@ -7,12 +7,16 @@ and the stop depth) is checked where that run is made (``ocp.problem.check_again
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+
+import numpy as np
 
 from .. import units
 from ..physics import kinematics
 from ..physics.tanks import initial_state
-from .settings import Scenario
+from .limits import path_table
+from .settings import Optimisation, Scenario, keys_of
 from .yamlio import Document, Path_
 
 #: A tank must hold at least this many widths of the tank-dry/full gate of water that it can
@@ -26,9 +30,30 @@ def check(s: Scenario, doc: Document, tanks_doc: Document, tanks_path: Path_) ->
     ``tanks_path``: the file and the mapping that hold the tanks."""
     warnings: list[str] = []
     _check_tanks(s, tanks_doc, tanks_path, warnings)
+    if s.is_free:
+        _check_duration(s, doc, warnings)
     if s.is_free and s.optimisation.valves:
         _check_optimisation(s, doc, warnings)
     return warnings
+
+
+def with_options(s: Scenario, changes: dict) -> Scenario:
+    """The scenario with Optimisation fields replaced (those given, not None, in SI), checked
+    as a file's are: each value in its declared range, then the optimisation's consistency
+    (``ScenarioError`` at the changed key, or at the scenario's key that it contradicts)."""
+    changes = {k: v for k, v in changes.items() if v is not None}
+    keys = keys_of(Optimisation)
+    for name, value in changes.items():
+        k = keys.get(name)
+        if k is not None and not isinstance(value, (str, bool)) and k.kind in ("number", "integer"):
+            why = k.check(units.from_si(value, k.unit))
+            if why:
+                raise s.error(f"optimisation.{k.key}", f"expected {why}")
+    out = dataclasses.replace(s, optimisation=dataclasses.replace(s.optimisation, **changes))
+    if out.is_free and out.optimisation.valves:
+        lines = {tuple(key.split(".")): line for key, line in s.key_lines.items()}
+        _check_optimisation(out, Document(s.source, None, lines), [])
+    return out
 
 
 def _check_tanks(s: Scenario, doc: Document, tanks_path: Path_, warnings: list[str]) -> None:
@@ -71,9 +96,59 @@ def _check_tanks(s: Scenario, doc: Document, tanks_path: Path_, warnings: list[s
                             f"outweighs the boat ({s.vessel.mass:.0f} kg)")
 
 
+def _check_limits(opt, mo, doc: Document) -> None:
+    """Each path constraint of the table (``limits.path_table``): its back-off inside its
+    limit, and the initial state within it (a plan must start inside what it is held to)."""
+    start = {"pitch": (mo.pitch, "pitch_deg"), "roll": (mo.roll, "roll_deg"),
+             "depth": (mo.depth, "depth_m")}
+    for pl in path_table(opt):
+        where = tuple(pl.key.split("."))
+        limit = pl.upper if np.isfinite(pl.upper) else pl.lower
+        if pl.back_off and pl.back_off >= limit:
+            raise doc.error(("optimisation", "constraints", "back_off_deg"),
+                            f"expected less than {where[-1]} ({pl.limit_shown:g}), got "
+                            f"{units.from_si(pl.back_off, 'deg'):g}")
+        v, key = start[pl.name]
+        if not pl.lower <= v <= pl.upper:
+            side = pl.text(upper=v > pl.upper)
+            raise doc.error(where, f"the boat starts at {float(pl.shown(v)):g} {pl.unit} of "
+                            f"{pl.name}, outside {side}: expected a limit that "
+                            f"motion.initial.{key} is within, got {pl.limit_shown:g}")
+
+
+#: How much faster than its initial speed a blown boat may rise, for the duration's
+#: plausibility: the default rise averages 2.4 m/s of depth from a 2 m/s start (its speed
+#: grows as the tanks empty); four times the initial speed is beyond any rise.
+RISE_SPEED_GAIN = 4.0
+
+
+def _check_plausible(s: Scenario, doc: Document, warnings: list[str]) -> None:
+    """Values valid but implausible for their unit (declared with their key: ``Key.plausible``):
+    warnings, before any run, so that a unit slip is named as one (``_check_duration`` too)."""
+    for name, k in keys_of(Optimisation).items():
+        v = getattr(s.optimisation, name)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            why = k.implausibility(units.from_si(v, k.unit))
+            if why:
+                warnings.append(str(doc.error(("optimisation",) + tuple(k.key.split(".")), why)))
+
+
+
+def _check_duration(s: Scenario, doc: Document, warnings: list[str]) -> None:
+    mo, stop = s.motion, s.stop.depth
+    if stop is not None and abs(mo.speed) > 0 and mo.depth > stop:
+        straight_up = (mo.depth - stop) / abs(mo.speed)
+        if s.simulation.duration < straight_up / RISE_SPEED_GAIN:
+            warnings.append(str(doc.error(("simulation", "duration_s"), (
+                f"duration_s {s.simulation.duration:g}: rising straight up at "
+                f"{RISE_SPEED_GAIN:g} times its initial {abs(mo.speed):g} m/s the boat would "
+                f"still need {straight_up / RISE_SPEED_GAIN:.3g} s from {mo.depth:g} m to the "
+                f"stop depth {stop:g} m: seconds, not minutes?"))))
+
+
 def _check_optimisation(s: Scenario, doc: Document, warnings: list[str]) -> None:
     opt, mo = s.optimisation, s.motion
-    deg = units.rad_to_deg
+    _check_plausible(s, doc, warnings)
     if opt.horizon > s.simulation.duration:
         raise doc.error(("optimisation", "horizon_s"),
                         f"expected at most simulation.duration_s ({s.simulation.duration:g} s): "
@@ -88,25 +163,14 @@ def _check_optimisation(s: Scenario, doc: Document, warnings: list[str]) -> None
                         "the time to the stop depth is in the NLP only with after_horizon: "
                         f"constrain: expected 0 with after_horizon {opt.after_horizon}, got "
                         f"{opt.weights.time:g}")
+    if opt.soft and opt.solver == "fatrop":
+        raise doc.error(("optimisation", "constraints", "soft"), "a soft constraint's slack "
+                        "is a variable of no stage, which FATROP's stage structure has no "
+                        "place for: expected solver ipopt, or no soft constraints")
     if opt.actuators and opt.robust is not None:
         raise doc.error(("optimisation", "actuators"), "a robust plan shares the valves' "
                         "plan only: expected no free actuators with optimisation.robust")
-    for limit, key in ((opt.pitch_max, "pitch_max_deg"), (opt.roll_max, "roll_max_deg")):
-        if limit is not None and opt.back_off >= limit:
-            raise doc.error(("optimisation", "constraints", "back_off_deg"),
-                            f"expected less than {key} ({deg(limit):g}), got {deg(opt.back_off):g}")
-    if opt.pitch_max is not None and mo.pitch > opt.pitch_max:
-        raise doc.error(("optimisation", "constraints", "pitch_max_deg"),
-                        f"the boat starts at {deg(mo.pitch):g} deg of pitch, above the limit: "
-                        f"expected at least motion.initial.pitch_deg, got {deg(opt.pitch_max):g}")
-    if opt.roll_max is not None and abs(mo.roll) > opt.roll_max:
-        raise doc.error(("optimisation", "constraints", "roll_max_deg"),
-                        f"the boat starts at {deg(mo.roll):g} deg of roll, beyond the limit: "
-                        f"expected at least |motion.initial.roll_deg|, got {deg(opt.roll_max):g}")
-    if opt.depth_min is not None and mo.depth < opt.depth_min:
-        raise doc.error(("optimisation", "constraints", "depth_min_m"),
-                        f"the boat starts at {mo.depth:g} m, above the limit: expected at most "
-                        f"motion.initial.depth_m, got {opt.depth_min:g}")
+    _check_limits(opt, mo, doc)
     if opt.weights.pitch_tracking > 0 and opt.pitch_tracking_from >= opt.horizon:
         warnings.append(str(doc.error(
             ("optimisation", "objective", "pitch_tracking_from_s"),

@@ -23,7 +23,7 @@ from .. import units
 from .yamlio import REQUIRED, Section
 
 #: The kinds of value a key holds.
-KINDS = ("number", "integer", "text", "bool", "vector", "numbers")
+KINDS = ("number", "integer", "text", "bool", "vector", "numbers", "names")
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,11 @@ class Key:
     parameter set)."""
     required: bool = False
     """The key must be given, whatever the dataclass's default."""
+    plausible: tuple | None = None
+    """(lowest, highest) plausible value in the key's unit, either None: a value inside the
+    range but outside this is accepted with a warning (``implausible``)."""
+    implausible: str = ""
+    """The question the warning asks of an implausible value (``degrees, not radians?``)."""
 
     def __post_init__(self):
         assert self.kind in KINDS, self.kind
@@ -78,6 +83,8 @@ class Key:
             if values is not default and len(values) > self.size:
                 raise sec.error(name, f"expected at most {self.size} numbers, got {len(values)}")
             return values
+        if self.kind == "names":
+            return sec.names(name, default, self.choices)
         if self.kind == "text":
             raw = sec.raw(name, default)
             if self.booleans is not None and isinstance(raw, bool):
@@ -105,6 +112,15 @@ class Key:
             return f"at most {self.hi:g}, got {value:g}"
         return None
 
+    def implausibility(self, value: float) -> str | None:
+        """The warning for a valid value (in the key's unit) outside ``plausible``, or None."""
+        if self.plausible is None or value is None:
+            return None
+        lo, hi = self.plausible
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            return f"{self.key.rsplit('.', 1)[-1]} {value:g}: {self.implausible}"
+        return None
+
     # -- documenting --------------------------------------------------------------------
     def default_shown(self, default: Any) -> str:
         if self.default_text is not None:
@@ -115,11 +131,17 @@ class Key:
             return "true" if default else "false"
         if self.kind == "text":
             return f"`{default}`"
+        if self.kind == "names":
+            return "[" + ", ".join(default) + "]" if default else "none"
+        if self.kind == "numbers" and not default:
+            return "none"
         if self.kind == "vector":
             return "[" + ", ".join(f"{units.from_si(v, self.unit):g}" for v in default) + "]"
         return f"{units.from_si(default, self.unit):g}"
 
     def range_shown(self) -> str:
+        if self.kind == "names":
+            return "a list of " + ", ".join(f"`{c}`" for c in self.choices)
         if self.choices is not None:
             return ", ".join(f"`{c}`" for c in self.choices)
         if self.kind == "bool":

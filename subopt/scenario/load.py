@@ -21,11 +21,11 @@ from .declare import SectionReader, read_declared
 from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault, FreeMotion,
                        MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Robust,
                        RobustCase, Scenario,
-                       Schedule, SimulationSettings, StopConditions, ValveSchedule, keys_of)
+                       Schedule, SimulationSettings, StopConditions, VENT_MODEL_KEYS,
+                       ValveSchedule, keys_of)
 from .yamlio import REQUIRED, Document, Section, format_path, load_document, suggest
 
 MOTIONS = ("captive", "free")
-VENT_MODELS = ("isentropic", "polynomial", "table")
 SMOOTHING_MODES = ("smooth", "exact")
 
 
@@ -260,11 +260,10 @@ def read_tank(sec: Section) -> TankParams:
     discharge law and the checks across keys."""
     name = name_like(sec, "name", TANK_NAME, "a tank name of letters, digits, _ and -")
     reader = SectionReader(sec)
-    reader.expect("vent", "discharge")
     values = reader.read(TankParams, keys_of(TankParams))
-    vent = reader.require("vent")
-    dis = vent.section("discharge", None)
-    discharge = read_discharge(dis) if dis is not None else VentDischarge()
+    reader.require("vent")
+    discharge = read_discharge(reader.sub("vent.discharge"),
+                               reader.read(VentDischarge, keys_of(VentDischarge)))
     reader.finish()
     air0, volume = values["initial_air_volume"], values["volume"]
     if values["minimum_air_volume"] is None:
@@ -278,22 +277,34 @@ def read_tank(sec: Section) -> TankParams:
     return TankParams(name=name, vent_discharge=discharge, **values)
 
 
-def read_discharge(sec: Section) -> VentDischarge:
-    model = sec.string("model", "isentropic", VENT_MODELS)
-    if model == "isentropic":
-        out = VentDischarge(model, coefficient=sec.number("coefficient", 0.6, positive=True, hi=1.0))
-    elif model == "polynomial":
-        out = VentDischarge(model, polynomial=sec.numbers("coefficients"))
-    else:
+def read_discharge(sec: Section | None, values: dict) -> VentDischarge:
+    """The vent's discharge law from its declared keys (``values``), checked across them: only
+    its model's keys, a polynomial's coefficients given, a table's ratios in [0, 1] and
+    increasing with one μ >= 0 each."""
+    model = values["model"]
+    if sec is None:
+        return VentDischarge(**values)
+    keys = keys_of(VentDischarge)
+    for name, k in keys.items():
+        last = k.key.rsplit(".", 1)[-1]
+        if name != "model" and sec.raw(last, None) is not None \
+                and last not in VENT_MODEL_KEYS[model]:
+            raise sec.error(last, f"a key of model {_model_of(last)!r}: expected one of "
+                            f"{', '.join(VENT_MODEL_KEYS[model])} with model {model!r}")
+    if model == "polynomial" and not values["polynomial"]:
+        sec.raw("coefficients")   # missing: said as a missing required key
+    if model == "table":
         ratio = sec.numbers("pressure_ratio", min_len=2, lo=0.0, hi=1.0)
         mu = sec.numbers("mu", min_len=2, nonnegative=True)
         if any(b <= a for a, b in zip(ratio, ratio[1:])):
             raise sec.error("pressure_ratio", "expected strictly increasing ratios")
         if len(mu) != len(ratio):
             raise sec.error("mu", f"expected {len(ratio)} values (one per pressure_ratio), got {len(mu)}")
-        out = VentDischarge(model, table_ratio=ratio, table_mu=mu)
-    sec.finish()
-    return out
+    return VentDischarge(**values)
+
+
+def _model_of(key: str) -> str:
+    return next(m for m, keys in VENT_MODEL_KEYS.items() if key in keys)
 
 
 def read_schedule(parent: Section, key: str, default: float | None, *, lo: float | None = None,

@@ -18,58 +18,59 @@ from .declare import Key, field_default
 from .settings import (ActuatorLimits, CrossflowParams, Disturbance, Environment, Fault, FreeMotion, HydroParams,
                        MpcSettings, Noise, ObjectiveWeights, Robust,
                        Optimisation, PropellerParams, VesselParams,
-                       SimulationSettings, Smoothing, StopConditions, TankParams, keys_of)
+                       SimulationSettings, Smoothing, StopConditions, TankParams, VentDischarge,
+                       keys_of)
 from .yamlio import REQUIRED
 
 #: Keys that are read by hand (a mapping of their own), documented beside the declared ones:
-#: (row of the table, Key).
+#: (the key of the row they follow, None for the first row; Key). By name, so that a key
+#: declared later does not move them.
 HAND_KEYS = {
     "vessel": [
-        (0, Key("name", "free text; say where the numbers come from (also `description`)",
+        (None, Key("name", "free text; say where the numbers come from (also `description`)",
                 kind="text", default_text="`vessel`")),
-        (8, Key("hydrodynamics.coefficient_scale", "multiplies `coefficients` and "
-                "`resistance_coefficient` (not the crossflow strips)", default_text="1")),
-        (9, Key("hydrodynamics.coefficients", "primes by name, e.g. `X_udot`, `Z_w`, `M_ds`, "
-                "`K_vw` (the row X Y Z K M N, `_`, the term; `db` is both bow planes together); "
-                "those not given are 0", kind="text", default_text="required")),
-        (10, Key("hydrodynamics.scaled_coefficients", "primes given after scaling (not "
-                 "multiplied); they replace those of `coefficients`", kind="text",
-                 default_text="none")),
-        (24, Key("tanks", "as `tanks[i]` above; a scenario's own `tanks` replace them",
-                 kind="text", default_text="none")),
+        ("hydrodynamics.resistance_coefficient",
+         Key("hydrodynamics.coefficient_scale", "multiplies `coefficients` and "
+             "`resistance_coefficient` (not the crossflow strips)", default_text="1")),
+        ("hydrodynamics.coefficient_scale",
+         Key("hydrodynamics.coefficients", "primes by name, e.g. `X_udot`, `Z_w`, `M_ds`, "
+             "`K_vw` (the row X Y Z K M N, `_`, the term; `db` is both bow planes together); "
+             "those not given are 0", kind="text", default_text="required")),
+        ("hydrodynamics.coefficients",
+         Key("hydrodynamics.scaled_coefficients", "primes given after scaling (not "
+             "multiplied); they replace those of `coefficients`", kind="text",
+             default_text="none")),
+        ("propeller.handedness",
+         Key("tanks", "as `tanks[i]` above; a scenario's own `tanks` replace them",
+             kind="text", default_text="none")),
     ],
     "tanks[i]": [
-        (0, Key("name", "unique tank name, used in `valves`, in column names (`NAME.blow`) "
+        (None, Key("name", "unique tank name, used in `valves`, in column names (`NAME.blow`) "
                      "and file names (`tank_NAME.png`): letters, digits, `_` and `-`",
                      kind="text", default_text="required")),
-        (12, Key("vent.discharge.model", "the vent's μ(Π): `isentropic` (μ = C_d ψ(Π), "
-                          "`coefficient` C_d, default 0.6), `polynomial` (`coefficients` c_0, "
-                          "c_1, …: μ = Σ c_k Π^k, held at μ(Π_crit) below the critical ratio) "
-                          "or `table` (`pressure_ratio` Π in [0, 1], increasing, and `mu` at "
-                          "each)", kind="text", default_text="`isentropic`")),
     ],
     "optimisation": [
-        (7, Key("valves", "`TANK: {blow: [lo, hi], vent: [lo, hi]}`: the free valves and "
+        ("controls", Key("valves", "`TANK: {blow: [lo, hi], vent: [lo, hi]}`: the free valves and "
                        "their bounds in [0, 1]; `fixed` (or leaving a valve out) keeps its "
                        "schedule; at least one free valve", kind="text",
                        default_text="required")),
-        (8, Key("actuators", "`stern_planes_deg`, `bow_planes_deg`, `rudder_deg` or "
+        ("valves", Key("actuators", "`stern_planes_deg`, `bow_planes_deg`, `rudder_deg` or "
                 "`propeller_rpm`: `{bounds: [lo, hi], rate_deg_s: r}` (`rate_rpm_s`): free "
                 "actuators, within the vessel's `actuator_limits` (the rate defaults to the "
                 "limit) and holding the scheduled value at t = 0; the NLP holds each as a "
                 "state whose rate is the control (docs/solving.md, *Free actuators*)",
                 kind="text", default_text="none")),
-        (18, Key("smoothing", "the NLP's widths, keys as in `smoothing` (`exact` is "
+        ("after_intervals", Key("smoothing", "the NLP's widths, keys as in `smoothing` (`exact` is "
                           "refused); wider than the simulation's (docs/solving.md)", kind="text",
                           default_text="flood port 2000 Pa, tanks 2 m³")),
-        (24, Key("solver.options", "passed to the solver as they are (e.g. "
+        ("solver.max_wall_time_s", Key("solver.options", "passed to the solver as they are (e.g. "
                                "`mu_init: 0.01`)", kind="text", default_text="none")),
     ],
     "optimisation.robust": [
-        (0, Key("cases", "the boats the plan is for, in order: `nominal`, or a mapping of "
+        (None, Key("cases", "the boats the plan is for, in order: `nominal`, or a mapping of "
                 "`vessel` and `initial` (the forms of `plant`'s), `faults` (the schema of "
                 "`plant.faults[i]`) and a `name`", kind="text", default_text="required")),
-        (2, Key("weights", "one per case, for `mean`, normalised to sum 1", kind="text",
+        ("combine", Key("weights", "one per case, for `mean`, normalised to sum 1", kind="text",
                 default_text="equal")),
     ],
 }
@@ -78,7 +79,7 @@ HAND_KEYS = {
 TABLES = {
     "environment": [Environment],
     "vessel": [VesselParams, HydroParams, CrossflowParams, PropellerParams, ActuatorLimits],
-    "tanks[i]": [TankParams],
+    "tanks[i]": [TankParams, VentDischarge],
     "motion.initial": [FreeMotion],
     "stop": [StopConditions],
     "simulation": [SimulationSettings],
@@ -108,7 +109,12 @@ def table(name: str) -> str:
     """The markdown table of one generated block."""
     rows = ["| key | unit | default | range | meaning |", "|---|---|---|---|---|"]
     entries = [(cls, n, k) for cls in TABLES[name] for n, k in keys_of(cls).items()]
-    for at, k in HAND_KEYS.get(name, []):
+    first = 0
+    for after, k in HAND_KEYS.get(name, []):
+        if after is None:
+            at, first = first, first + 1
+        else:
+            at = 1 + next((i for i, e in enumerate(entries) if e[2].key == after), None)
         entries.insert(at, (None, None, k))
     for cls, n, k in entries:
         default = k.default_text if cls is None else _default(cls, n, k)

@@ -18,9 +18,10 @@ from ..errors import ScenarioError
 from ..physics.actuators import ActuatorLimits
 from ..physics.hydrodynamics import CrossflowParams, HydroParams
 from ..physics.propulsion import HANDEDNESS, PropellerParams
-from ..physics.tanks import Environment, Smoothing, TankParams
+from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
 from .declare import Key, declarations, setting
+from .limits import NAMES
 
 INTERPOLATIONS = ("linear", "hold")
 
@@ -183,6 +184,7 @@ class Optimisation:
     """The optimal-control problem and how it is transcribed and solved."""
 
     horizon: float = setting(30.0, key="horizon_s", unit="s", positive=True,
+                             plausible=(2.0, None), implausible="seconds, not minutes?",
                              doc="control window [0, horizon] (the paper's 30 s)")
     intervals: int = setting(60, key="intervals", kind="integer", lo=2, hi=2000,
                              cli=("-N", "--intervals"),
@@ -210,17 +212,30 @@ class Optimisation:
     within ±rate, so the planned angle is continuous and never swings faster than its gear;
     one that is not listed follows its schedule in ``actuators``."""
     pitch_max: float | None = setting(units.to_si(25.0, "deg"), key="constraints.pitch_max_deg",
-                                      unit="deg", lo=0.0, hi=89.0,
+                                      unit="deg", lo=0.0, hi=89.0, plausible=(2.0, None),
+                                      implausible="degrees, not radians?",
                                       doc="path constraint θ ≤ limit")
     roll_max: float | None = setting(None, key="constraints.roll_max_deg", unit="deg",
                                      positive=True, hi=89.0, optional=True,
+                                     plausible=(2.0, None), implausible="degrees, not radians?",
                                      doc="path constraint |φ| ≤ limit")
     back_off: float = setting(0.0, key="constraints.back_off_deg", unit="deg", nonnegative=True,
                               hi=5.0, doc="the NLP holds pitch and roll this far inside their "
                               "limits, which the re-simulation is judged by: the NLP's smoothed "
                               "model departs from the re-simulation by about 0.1° of pitch")
     depth_min: float | None = setting(None, key="constraints.depth_min_m", unit="m",
-                                      optional=True, doc="path constraint depth ≥ limit")
+                                      optional=True, plausible=(1.0, None),
+                                      implausible="a depth in metres below the surface, not "
+                                      "a height?", doc="path constraint depth ≥ limit")
+    soft: tuple = setting((), key="constraints.soft", kind="names", choices=NAMES,
+                          doc="path constraints held soft: an exact L1 penalty on a "
+                          "non-negative slack at each point instead of a hard limit, so the "
+                          "NLP always has an answer (the least violating); summary.json gives "
+                          "each one's largest violation")
+    soft_weight: float = setting(100.0, key="constraints.soft_weight", unit="1/deg or 1/m",
+                                 positive=True, doc="the penalty of a soft constraint per unit "
+                                 "of violation (deg or m) at each point: above the constraint's "
+                                 "multiplier, the hard answer wherever one exists")
     final_depth_max: float | None = setting(None, key="constraints.final_depth_max_m", unit="m",
                                             optional=True, doc="terminal constraint: depth at "
                                             "the end of the horizon ≤ limit")
@@ -280,10 +295,12 @@ class Optimisation:
                                      "the NLP's depth by more than this at a node is "
                                      "`inconsistent`")
     resim_roll_gap: float = setting(units.to_si(0.5, "deg"), key="consistency.roll_gap_deg",
-                                    unit="deg", positive=True, doc="... or from its roll by more "
+                                    unit="deg", positive=True, plausible=(0.05, None),
+                                    implausible="degrees, not radians?", doc="... or from its roll by more "
                                     "than this")
     resim_pitch_gap: float = setting(units.to_si(1.0, "deg"), key="consistency.pitch_gap_deg",
-                                     unit="deg", positive=True, doc="... or from its pitch by "
+                                     unit="deg", positive=True, plausible=(0.05, None),
+                                     implausible="degrees, not radians?", doc="... or from its pitch by "
                                      "more than this")
     robust: Robust | None = None
     """A robust plan's cases (``optimisation.robust``); None: the plan of the scenario's own
@@ -493,7 +510,26 @@ class Scenario:
 
 #: The keys of the physics layer's parameter sets that a scenario sets directly.
 VENT_TARGETS = ("sea", "atmosphere")
+#: The vent's discharge laws mu(Pi) (``physics.tanks.VentDischarge``).
+VENT_MODELS = ("isentropic", "polynomial", "table")
+#: The keys of each discharge law but its model: a key of another law is refused.
+VENT_MODEL_KEYS = {"isentropic": ("coefficient",), "polynomial": ("coefficients",),
+                   "table": ("pressure_ratio", "mu")}
 DECLARED = {
+    VentDischarge: {
+        "model": Key("vent.discharge.model", "the vent's μ(Π) (paper eq. 8): `isentropic` "
+                     "(μ = C_d ψ(Π)), `polynomial` (μ = Σ c_k Π^k, held at μ(Π_crit) "
+                     "below the critical ratio) or `table` (linear in Π)", kind="text",
+                     choices=VENT_MODELS),
+        "coefficient": Key("vent.discharge.coefficient", "C_d of `isentropic` (docs/model.md)",
+                           positive=True, hi=1.0),
+        "polynomial": Key("vent.discharge.coefficients", "c_0, c_1, … of `polynomial`, "
+                          "ascending powers", kind="numbers", size=20),
+        "table_ratio": Key("vent.discharge.pressure_ratio", "Π of `table`: in [0, 1], "
+                           "strictly increasing, at least 2", kind="numbers", size=200),
+        "table_mu": Key("vent.discharge.mu", "μ of `table`, one per pressure_ratio, each ≥ 0",
+                        kind="numbers", size=200),
+    },
     VesselParams: {
         "mass": Key("hull.mass_kg", "m_0: the boat with its tanks at their initial state "
                     "(flooded)", unit="kg", positive=True),
@@ -623,8 +659,3 @@ def keys_of(cls) -> dict[str, Key]:
 #: The Optimisation fields that ``solve`` and ``compare`` take from the command line, by flag.
 OPTIONS_ON_THE_COMMAND_LINE = {name: k.cli for name, k in keys_of(Optimisation).items() if k.cli}
 
-
-def with_options(sc: "Scenario", changes: dict) -> "Scenario":
-    """The scenario with Optimisation fields replaced (those given, not None)."""
-    changes = {k: v for k, v in changes.items() if v is not None}
-    return dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, **changes))

@@ -239,6 +239,25 @@ class Section:
         return tuple(check_number(self.doc, self.path + (key, i), v, **checks)
                      for i, v in enumerate(value))
 
+    def names(self, key: str, default: Any = REQUIRED,
+              choices: Iterable[str] | None = None) -> tuple[str, ...]:
+        """A list of texts, each one of ``choices`` (one text alone stands for a list of it);
+        none twice."""
+        value = self.raw(key, default)
+        if value is default and default is not REQUIRED:
+            return value
+        items = [value] if isinstance(value, str) else value
+        if not isinstance(items, list):
+            raise self.error(key, f"expected a list of texts, got {_kind(value)}")
+        out = []
+        for i, v in enumerate(items):
+            where = Section(self.doc, self.path + (key,), {i: v})
+            name = where.string(i, choices=choices)
+            if name in out:
+                raise where.error(i, f"expected each name once, got {name!r} twice")
+            out.append(name)
+        return tuple(out)
+
     def section(self, key: str, default: Any = REQUIRED) -> "Section | None":
         value = self.raw(key, default)
         if value is default and default is not REQUIRED:
