@@ -72,7 +72,7 @@ def run(counts) -> dict:
                      "per_iteration_s": solve_s / max(its, 1), "function_s": function_s,
                      "other_s": solve_s - function_s, "build_s": res.nlp.build_s,
                      "with_resimulations_s": total,
-                     "variables": int(res.nlp.opti.nx), "constraints": int(res.nlp.opti.ng)})
+                     "variables": res.nlp.core.shape[0], "constraints": res.nlp.core.shape[1]})
     base = next((r for r in rows if r["cases"] == 1 and r["status"] == "converged"), None)
     for r in rows:
         ok = base is not None and r["status"] == "converged"

@@ -55,9 +55,11 @@ def _vec(v) -> np.ndarray:
 class ActiveSetNewton:
     """The primal-dual active-set Newton iteration on an Opti problem IPOPT has solved."""
 
-    def __init__(self, nlp, c: float = C):
+    def __init__(self, opti, x0, c: float = C):
+        """``opti``: the solved Opti problem (``Nlp.core.opti``); ``x0``: its initial-state
+        parameter (``Nlp.core.parameters["x0"]``)."""
         self.c = c
-        opti = self.opti = nlp.opti
+        opti = self.opti = opti
         adv = opti.advanced
         S = adv.casadi_solver
         self.hess = S.get_function("nlp_hess_l")     # upper triangle, reduced rows
@@ -80,7 +82,7 @@ class ActiveSetNewton:
         g1 = _vec(g_full(x_scale + x_off, self.p0)) / self.g_scale
         self.a, self.b = (g1 - g0)[self.is_bound], g0[self.is_bound]
         self.g_bounds = ca.Function("g_bounds", [opti.p], [opti.lbg, opti.ubg])
-        self.i_x0 = _vec(ca.Function("i", [opti.p], [nlp.p_x0])(np.arange(len(self.p0)))).astype(int)
+        self.i_x0 = _vec(ca.Function("i", [opti.p], [x0])(np.arange(len(self.p0)))).astype(int)
         # the KKT matrix on a fixed pattern; rows (and columns) of inactive parts replaced by I
         Hs, Js = ca.MX.sym("H", self.hess.sparsity_out(0)), ca.MX.sym("J", self.jac_g.sparsity_out(1))
         keep = ca.MX.sym("keep", self.n + self.m)
@@ -184,7 +186,7 @@ def main(argv=None) -> int:
     r = nominal(a.N)
     if r is None:
         return 1
-    newton = ActiveSetNewton(r.nlp, a.c)
+    newton = ActiveSetNewton(r.nlp.core.opti, r.nlp.core.parameters["x0"], a.c)
     at_rest = newton.problem(r.nlp.prob.x0)
     start = newton.start()
     exact = newton.solve(*start, at_rest, tol=1e-9)

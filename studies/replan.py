@@ -67,7 +67,7 @@ def use_warm_options(nlp, ipopt_warm: dict | None) -> None:
 def complementarity(nlp, it) -> dict:
     """How many of the NLP's inequality rows are active, inactive or weakly active at the
     iterate, in the scaled problem IPOPT sees (rows divided by their linear scale)."""
-    opti = nlp.opti
+    opti = nlp.core.opti
     g, lam = (np.ravel(np.asarray(it.value(e), dtype=float)) for e in (opti.g, opti.lam_g))
     lo, hi = (np.ravel(np.asarray(it.value(e), dtype=float)) for e in (opti.lbg, opti.ubg))
     gs = np.ravel(np.asarray(opti.g_linear_scale, dtype=float))

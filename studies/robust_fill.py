@@ -32,7 +32,7 @@ def fill(n: int, iterations: int = 3) -> dict:
     import casadi as ca
 
     from subopt.ocp.cases import build_cases
-    from subopt.ocp.nlp import Nlp
+    from subopt.ocp.robust import RobustNlp
     from subopt.ocp.problem import build_problem
     from subopt.scenario import load_scenario
     from subopt.scenario.settings import Robust, RobustCase
@@ -44,8 +44,8 @@ def fill(n: int, iterations: int = 3) -> dict:
     opt = dataclasses.replace(sc.optimisation, robust=rb, max_iterations=iterations,
                               solver_options={"print_level": 8})
     std = simulate(sc)
-    nlp = Nlp(sc, opt, std, cases=build_cases(sc, opt, build_problem(sc, opt)))
-    o = nlp.opti
+    nlp = RobustNlp(sc, opt, std, build_cases(sc, opt, build_problem(sc, opt)))
+    o = nlp.core.opti
     lam = ca.MX.sym("lam", o.ng)
     H = ca.hessian(o.f + ca.dot(lam, o.g), o.x)[0].sparsity()
     J = ca.jacobian(o.g, o.x).sparsity()

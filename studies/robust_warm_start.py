@@ -24,12 +24,12 @@ from subopt.scenario import load_scenario
 
 def run(sc, nominal, mu: float | None) -> str:
     """One robust solve: with mu_init ``mu``, or with the usual options if None."""
-    opts, Nlp = robust.IPOPT_ROBUST, robust.Nlp
+    opts, Nlp = robust.IPOPT_ROBUST, robust.RobustNlp
     if mu is None:
         class Cold(Nlp):
             def __init__(self, *a, **k):
                 super().__init__(*a, **{**k, "warm": False})
-        robust.Nlp = Cold
+        robust.RobustNlp = Cold
     else:
         robust.IPOPT_ROBUST = {**opts, "mu_init": mu}
     try:
@@ -37,7 +37,7 @@ def run(sc, nominal, mu: float | None) -> str:
         r = robust.solve_robust(sc, sc.optimisation, nominal, QUIET)
         wall = time.perf_counter() - t
     finally:
-        robust.IPOPT_ROBUST, robust.Nlp = opts, Nlp
+        robust.IPOPT_ROBUST, robust.RobustNlp = opts, Nlp
     passes = ", ".join(f"{p['status']} after {p['iterations']}"
                        for p in r.passes[len(nominal.passes):])
     return (f"{'usual options' if mu is None else f'mu_init {mu:g}':>16}: {r.status}, "

@@ -14,7 +14,7 @@ The Python API follows a scenario from its file to results::
     save(r, "results/my_rise")                   # the folder `subopt solve` writes
     c = run_closed_loop(load_scenario("scenarios/mpc/bottle_failure.yaml"))   # subopt mpc
 """
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402
 
 from .closedloop import ClosedLoopResult, run_closed_loop  # noqa: E402
 from .compare import Comparison, compare  # noqa: E402

@@ -10,7 +10,8 @@ import sys
 import warnings
 from pathlib import Path
 
-from . import __version__, interrupt
+from . import interrupt
+from .version import __version__
 from .errors import (EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError,
                      ScenarioWarning, SuboptError)
 from .scenario.declare import cli_option
@@ -202,13 +203,7 @@ def _run(args) -> int:
             keys_of(Optimisation)[name].check(value)
         if why:
             raise ScenarioError(f"{OPTIONS_ON_THE_COMMAND_LINE[name][0]} must be {why}")
-    sc = with_options(sc, given)
-    opt = sc.optimisation
-    if opt.weights.time > 0 and opt.after_horizon != "constrain":
-        raise ScenarioError("--after-horizon simulate drops the time to the stop depth from the "
-                            f"NLP: expected objective.time 0, got {opt.weights.time:g}", sc.source,
-                            sc.key_lines.get("optimisation.objective.time"),
-                            "optimisation.objective.time")
+    sc = with_options(sc, given)   # checked as the file is
     return _solve(sc, args) if args.command == "solve" else _compare(sc, args)
 
 

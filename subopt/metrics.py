@@ -12,15 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import units
+from .scenario.limits import limit_of
 
 #: The RMS roll is taken from this time on [s]: the first seconds are the propeller's heel,
 #: which no valve can counter before the tanks have moved water (the paper's Figure 1).
 RMS_ROLL_FROM_S = 5.0
-
-#: A pitch limit counts as met within this margin [deg] of the re-simulation (the NLP holds it
-#: at its nodes and collocation points, the re-simulation between them too).
-PITCH_LIMIT_MARGIN_DEG = 0.05
-
 
 @dataclass(frozen=True)
 class Metrics:
@@ -133,21 +129,33 @@ class SolveMetrics:
     standard: Metrics
     pitch_limit_deg: float | None
     pitch_limit_met_in_window: bool
-    """The re-simulated pitch within the limit on the horizon (``PITCH_LIMIT_MARGIN_DEG``)."""
+    """The re-simulated pitch within the limit on the horizon (within ``limits.MARGIN``)."""
     pitch_limit_met_whole_run: bool
     """... and over the whole run, after the horizon too."""
 
 
-def solve_metrics(resim, standard, horizon: float, pitch_max: float | None) -> SolveMetrics:
-    """The metrics of a solve: ``pitch_max`` [rad] is its path constraint (None: none)."""
-    opt, std = manoeuvre(resim, horizon), manoeuvre(standard, horizon)
-    limit = None if pitch_max is None else float(units.rad_to_deg(pitch_max))
+def solve_metrics(resim, standard, settings) -> SolveMetrics:
+    """The metrics of a solve with ``settings`` (``Optimisation``): its horizon, and its pitch
+    limit from the constraint table (``scenario.limits``), met or not by its one verdict."""
+    opt = manoeuvre(resim, settings.horizon)
+    std = manoeuvre(standard, settings.horizon)
+    pl = limit_of(settings, "pitch")
 
     def met(value: float) -> bool:
-        return limit is None or value <= limit + PITCH_LIMIT_MARGIN_DEG
-    return SolveMetrics(optimal=opt, standard=std, pitch_limit_deg=limit,
+        return pl is None or pl.met(highest=value)
+    return SolveMetrics(optimal=opt, standard=std,
+                        pitch_limit_deg=None if pl is None else pl.limit_shown,
                         pitch_limit_met_in_window=met(opt.max_pitch_window_deg),
                         pitch_limit_met_whole_run=met(opt.max_pitch_deg))
+
+
+def pitch_limit_met(m: Metrics, settings) -> bool | None:
+    """Whether a run's pitch on the horizon met the settings' limit (None: no limit, or no
+    pitch measured): the verdict of ``solve_metrics``, for a sweep's row."""
+    pl = limit_of(settings, "pitch")
+    if pl is None or m.max_pitch_window_deg is None:
+        return None
+    return pl.met(highest=m.max_pitch_window_deg)
 
 
 #: The metrics a robust plan's cases are compared by (robust_cases.csv, the report's table):

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, drawing, plots, report, units, writers
+from . import drawing, plots, report, units, writers
+from .version import __version__
 from .closedloop import ClosedLoopResult
 from .compare import Comparison
 from .files import (actuators_csv, check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
@@ -27,6 +28,7 @@ from .metrics import CASE_METRICS, manoeuvre, tank_totals
 from .ocp.diagnose import summary_lines
 from .ocp.result import OptimalResult
 from .ocp.threads import solver_threads
+from .scenario.limits import limit_of, path_table
 from .simulate import SimulationResult
 
 #: Per-tank columns of trajectory.csv (a published format: keep these names and this order).
@@ -127,9 +129,9 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
                     "intervals": st.intervals, "horizon_s": st.horizon, "controls": st.controls,
                     "free_controls": r.control_names, "after_horizon": st.after_horizon,
                     "free_actuators": free_actuators_summary(st),
-                    "pitch_max_deg": None if st.pitch_max is None else units.rad_to_deg(st.pitch_max),
-                    "back_off_deg": units.rad_to_deg(st.back_off)},
+                    **path_limits_summary(st)},
         "objective": r.objective,
+        "soft_violations": soft_violations_summary(r),
         "objective_terms": _asdict(r.terms),
         "metrics": _asdict(r.metrics),
         "after_horizon_phase": r.phase2 or None,
@@ -138,6 +140,33 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
         "convergence_history": r.history,
         "robust": robust_summary(r.robust) if r.robust is not None else None,
         **_provenance(r.scenario)})
+
+
+def path_limits_summary(st) -> dict:
+    """The path constraints of the table (``scenario.limits``), each in its unit: the pitch
+    limit and the back-off by their keys' names, and every row."""
+    pitch = limit_of(st, "pitch")
+    return {"pitch_max_deg": None if pitch is None else pitch.limit_shown,
+            "back_off_deg": units.from_si(st.back_off, "deg"),
+            "path_constraints": [
+                {"name": pl.name, "state": pl.state, "unit": pl.unit,
+                 "lower": _shown_or_none(pl, pl.lower), "upper": _shown_or_none(pl, pl.upper),
+                 "soft": pl.soft} for pl in path_table(st)]}
+
+
+def _shown_or_none(pl, v: float) -> float | None:
+    return float(pl.shown(v)) if np.isfinite(v) else None
+
+
+def soft_violations_summary(r: OptimalResult) -> dict | None:
+    """Each soft path constraint's largest violation in the answer, in its unit and when
+    (None: no soft constraints)."""
+    if not r.soft_violations:
+        return None
+    units_of = {pl.name: pl.unit for pl in path_table(r.settings)}
+    return {name: {"amount": v.amount, "unit": units_of.get(name.split(" ")[0], ""),
+                   "time_s": v.time_s, "first_s": v.first_s}
+            for name, v in r.soft_violations.items()}
 
 
 def free_actuators_summary(st) -> dict | None:
@@ -358,9 +387,18 @@ def solve_lines(r: OptimalResult) -> list[str]:
         f"{_rounded(m.time_to_stop_depth_s)} s (standard {_rounded(s.time_to_stop_depth_s)})",
         f"  re-simulation gap: {g.max_scaled:.3g} (scaled, {g.state} at t = {g.time_s:.1f} s; "
         f"{g.max_abs_depth_m:.3g} m of depth, {g.max_abs_roll_deg:.3g} deg of roll)",
+        *soft_lines(r),
         *actuator_lines(r),
         *(robust_lines(r.robust) if r.robust is not None else []),
     ]
+
+
+def soft_lines(r: OptimalResult) -> list[str]:
+    """Each soft path constraint's largest violation in the plan (``constraints.soft``)."""
+    out = soft_violations_summary(r) or {}
+    return [f"  soft {name}: largest planned violation {v['amount']:.3g} {v['unit']}"
+            + ("" if v["time_s"] is None else f" at t = {v['time_s']:.2f} s")
+            for name, v in out.items()]
 
 
 def actuator_lines(r: OptimalResult) -> list[str]:

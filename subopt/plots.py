@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Callable
 
 from . import units
 from .files import write_atomic
+from .scenario.limits import limit_of
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -204,8 +205,9 @@ def valve_figure(runs, kind: str, tanks, title: str, status: str, horizon: float
 
 
 def _pitch_limit_deg(st) -> float | None:
-    """The settings' pitch limit in degrees, None without one."""
-    return None if st.pitch_max is None else units.rad_to_deg(st.pitch_max)
+    """The settings' pitch limit in degrees (the constraint table's), None without one."""
+    pl = limit_of(st, "pitch")
+    return None if pl is None else pl.limit_shown
 
 
 def _marks(r) -> dict:

@@ -18,6 +18,7 @@ from subopt.closedloop.plant import Plant, run_plant
 from subopt.simulate import Faulted
 from subopt.errors import ScenarioError
 from subopt.ocp.nlp import Nlp
+from subopt.ocp.window import WindowNlp
 from subopt.ocp.solve import solve
 from subopt.scenario import load_scenario
 from subopt.scenario.settings import Disturbance, Fault, Noise
@@ -100,9 +101,9 @@ def test_a_noise_seed_gives_the_same_measurements_and_another_seed_others(rise):
 # -- the controller and the loop ----------------------------------------------------------
 def test_the_moving_window_at_its_defaults_is_the_scenarios_own_problem(nominal):
     sc, plan = nominal
-    nlp = Nlp(sc, sc.optimisation, plan.standard, moving=True, warm=True, near=True)
-    nlp.opti.set_initial(nlp.opti.x, plan.iterate.value(plan.nlp.opti.x))
-    nlp.opti.set_initial(nlp.opti.lam_g, plan.iterate.value(plan.nlp.opti.lam_g))
+    nlp = WindowNlp(sc, sc.optimisation, plan.standard, warm=True, near=True)
+    assert nlp.takes_answer_of(plan.nlp)
+    nlp.start(*plan.nlp.answer(plan.iterate))
     it = nlp.run()
     assert it.status == "converged" and it.iterations <= 2
     assert float(it.value(nlp.J)) == pytest.approx(plan.objective, rel=1e-8)

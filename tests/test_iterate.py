@@ -2,7 +2,7 @@
 import casadi as ca
 import numpy as np
 
-from subopt.ocp.nlp import _last_iterate
+from subopt.ocp.core import _last_iterate
 
 
 def test_an_expression_that_fails_to_evaluate_reads_as_nan():

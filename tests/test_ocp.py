@@ -165,8 +165,9 @@ def test_the_shared_radau_end_point_is_an_exact_substitution(rise, monkeypatch):
     assert shared.nlp.transcription.shared_end and not separate.nlp.transcription.shared_end
     assert shared.status == separate.status == "converged"
     nx, N = shared.nlp.prob.nx, base.intervals
-    assert separate.nlp.opti.nx - shared.nlp.opti.nx == nx * N
-    assert separate.nlp.opti.ng - shared.nlp.opti.ng > nx * N   # and the doubled node bounds
+    (nx_sep, ng_sep), (nx_sh, ng_sh) = separate.nlp.core.shape, shared.nlp.core.shape
+    assert nx_sep - nx_sh == nx * N
+    assert ng_sep - ng_sh > nx * N   # and the doubled node bounds
     assert shared.objective == pytest.approx(separate.objective, rel=1e-6)
     np.testing.assert_allclose(shared.Z, separate.Z, atol=1e-4)
     # the states as the solver sees them (scaled), within its tolerance
@@ -183,11 +184,11 @@ def test_the_solver_is_built_with_the_nlp_and_the_first_run_is_unchanged(rise, m
     opt = dataclasses.replace(rise.optimisation, controls="blow", intervals=10)
     standard = solve(rise, dataclasses.replace(opt, max_iterations=1), quiet=True).standard
     built = Nlp(rise, opt, standard)
-    assert not built.opti.advanced.solver_dirty()
+    assert built.core.solver_built
     first = built.run()
     monkeypatch.setattr(Nlp, "build_solver", lambda self: None)
     lazy = Nlp(rise, opt, standard)
-    assert lazy.opti.advanced.solver_dirty()
+    assert not lazy.core.solver_built
     again = lazy.run()
     assert first.status == again.status == "converged"
     assert first.iterations == again.iterations

@@ -268,7 +268,7 @@ vary:
     assert own.value("MBT3.blow").max() <= 0.4 + 1e-6
     tpl = jobs.template(sw)
     i = [c.name for c in tpl.prob.free].index("MBT3.blow")
-    assert np.max(tpl.nlp.opti.value(tpl.nlp.hi)[i]) == pytest.approx(0.4)   # the last case's
+    assert np.max(tpl.nlp.core.parameters.value("hi")[i]) == pytest.approx(0.4)   # the last case's
 
 
 @pytest.mark.slow
@@ -310,7 +310,7 @@ faults:
         assert np.max(np.abs(bottle - bottle[0])) < 1e-9 * bottle[0], case.job
         assert run["MBT2.bottle_air_kg"][-1] < run["MBT2.bottle_air_kg"][0] - 1.0
     tpl = jobs.template(sw)
-    assert tpl.nlp.opti.value(tpl.nlp.hi)[tpl.prob.free.index(
+    assert tpl.nlp.core.parameters.value("hi")[tpl.prob.free.index(
         next(c for c in tpl.prob.free if c.name == "MBT3.blow"))].max() == 0.0
 
 

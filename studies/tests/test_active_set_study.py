@@ -1,8 +1,6 @@
 """The active-set Newton study (``benchmarks/active_set_replan.py``) on a problem solved by hand,
 with the scaling, the bounds moved to x and the general inequality that the NLP has too: its
 README numbers are only as good as its reading of CasADi's NLP."""
-from types import SimpleNamespace
-
 import casadi as ca
 import importlib
 
@@ -27,7 +25,7 @@ def toy():
                 {"print_level": 0, "sb": "yes", "tol": 1e-10})
     opti.solve()
     newton = importlib.import_module("studies.active_set_replan").ActiveSetNewton(
-        SimpleNamespace(opti=opti, p_x0=p))
+        opti, p)
     return newton, opti
 
 

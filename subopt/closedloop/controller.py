@@ -1,7 +1,7 @@
 """The controller of a closed loop: the scenario's optimisation re-solved from the measured state
 every interval, on a moving window of the NLP built once.
 
-The NLP is the scenario's own (``ocp.nlp.Nlp`` with ``moving=True``), whose stages are
+The NLP is the scenario's own on a moving window (``ocp.window.WindowNlp``), whose stages are
 parameters, so each re-plan sets numbers and re-uses the built solver:
 
 * ``shrinking`` (the default): the window is the rest of the horizon. The grid stays the
@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..ocp.nlp import IPOPT_NEAR, Nlp
+from ..ocp.nlp import IPOPT_NEAR
+from ..ocp.window import WindowNlp
 from ..ocp.problem import ControlSchedule, shut_tanks, free_controls
 from ..ocp.result import OptimalResult
 from ..ocp.status import USABLE
@@ -41,11 +42,6 @@ from ..simulate import Trajectory
 #: the measured state's jump makes poor: on the mismatch scenario 252 iterations in all against
 #: 299, p95 latency 0.42 s against 0.61 (docs/performance.md, *Closed loop*).
 REPLAN_IPOPT = {**IPOPT_NEAR, "constr_mult_init_max": 0.0}
-
-#: The relaxation of a path point that is not constrained (the start, the past): far beyond
-#: any pitch [rad] or depth [m] the model reaches.
-UNCONSTRAINED = 1e3
-
 
 @dataclass
 class Step:
@@ -92,22 +88,19 @@ class Controller:
         """Control intervals per re-plan."""
         self.receding = sc.mpc.horizon == "receding"
         self.opt = controller_settings(sc)
-        self.nlp = nlp = Nlp(sc, self.opt, plan.standard, report=report, warm=True, near=True,
-                             moving=True, near_options=REPLAN_IPOPT)
+        self.nlp = nlp = WindowNlp(sc, self.opt, plan.standard, report=report, warm=True,
+                                   near=True, near_options=REPLAN_IPOPT)
         self.prob = nlp.prob
         self.names = list(self.prob.state_names)
-        same = (plan.nlp is not None and not self.receding
-                and plan.nlp.prob.state_names == self.names
-                and plan.nlp.opti.nx == nlp.opti.nx and plan.nlp.opti.ng == nlp.opti.ng)
-        if same:   # the plan is this NLP's answer: its primal and dual values
-            self.w = np.array(plan.iterate.value(plan.nlp.opti.x), dtype=float).ravel()
-            self.lam = np.array(plan.iterate.value(plan.nlp.opti.lam_g), dtype=float).ravel()
+        if not self.receding and nlp.takes_answer_of(plan.nlp):
+            # the plan is this NLP's answer: its primal and dual values
+            self.w, self.lam = plan.nlp.answer(plan.iterate)
             self.Z = np.array(plan.Z, dtype=float)
         else:
             start = WarmStart.from_result(plan)
             self.Z = start.controls_on(nlp.t_grid, self.prob.free, nlp.scheduled_guess())
             nlp.set_guess(plan.resim, self.Z)
-            self.w, self.lam = guess_vector(nlp), None
+            self.w, self.lam = nlp.core.guess_vector(), None
         self.t_start = 0.0
         """The start of the window the answer ``w``, ``Z`` is on (receding) [s]."""
 
@@ -123,7 +116,7 @@ class Controller:
 
     def parameters(self, t: float, faults: list[Fault], held: dict[str, float]) -> None:
         """The window's stage parameters and bounds at time t, with the known faults."""
-        nlp, prob = self.nlp, self.prob
+        nlp = self.nlp
         times = self.window_times(t)
         N = len(times)
         k = self.past(t)
@@ -133,23 +126,14 @@ class Controller:
         h[beyond] = 0.0
         uf, w, on = nlp.scheduled_stages(times)
         lo, hi = nlp.lo_free.copy(), nlp.hi_free.copy()
-        lo[:, :k] = hi[:, :k] = self.Z[:k].T
-        names = [c.name for c in prob.free]
+        lo[:, :k] = hi[:, :k] = self.Z[:k].T   # the past, as applied
         for f in faults:
             after = np.flatnonzero((times >= f.at - 1e-9) & (np.arange(N) >= k))
-            if not after.size:
-                continue
-            value = f.aperture(0.0, held.get(f.control, 0.0))
-            j = prob.model.control_names.index(f.control)
-            uf[j, after] = value
-            if f.control in names:
-                i = names.index(f.control)
-                lo[i, after] = hi[i, after] = value
+            if after.size:
+                nlp.hold(f, f.aperture(0.0, held.get(f.control, 0.0)), after, uf, lo, hi)
         now = 0.0 if self.receding else t   # the window's own clock
         end = self.scenario.optimisation.horizon - (t if self.receding else 0.0)
-        relax = np.where((nlp.path_times <= now + 1e-9) | (nlp.path_times > end + 1e-9),
-                         UNCONSTRAINED, 0.0)
-        nlp.set_stages(h, uf, w, on, relax)
+        nlp.set_stages(h, uf, w, on, nlp.relaxation(now, end))
         nlp.set_bounds(lo, hi)
 
     def shift(self, t: float) -> None:
@@ -161,7 +145,7 @@ class Controller:
         moved = Trajectory(t=tr.t - (t - self.t_start), x=tr.x, names=tr.names)
         Z = np.vstack([self.Z[s:], np.repeat(self.Z[-1:], min(s, len(self.Z)), axis=0)])
         nlp.set_guess(moved, Z)
-        self.w = guess_vector(nlp)
+        self.w = nlp.core.guess_vector()
         self.lam = None
         self.Z, self.t_start = Z, t
 
@@ -173,16 +157,13 @@ class Controller:
         t0 = time.perf_counter()
         self.shift(t)
         self.parameters(t, faults, held)
-        nlp, opti = self.nlp, self.nlp.opti
+        nlp = self.nlp
         nlp.set_initial_state(x_measured)
-        opti.set_initial(opti.x, self.w)
-        if self.lam is not None:
-            opti.set_initial(opti.lam_g, self.lam)
+        nlp.start(self.w, self.lam)
         it = nlp.run(f"re-plan at t = {t:g} s")
         usable = it.status in USABLE
         if usable:
-            self.w = np.array(it.value(opti.x), dtype=float).ravel()
-            self.lam = np.array(it.value(opti.lam_g), dtype=float).ravel()
+            self.w, self.lam = nlp.answer(it)
             self.Z = nlp.controls(it)
         return Step(t_s=t, status=it.status, iterations=it.iterations,
                     wall_s=time.perf_counter() - t0, fallback=not usable,
@@ -200,18 +181,11 @@ class Controller:
         return self.Z[k:k + self.m]
 
 
-def guess_vector(nlp: Nlp) -> np.ndarray:
-    """The NLP's initial guess as its decision vector."""
-    return np.array(nlp.opti.debug.value(nlp.opti.x, nlp.opti.initial()), dtype=float).ravel()
-
-
 class DecisionVector:
     """An iterate's ``value`` from the NLP's decision vector (to read a trajectory of it)."""
 
-    def __init__(self, nlp: Nlp, w: np.ndarray):
+    def __init__(self, nlp: WindowNlp, w: np.ndarray):
         self.nlp, self.w = nlp, w
 
     def value(self, expr):
-        opti = self.nlp.opti
-        opti.set_initial(opti.x, self.w)
-        return opti.debug.value(expr, opti.initial())
+        return self.nlp.core.value_at(expr, self.w)

@@ -72,15 +72,14 @@ class RtiController(Controller):
         controls solved in the feedback (``DENSE_QP``); else the sparse QP in every variable
         (``qp_solver``)."""
         super().__init__(sc, plan, report)
-        opti = self.nlp.opti
-        X, P = opti.x, opti.p
-        sx = ca.DM(opti.advanced.x_linear_scale)
-        sg = ca.DM(opti.advanced.g_linear_scale)
+        nlp = self.nlp.core.symbols()
+        X, P = nlp.x, nlp.p
+        sx, sg = nlp.x_scale, nlp.g_scale
         self.sx = np.array(sx).ravel()
         Sx, Sg = ca.diag(sx), ca.diag(1.0 / sg)
-        H = ca.hessian(opti.f, X)[0]
-        grad = ca.gradient(opti.f, X)
-        J = ca.jacobian(opti.g, X)
+        H = ca.hessian(nlp.f, X)[0]
+        grad = ca.gradient(nlp.f, X)
+        J = ca.jacobian(nlp.g, X)
         # rows of one entry (the simple bounds of states and controls, and the path
         # constraints on a state) are bounds of the step, not rows of the QP's A: half the rows
         Js = Sg @ J @ Sx
@@ -94,7 +93,7 @@ class RtiController(Controller):
             Sx @ H @ Sx, sx * grad, Js[self._rows.tolist(), :],
             ca.sum2(Js[self._single.tolist(), :])])
         self._residual = ca.Function("rti_residual", [X, P],
-                                     [opti.g / sg, opti.lbg / sg, opti.ubg / sg])
+                                     [nlp.g / sg, nlp.lbg / sg, nlp.ubg / sg])
         self._controls = ca.Function("rti_controls", [X], [ca.horzcat(*self.nlp.phase.Z).T])
         self.qp = None
         """The sparse QP, built where the condensed one cannot serve."""
@@ -103,7 +102,7 @@ class RtiController(Controller):
         self._w_good = None
         self._failed = False
         """The last step failed: the next preparation re-anchors on a solve to tolerance."""
-        self._x0_rows = self._parameter_rows(self.nlp.p_x0)
+        self._x0_rows = self.nlp.core.parameter_positions("x0")
         self.condensed = condensed and self._condensing_setup()
         if not self.condensed:
             Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
@@ -113,20 +112,16 @@ class RtiController(Controller):
         # re-uses (the symbolic factorisation, the QP solvers; the sparse QP's active set)
         self.step(0.0, np.array(self.prob.x0), [], {})
 
-    def _positions(self, exprs) -> np.ndarray:
-        """Positions in the decision vector of the variables ``exprs`` (in their order)."""
-        d = np.array(ca.DM(ca.jacobian(ca.vec(ca.horzcat(*exprs)), self.nlp.opti.x).sparsity(), 1))
-        return np.argmax(d, axis=1)
-
     def _condensing_setup(self) -> bool:
         """The partition of the scaled step: the controls U, the initial state X0 (fixed by the
         measurement), the other states S (fixed by the equality rows given U and X0), and the
         sparse LU of the equality rows in S, factorised again at each preparation. False
         where the rows with more than one entry are not the equations of the states (a
         transcription with other such rows): the sparse QP then serves."""
-        n = self.nlp.opti.nx
-        self._U = self._positions(self.nlp.phase.Z)      # interval by interval, control by control
-        self._X0 = self._positions([self.nlp.phase.X[0]])
+        core = self.nlp.core
+        n = core.shape[0]
+        self._U = core.positions(self.nlp.phase.Z)      # interval by interval, control by control
+        self._X0 = core.positions([self.nlp.phase.X[0]])
         self._S = np.setdiff1d(np.arange(n), np.concatenate([self._U, self._X0]))
         if len(self._S) != len(self._rows):
             return False
@@ -244,11 +239,6 @@ class RtiController(Controller):
         dy[self._S] = c["m_b"] + Ddu + c["Dx_ux"] - shift   # D = -M_U
         return dy, stats
 
-    def _parameter_rows(self, par) -> np.ndarray:
-        """Positions of a parameter's entries in the NLP's parameter vector ``opti.p``."""
-        d = np.array(ca.DM(ca.jacobian(self.nlp.opti.p, par).sparsity(), 1))
-        return np.argmax(d, axis=0)
-
     def _bounds(self, p: np.ndarray, coef: np.ndarray):
         """The QP's rows' bounds (lo, hi) and the step's bounds (lbx, ubx), from the residual
         at the current answer with parameters p: a row of one entry bounds its variable."""
@@ -296,12 +286,12 @@ class RtiController(Controller):
     def _preparation(self, t: float, faults: list[Fault], held: dict[str, float]):
         """The window at t, linearised at the previous answer (or, where the NLP's functions
         are not finite there, at the last answer where they were); None if at neither."""
-        nlp, opti = self.nlp, self.nlp.opti
+        nlp = self.nlp
         self.shift(t)
         self.parameters(t, faults, held)
         x_pred = self.predicted(t)
         nlp.set_initial_state(x_pred)
-        p = np.array(opti.value(opti.p)).ravel()
+        p = nlp.core.parameter_vector()
         for w in (self.w, self._w_good):
             if w is None:
                 continue

@@ -13,7 +13,8 @@ from ..progress import Reporter
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import simulate
 from .diagnose import diagnose
-from .nlp import Iterate, Nlp
+from .core import Iterate
+from .nlp import Nlp
 from .problem import (DEPTH, INTEGRAL_TERMS, PITCH, ROLL, ControlSchedule, Problem,
                       planned_scenario)
 from .result import ObjectiveTerms, OptimalResult, ResimGap
@@ -42,6 +43,7 @@ def optimal_result(scenario: Scenario, opt: Optimisation, nlp: Nlp, sol: Iterate
         t, D = nlp.actuator_plan(sol)
         res.actuator_plan = (t, D, [a.name for a in nlp.prob.actuators])
     res.compile_info, res.nlp, res.iterate = nlp.compile_info, nlp, sol
+    res.soft_violations = nlp.soft_violations(sol)
     if sol.status != "converged":
         res.diagnosis = diagnose(nlp, sol)
     return res
@@ -62,7 +64,7 @@ def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
         interrupt.reset()
     res.gap = resim_gap(res.nlp.prob, res)
     st = res.settings
-    res.metrics = solve_metrics(res.resim, res.standard, st.horizon, st.pitch_max)
+    res.metrics = solve_metrics(res.resim, res.standard, st)
     departs = departures(res)
     if res.status in USABLE and departs:
         res.status = "inconsistent"

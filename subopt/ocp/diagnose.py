@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .. import units
 from ..model import column_of
 
 TOP = 5
@@ -50,6 +49,21 @@ class FirstInvalid:
 
 
 @dataclass(frozen=True)
+class LimitConflict:
+    """A user's path constraint that no plan can hold: the least violating plan (every path
+    constraint soft) passes it."""
+
+    constraint: str
+    """``pitch <= 0.4 deg``."""
+    from_s: float
+    """Where the least violating plan first passes it [s]."""
+    reaches: float
+    """The value that plan reaches, in ``unit``, at ``time_s``."""
+    time_s: float
+    unit: str
+
+
+@dataclass(frozen=True)
 class Diagnosis:
     """Why a solve did not converge, read off its last iterate."""
 
@@ -58,11 +72,14 @@ class Diagnosis:
     first_invalid: FirstInvalid | None
     nonfinite_variables: int
     """How many of the NLP's variables are NaN or Inf."""
+    conflicts: tuple[LimitConflict, ...] = ()
+    """The user's path constraints that make the problem infeasible (found by solving it
+    again with them soft), named first."""
 
 
 def diagnose(nlp, it, top: int = TOP) -> Diagnosis:
     value = it.value
-    x_all = np.array(value(nlp.opti.x), dtype=float).ravel()
+    x_all = np.array(value(nlp.core.x), dtype=float).ravel()
     nonfinite = int(np.sum(~np.isfinite(x_all)))
     first = _first_invalid(nlp, value) if nonfinite or it.status == "invalid_number" else None
     return Diagnosis(violations=tuple(_violations(nlp, value, top)), first_invalid=first,
@@ -81,15 +98,16 @@ def _evaluate(value, exprs: list) -> list[np.ndarray]:
 
 def _violations(nlp, value, top: int) -> list[Violation]:
     rows = []
-    path_values = _evaluate(value, [row[2] for row in nlp.path_rows])
-    for (name, t, _, lo, hi, scale), v in zip(nlp.path_rows, path_values):
-        v = float(v[0])
+    path_values = _evaluate(value, [row.value for row in nlp.path_rows])
+    for row, v in zip(nlp.path_rows, path_values):
+        v, lo, hi = float(v[0]), row.lower, row.upper
         amount = max(lo - v, v - hi, 0.0) if np.isfinite(v) else np.inf
-        if amount / scale > nlp.opt.tolerance:
-            unit, f = ("deg", units.rad_to_deg(1.0)) if scale != 1.0 else ("m", 1.0)
-            rows.append(Violation(f"{name} {'<=' if v > hi else '>='} "
-                                  f"{(hi if v > hi else lo) * f:g} {unit}",
-                                  float(t), float(amount * f), unit, float(amount / scale)))
+        if amount / row.scale > nlp.opt.tolerance:
+            pl = row.limit
+            rows.append(Violation(f"{row.name} {'<=' if v > hi else '>='} "
+                                  f"{float(pl.shown(hi if v > hi else lo)):g} {pl.unit}",
+                                  float(row.time_s), float(pl.shown(amount)), pl.unit,
+                                  float(amount / row.scale)))
     names = nlp.prob.state_names
     defects = [d for ph in nlp.phases for d in ph.defects]
     for (t, _, kind), r in zip(defects, _evaluate(value, [d[1] for d in defects])):
@@ -143,12 +161,31 @@ def _first_invalid(nlp, value) -> FirstInvalid | None:
     return None
 
 
+def limit_conflicts(table, violations: dict) -> tuple[LimitConflict, ...]:
+    """The path constraints of ``table`` (``scenario.limits``) that the least violating plan
+    passes, from its soft violations (``Core.soft_violations``, by name)."""
+    out = []
+    for pl in table:
+        v = violations.get(pl.name)
+        if v is None or v.first_s is None:
+            continue
+        upper = np.isfinite(pl.upper)
+        held = pl.held[1] if upper else pl.held[0]   # what the slack is measured from
+        reached = float(pl.shown(held)) + (v.amount if upper else -v.amount)
+        out.append(LimitConflict(pl.text(upper), float(v.first_s), reached, float(v.time_s),
+                                 pl.unit))
+    return tuple(sorted(out, key=lambda c: c.from_s))
+
+
 def summary_lines(diagnosis: Diagnosis | None) -> list[str]:
-    """The diagnosis as lines for the terminal."""
+    """The diagnosis as lines for the terminal: the user's limits that cannot be met first."""
     if diagnosis is None:
         return []
-    out = [f"  violated: {v.constraint} at t = {v.time_s:.2f} s by {v.amount:.3g} {v.unit}"
-           for v in diagnosis.violations]
+    out = [f"  cannot be met: {c.constraint} from t = {c.from_s:.2f} s (the least violating "
+           f"plan reaches {c.reaches:.3g} {c.unit} at t = {c.time_s:.2f} s)"
+           for c in diagnosis.conflicts]
+    out += [f"  violated: {v.constraint} at t = {v.time_s:.2f} s by {v.amount:.3g} {v.unit}"
+            for v in diagnosis.violations]
     fi = diagnosis.first_invalid
     if fi:
         out.append(f"  first invalid number: {fi.function} at t = {fi.time_s:.2f} s "

@@ -1,327 +1,234 @@
-"""The NLP of one scenario, assembled once and solvable many times.
+"""The NLP of one scenario, composed once on the core and solvable many times.
 
-``Nlp`` turns a ``Problem`` and a transcription into an Opti problem: variables stage by stage,
-the physical state bounds, the path constraints, the objective (eq. 15 with the weights of
-``ObjectiveWeights``), the scaling and the initial guess. The initial state and the control
-bounds are parameters, so a re-plan from a new state (``Nlp.resolve``) or the feasibility pass
-(the controls frozen at their schedule) re-uses the built solver. ``solve.py`` drives it.
+``Nlp`` composes the problem's phases on a ``core.Core``: the initial state as a parameter, the
+horizon (and, with ``after_horizon: constrain``, the phase after it, ``phases.after_horizon``),
+the physical state bounds and the scaling of every phase (``phases``), the path constraints
+of the constraint table (``scenario.limits``: hard, or soft by an exact L1 penalty), the
+control bounds as parameters and the objective (eq. 15 with the weights of
+``ObjectiveWeights``). Its constructor is that composition, step by step; each step is a
+method that a composition overrides: the moving window of the closed loop and the sweeps
+(``window.WindowNlp``: stages as parameters), the robust plan (``robust.RobustNlp``: every
+case's phase on shared controls). A re-plan from a new state (``resolve``) or the feasibility
+pass (the controls frozen at their schedule) sets numbers and re-uses the built solver.
+``solve.py`` drives it.
 """
 from __future__ import annotations
 
-import os
-import sys
 import time
-from contextlib import contextmanager
+from dataclasses import dataclass
+
 import casadi as ca
 import numpy as np
 
-from .. import interrupt
 from ..progress import QUIET, Reporter
-from .threads import set_solver_threads
+from ..scenario.limits import PathLimit
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, Trajectory
-from .problem import DEPTH, INTEGRAL_TERMS, problem_for
-from .status import USABLE, map_status
-from .transcription import Phase, make_transcription
+from .core import Core, Iterate
+from .phases import Phase, after_horizon, bound_states, guess_states, scale_states
+from .problem import DEPTH, INTEGRAL_TERMS, Problem, problem_for
+from .status import USABLE
+from .threads import set_solver_threads
+from .transcription import make_transcription
 
 
-@contextmanager
-def silenced_stdout():
-    """The process's standard output (file descriptor 1, where IPOPT writes) sent to
-    /dev/null for the block."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+@dataclass(frozen=True)
+class PathRow:
+    """One path constraint at one point, as the diagnosis reads it back."""
 
-
-class Iterate:
-    """The solver's answer, converged or not: values of the last iterate, the stats and the
-    wall time of the call."""
-
-    def __init__(self, opti: ca.Opti, max_iterations: int | None = None):
-        self.error = ""
-        self.retried = None   # a re-plan run again cold: the warm attempt's status
-        t = time.perf_counter()
-        try:
-            with interrupt.handle_signals(raising=True):   # how IPOPT hears of a Ctrl-C
-                sol = opti.solve_limited()
-            self.value = sol.value
-        except (RuntimeError, interrupt.Interrupted) as exc:   # the last iterate is still there
-            self.value = _last_iterate(opti)
-            self.error = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:300]
-        self.wall_s = time.perf_counter() - t
-        try:
-            self.stats = dict(opti.stats())
-        except RuntimeError:
-            self.stats = {}
-        if not self.stats.get("return_status"):
-            self.stats.setdefault("return_status", self.error or "unknown")
-        n = int(self.stats.get("iter_count", 0) or 0)
-        # a solver that never started (IPOPT's Invalid_Option) leaves iter_count unset
-        self.iterations = n if 0 <= n <= (max_iterations or n) + 1 else 0
-        self.stats["iter_count"] = self.iterations
-        self.status = "interrupted" if interrupt.requested() else map_status(self.stats, max_iterations)
+    name: str
+    """``pitch``, or ``pitch (case)`` for a robust case's."""
+    time_s: float
+    value: ca.MX
+    lower: float
+    """Its limits as the NLP holds them [SI]."""
+    upper: float
+    limit: PathLimit
+    """Its row of the constraint table."""
 
     @property
-    def derivative_s(self) -> float:
-        """Wall time spent evaluating the NLP's functions and derivatives [s]."""
-        return float(sum(v for k, v in self.stats.items() if k.startswith("t_wall_nlp_")))
-
-    def record(self, name: str) -> dict:
-        return {"pass": name, "status": self.status,
-                "solver_status": str(self.stats.get("return_status")),
-                "iterations": self.iterations, "wall_s": self.wall_s,
-                "derivative_s": self.derivative_s}
-
-
-def _last_iterate(opti: ca.Opti):
-    """opti.debug.value, or the initial guess when the solver never started (an interruption
-    while it was being built, a function that failed at the first point); NaN where the
-    expression cannot be evaluated there either (multiple shooting: the integrator's Newton
-    solve failed), so that the failure is reported, not raised."""
-    def value(expr):
-        try:
-            return opti.debug.value(expr)
-        except RuntimeError:
-            pass
-        try:
-            return opti.debug.value(expr, opti.initial())
-        except RuntimeError:
-            return ca.DM.nan(*expr.shape)
-    return value
-
-
-def _node_times(p: Phase) -> np.ndarray:
-    h = [float(x) if not isinstance(x, ca.MX) else None for x in p.durations]
-    if any(v is None for v in h):
-        # free duration: the nominal step is the guess
-        n = len(h)
-        return np.array([p.t0 + k * (p.path_points[-1][0] - p.t0) / n for k in range(n + 1)])
-    return p.t0 + np.concatenate([[0.0], np.cumsum(h)])
+    def scale(self) -> float:
+        return self.limit.scale
 
 
 class Nlp:
-    """The transcribed problem, with the handles the solver layer needs."""
+    """The transcribed problem of one boat, with the handles the solver layer needs."""
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
-                 moving: bool = False, near_options: dict | None = None,
-                 far_options: dict | None = None, cases: list | None = None,
-                 path_limits: bool = False):
+                 near_options: dict | None = None, far_options: dict | None = None):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
-        from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``), from
-        another problem's answer otherwise (``IPOPT_WARM``). ``moving``: a closed loop's NLP,
-        whose stages are parameters (``set_stages``): each interval's duration, fixed valves,
-        actuators and tracking flag, and whether each path point is constrained; at their
-        defaults it is the same problem. ``near_options``: IPOPT's options for a start near
-        the answer, in place of ``IPOPT_NEAR`` (a closed loop's re-plans); ``far_options``: for
-        a start from another problem's answer, in place of ``IPOPT_WARM`` (a robust plan's,
-        ``IPOPT_ROBUST``). ``cases``: a robust plan's boats (``cases.Case``): each its own
-        states, path constraints and objective, the controls shared; the first is the one
-        ``phase``, ``states`` and ``set_initial_state`` speak of. ``path_limits``: the path
-        constraints' limits are parameters too (``set_path_limits``; a sweep's cases differ in
-        them)."""
+        from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``, or
+        ``near_options``: a closed loop's re-plans), from another problem's answer otherwise
+        (``IPOPT_WARM``, or ``far_options``: a robust plan's ``IPOPT_ROBUST``)."""
         t0 = time.perf_counter()
-        self.scenario, self.opt, self.standard = scenario, opt, standard
-        self.report = report
-        prob = self.prob = cases[0].prob if cases else problem_for(scenario, opt)
-        if cases and (moving or opt.after_horizon == "constrain" or opt.solver == "fatrop"):
-            raise ValueError("a robust plan is one phase, solved by IPOPT, not re-planned")
-        if prob.actuators and (moving or cases):
-            raise ValueError("free actuators are planned in one solve, not re-planned or robust")
-        N, T = opt.intervals, opt.horizon
-        h = T / N
-        self.t_grid = np.linspace(0.0, T, N + 1)
-        tr = self.transcription = make_transcription(opt, report)
-        # FATROP needs every objective term to couple one stage: carry z_k-1 for the rate term
-        carry = opt.solver == "fatrop" and opt.weights.rate > 0
-
-        opti = self.opti = ca.Opti()
-        self.p_x0 = opti.parameter(prob.nx)
-        x0 = opti.variable(prob.nx)
-        opti.subject_to(x0 == self.p_x0, ca.DM(prob.x_scale))
+        self.scenario, self.opt, self.standard, self.report = scenario, opt, standard, report
         self.near_options = near_options or IPOPT_NEAR
         self.far_options = far_options or IPOPT_WARM
-        durations = [h] * N
-        stages = None   # k -> stage k's parameters (u_fixed, w, tracking on), when moving
-        if moving:
-            if opt.after_horizon == "constrain":
-                raise ValueError("a moving window has no after-horizon phase")
-            nu, nw = prob.model.u.numel(), prob.model.w.numel()
-            self.p_h, self.p_on = opti.parameter(N), opti.parameter(N)
-            self.p_uf, self.p_w = opti.parameter(nu, N), opti.parameter(nw, N)
-            durations = [self.p_h[k] for k in range(N)]
-
-            stages = lambda k: (self.p_uf[:, k], self.p_w[:, k], self.p_on[k])  # noqa: E731
-        shared = "free"
-        if cases:   # the controls first, then each case's phase on them
-            shared = [opti.variable(prob.nz) for _ in range(N)]
-            stages = cases[0].fixed_inputs(self.t_grid, opt.pitch_tracking_from)
-        ph = self.phase = tr.transcribe(
-            opti, prob, x0, 0.0, durations, [h] * N, shared, opt.pitch_tracking_from,
-            carry_controls=carry, stage_inputs=stages,
-            control_map=cases[0].control_map(self.t_grid, shared) if cases else None)
-        phases = self.phases = [ph]
-        self.case_phases = [ph]
-        """Each case's phase (one: the scenario's own boat)."""
-        self.p_x0_cases = [self.p_x0]
-        for c in (cases or [])[1:]:
-            p_x0 = opti.parameter(c.prob.nx)
-            x0c = opti.variable(c.prob.nx)
-            opti.subject_to(x0c == p_x0, ca.DM(c.prob.x_scale))
-            self.case_phases.append(tr.transcribe(
-                opti, c.prob, x0c, 0.0, durations, [h] * N, shared, opt.pitch_tracking_from,
-                stage_inputs=c.fixed_inputs(self.t_grid, opt.pitch_tracking_from),
-                control_map=c.control_map(self.t_grid, shared)))
-            self.p_x0_cases.append(p_x0)
-        self.cases = cases or []
-        case_probs = [c.prob for c in cases] if cases else [prob]
-        # every phase with its problem and whether its first node is another phase's last
-        every = [(p_, pr, False) for p_, pr in zip(self.case_phases, case_probs)]
-        self.T2 = None
-        if opt.after_horizon == "constrain":
-            if scenario.stop.depth is None:
-                raise ValueError("after_horizon: constrain needs a stop depth")
-            N2 = opt.after_intervals
-            self.T2 = opti.variable()
-            h2n = max(standard.t[-1] - T, 1.0) / N2
-            # the valves follow their schedules (the paper's rule); free actuators stay free
-            after = "fixed"
-            if prob.actuators:
-                na = len(prob.actuators)
-                lo_r, hi_r = (ca.DM(b[prob.nv:]) for b in prob.control_bounds())
-                after = []
-                for k in range(N2):
-                    r = opti.variable(na)
-                    opti.subject_to(opti.bounded(lo_r, r, hi_r))
-                    after.append(ca.vertcat(ca.DM(prob.scheduled_z(T + k * h2n)[:prob.nv]), r))
-            ph2 = tr.transcribe(opti, prob, ph.X[-1], T, [self.T2 / N2] * N2, [h2n] * N2,
-                                after, 0.0)
-            opti.subject_to(opti.bounded(1.0, self.T2, 600.0))
-            opti.subject_to(ph2.X[-1][prob.index(DEPTH)] == scenario.stop.depth)
-            phases.append(ph2)
-            every.append((ph2, prob, True))
-        self._every = every
-
-        # physical state bounds (simple bounds: the solver keeps its iterates inside them)
-        for p_, pr, _ in every:
-            lo_x, hi_x = ca.DM(pr.x_lower), ca.DM(pr.x_upper)
-            for xk in p_.X[1:]:
-                opti.subject_to(opti.bounded(lo_x, xk, hi_x))
-            for xc in p_.XC:
-                for j in range(xc.shape[1]):
-                    opti.subject_to(opti.bounded(lo_x, xc[:, j], hi_x))
-
-        # path constraints at every node and collocation point of every phase
-        self.path_rows = []   # (name, nominal time, MX value, lower, upper, display factor)
-        n_points = sum(len(p_.path_points) for p_, _, _ in every)
-        self.p_relax = opti.parameter(n_points) if moving else None
-        # a path constraint's limits: numbers, or parameters (lower, upper) per constraint
-        limits = [(pc.lower, pc.upper) for pc in prob.path]
-        self.p_limits = None
-        if path_limits and not cases:
-            self.p_limits = opti.parameter(len(prob.path), 2)
-            limits = [(self.p_limits[i, 0], self.p_limits[i, 1]) for i in range(len(prob.path))]
-            self.set_path_limits([(pc.lower, pc.upper) for pc in prob.path])
-        j = 0
-        named = {id(p_): f" ({c.name})" for p_, c in zip(self.case_phases, self.cases)}
-        for p_, pr, _ in every:
-            for tp, xk in p_.path_points:
-                vals = pr.path_fn(xk)
-                relax = self.p_relax[j] if moving else None
-                j += 1
-                for i, pc in enumerate(pr.path):
-                    self.path_rows.append((pc.name + named.get(id(p_), ""), tp, vals[i],
-                                           pc.lower, pc.upper, pc.scale))
-                    lower, upper = limits[i] if pr is prob else (pc.lower, pc.upper)
-                    if np.isfinite(pc.upper):
-                        up = vals[i] if relax is None else vals[i] - relax
-                        opti.subject_to(up <= upper, pc.scale)
-                    if np.isfinite(pc.lower):
-                        down = vals[i] if relax is None else vals[i] + relax
-                        opti.subject_to(down >= lower, pc.scale)
-        if opt.final_depth_max is not None:
-            for p_, pr in zip(self.case_phases, case_probs):
-                opti.subject_to(p_.X[-1][pr.index(DEPTH)] <= opt.final_depth_max)
-
-        # control bounds as parameters: the feasibility pass freezes them at the schedule
-        self.lo, self.hi = opti.parameter(prob.nz, N), opti.parameter(prob.nz, N)
-        opti.subject_to(opti.bounded(self.lo, ca.horzcat(*ph.Z), self.hi))
-        rate, nv = 0, prob.nv   # of the valves (an actuator's rate is its own term)
-        for k in range(1, N):
-            prev = ph.ZP[k - 1] if carry else ph.Z[k - 1]
-            rate += ca.sumsqr((ph.Z[k][:nv] - prev[:nv]) / h) * h
-        self.rate = rate / max(nv, 1) / T
-        Wv = ca.DM([getattr(opt.weights, n) for n in INTEGRAL_TERMS])
-        # the phase after the horizon adds its integral terms and the time to the stop depth
-        after_J = 0 if self.T2 is None else (ca.dot(Wv, phases[1].integral)
-                                             + opt.weights.time * (T + self.T2))
-        self.case_J = [ca.dot(Wv, p_.integral) + pr.terminal_cost(p_.X[-1])
-                       + opt.weights.rate * self.rate + after_J
-                       for p_, pr in zip(self.case_phases, case_probs)]
-        """Each case's objective (eq. 15 on its boat)."""
-        self.J, self.epigraph, self._lifted = self.case_J[0], None, []
-        if cases and opt.robust.combine == "worst":
-            self.epigraph = opti.variable()   # the largest case objective but the shared rate
-            tie = 0
-            for p_, pr in zip(self.case_phases, case_probs):
-                # each interval's cost a variable: the epigraph rows then hold N + nx entries,
-                # not every state of the case (which made their Jacobian 9x dearer)
-                case_cost = pr.terminal_cost(p_.X[-1])
-                for q in p_.stage_costs:
-                    v, cost = opti.variable(), ca.dot(Wv, q)
-                    opti.subject_to(v == cost)
-                    self._lifted.append((v, cost))
-                    case_cost += v
-                opti.subject_to(case_cost <= self.epigraph)
-                tie += case_cost
-            self.J = (self.epigraph + opt.robust.tie_break * tie / len(cases)
-                      + opt.weights.rate * self.rate)
-        elif cases:
-            self.J = sum(c.weight * Jc for c, Jc in zip(cases, self.case_J))
-        self.p_regret = None
-        if cases and opt.robust.regret_max is not None:   # J_nominal <= (1 + r) J*_nominal
-            self.p_regret = opti.parameter()
-            i = next(i for i, c in enumerate(cases) if c.nominal)
-            opti.subject_to(self.case_J[i] <= self.p_regret)
-            opti.set_value(self.p_regret, 1e20)   # unbounded until the nominal optimum is known
-        opti.minimize(self.J)
-
+        self.prob = self._problem()
+        self._refuse()
+        self.h = opt.horizon / opt.intervals
+        self.t_grid = np.linspace(0.0, opt.horizon, opt.intervals + 1)
+        self.transcription = make_transcription(opt, report)
+        self.core = Core()
+        self._declare_phases()
+        bound_states(self.core, self.every_phase)
+        self._path_constraints()
+        self._terminal_constraints()
+        self._control_bounds()
+        self._objective()
         if opt.scaling:
-            for p_, pr, continued in every:
-                sx = ca.DM(pr.x_scale)
-                for xk in p_.X[1:] if continued else p_.X:
-                    opti.set_linear_scale(xk, sx)
-                for xc in p_.XC:
-                    opti.set_linear_scale(xc, ca.repmat(sx, 1, xc.shape[1]))
-            if self.T2 is not None:
-                opti.set_linear_scale(self.T2, 10.0)
-
-        lo_z, hi_z = prob.control_bounds()
-        self.lo_free = np.repeat(lo_z[:, None], N, axis=1)
-        self.hi_free = np.repeat(hi_z[:, None], N, axis=1)
-        self.z_sched = np.array([prob.scheduled_z(t) for t in self.t_grid[:-1]]).T.reshape(prob.nz, N)
-        opti.set_value(self.p_x0, prob.x0)
-        self.set_case_initial_states()
-        if moving:
-            self.path_times = np.array([float(tp) for p_ in phases for tp, _ in p_.path_points])
-            self.set_stages(np.full(N, h), *self.scheduled_stages(self.t_grid[:-1]),
-                            np.zeros(n_points))
-        self.free_controls(True)
-        self.compile_info = dict(tr.compile_info)
+            scale_states(self.core, self.every_phase)
+        self._defaults()
+        self.compile_info = dict(self.transcription.compile_info)
         self.expand = (opt.derivatives == "sx"
                        or self.compile_info.get("fallback", "").startswith("sx"))
-        self._callback = _IterationCallback(opti) if opt.solver == "ipopt" else None
         self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
         self.warm_solver(warm, near=near)
         self.build_s = time.perf_counter() - t0
+
+    # -- the composition's steps (a composition overrides these) ---------------------------
+    def _problem(self) -> Problem:
+        return problem_for(self.scenario, self.opt)
+
+    def _refuse(self) -> None:
+        """What this NLP cannot pose, refused before anything is declared."""
+        if self.opt.after_horizon == "constrain" and self.scenario.stop.depth is None:
+            raise ValueError("after_horizon: constrain needs a stop depth")
+
+    def _initial_state(self, name: str, prob: Problem):
+        """The first node of a phase that starts from a given state: a variable equal to the
+        parameter ``name``."""
+        p = self.core.parameter(name, prob.nx)
+        x0 = self.core.variable(prob.nx)
+        self.core.constrain(x0 == p, ca.DM(prob.x_scale))
+        return x0
+
+    def _stages(self) -> tuple[list, object]:
+        """The horizon's interval durations, and its stage inputs (None: the schedules at
+        each stage's time)."""
+        return [self.h] * self.opt.intervals, None
+
+    def _controls(self):
+        """The horizon's controls: ``free`` (its own variables), or each stage's, declared."""
+        return "free"
+
+    def _control_map(self, controls):
+        """(k, z) -> the apertures delivered for the commands z (None: z itself)."""
+        return None
+
+    def _other_cases(self, durations: list, controls) -> list[Phase]:
+        """Phases of other boats on the same controls (a robust plan's)."""
+        return []
+
+    def _declare_phases(self) -> None:
+        """The horizon from the initial state, the other cases' horizons, the phase after the
+        horizon; ``phases`` are the scenario's own boat's, ``case_phases`` every case's
+        horizon, ``every_phase`` all of them."""
+        N, prob = self.opt.intervals, self.prob
+        x0 = self._initial_state("x0", prob)
+        durations, stages = self._stages()
+        controls = self._controls()
+        horizon = self.transcription.transcribe(
+            self.core, prob, x0, 0.0, durations, [self.h] * N, controls,
+            self.opt.pitch_tracking_from, stage_inputs=stages,
+            control_map=self._control_map(controls))
+        self.phase = horizon
+        self.case_phases = [horizon] + self._other_cases(durations, controls)
+        self.phases = [horizon]
+        if self.opt.after_horizon == "constrain":
+            self.phases.append(after_horizon(
+                self.core, self.transcription, prob, horizon, self.opt.horizon,
+                self.opt.after_intervals, self.standard.t[-1] - self.opt.horizon,
+                self.scenario.stop.depth, prob.index(DEPTH)))
+        self.every_phase = self.case_phases + self.phases[1:]
+        self.T2 = self.phases[-1].duration if len(self.phases) > 1 else None
+
+    def _relaxation(self, points: int):
+        """Each path point's relaxation (a parameter vector; None: none)."""
+        return None
+
+    def _path_limits(self) -> list[tuple]:
+        """The scenario's own boat's path limits as held: (lower, upper) per constraint."""
+        return [(pc.lower, pc.upper) for pc in self.prob.path]
+
+    def _path_constraints(self) -> None:
+        """Every path constraint of the table at every node and collocation point of every
+        phase: hard, or soft (an L1 penalty on a slack, ``Core.soft_bound``)."""
+        points = sum(len(p.path_points) for p in self.every_phase)
+        relax = self._relaxation(points)
+        limits = self._path_limits()
+        self.path_rows: list[PathRow] = []
+        j = 0
+        for p in self.every_phase:
+            for tp, xk in p.path_points:
+                r = None if relax is None else relax[j]
+                j += 1
+                self._point_constraints(p, tp, p.prob.path_fn(xk), r, limits)
+
+    def _point_constraints(self, p: Phase, tp: float, vals, relax, limits) -> None:
+        for i, pc in enumerate(p.prob.path):
+            self.path_rows.append(PathRow(pc.name + p.label, tp, vals[i], pc.lower, pc.upper,
+                                          pc.limit))
+            lower, upper = limits[i] if p.prob is self.prob else (pc.lower, pc.upper)
+            up = vals[i] if relax is None else vals[i] - relax
+            down = vals[i] if relax is None else vals[i] + relax
+            if pc.soft:
+                self.core.soft_bound(pc.name + p.label, tp, up, down, lower, upper,
+                                     pc.limit.scale, pc.scale)
+                continue
+            if np.isfinite(pc.upper):
+                self.core.constrain(up <= upper, pc.scale)
+            if np.isfinite(pc.lower):
+                self.core.constrain(down >= lower, pc.scale)
+
+    def _terminal_constraints(self) -> None:
+        if self.opt.final_depth_max is not None:
+            for p in self.case_phases:
+                self.core.constrain(p.X[-1][p.prob.index(DEPTH)] <= self.opt.final_depth_max)
+
+    def _control_bounds(self) -> None:
+        """The controls' bounds as parameters: the feasibility pass freezes them at the
+        schedule, a closed loop at what was applied."""
+        nz, N = self.prob.nz, self.opt.intervals
+        lo, hi = self.core.parameter("lo", nz, N), self.core.parameter("hi", nz, N)
+        self.core.bound(lo, ca.horzcat(*self.phase.Z), hi)
+
+    def _objective(self) -> None:
+        """Eq. 15 on each case (``case_J``), combined (``_combine``) into ``J``."""
+        opt, ph, nv = self.opt, self.phase, self.prob.nv
+        rate = 0   # of the valves (an actuator's rate is its own term)
+        for k in range(1, opt.intervals):
+            prev = ph.ZP[k - 1] if self.transcription.carry_controls else ph.Z[k - 1]
+            rate += ca.sumsqr((ph.Z[k][:nv] - prev[:nv]) / self.h) * self.h
+        self.rate = rate / max(nv, 1) / opt.horizon
+        Wv = ca.DM([getattr(opt.weights, n) for n in INTEGRAL_TERMS])
+        # the phase after the horizon adds its integral terms and the time to the stop depth
+        after_J = 0 if self.T2 is None else (ca.dot(Wv, self.phases[1].integral)
+                                             + opt.weights.time * (opt.horizon + self.T2))
+        self.case_J = [ca.dot(Wv, p.integral) + p.prob.terminal_cost(p.X[-1])
+                       + opt.weights.rate * self.rate + after_J for p in self.case_phases]
+        """Each case's objective (eq. 15 on its boat)."""
+        self.Wv = Wv
+        self.J = self._combine()
+        self.core.minimize(self.J, opt.soft_weight)
+
+    def _combine(self):
+        """The objective of the cases' objectives: the one boat's own."""
+        return self.case_J[0]
+
+    def _defaults(self) -> None:
+        """The parameters' values of the scenario's own problem: its initial state(s), its
+        controls free within their bounds."""
+        prob, N = self.prob, self.opt.intervals
+        lo_z, hi_z = prob.control_bounds()
+        self.lo_free = np.repeat(lo_z[:, None], N, axis=1)
+        self.hi_free = np.repeat(hi_z[:, None], N, axis=1)
+        self.z_sched = np.array([prob.scheduled_z(t)
+                                 for t in self.t_grid[:-1]]).T.reshape(prob.nz, N)
+        self.core.parameters["x0"] = prob.x0
+        self.set_case_initial_states()
+        self.free_controls(True)
 
     # -- inputs --------------------------------------------------------------------------
     def free_controls(self, free: bool) -> None:
@@ -333,85 +240,39 @@ class Nlp:
         lo, hi = self.lo_free.copy(), self.hi_free.copy()
         if not free:
             lo[:nv], hi[:nv] = self.z_sched[:nv], self.z_sched[:nv]
-        self.opti.set_value(self.lo, lo)
-        self.opti.set_value(self.hi, hi)
-
-    def scheduled_stages(self, times: np.ndarray) -> tuple:
-        """(u_fixed, w, tracking on) of stages starting at ``times``, from the scenario's
-        schedules: the moving window's stage parameters (``set_stages``)."""
-        prob = self.prob
-        uf = np.array([prob.fixed_controls(t) for t in times]).T
-        w = np.array([prob.inputs(t) for t in times]).T
-        on = np.array([1.0 if t >= self.opt.pitch_tracking_from else 0.0 for t in times])
-        return uf, w, on
-
-    def set_stages(self, h, uf, w, on, relax) -> None:
-        """A moving NLP's stage parameters: each interval's duration [s] (0: an interval of
-        the past, which carries its start state unchanged and adds nothing to the objective),
-        fixed valves (columns), actuators (columns) and tracking flag, and each path point's
-        relaxation (0: constrained; large: not, the measured start and the past)."""
-        opti = self.opti
-        opti.set_value(self.p_h, h)
-        opti.set_value(self.p_uf, uf)
-        opti.set_value(self.p_w, w)
-        opti.set_value(self.p_on, on)
-        opti.set_value(self.p_relax, relax)
-
-    def set_path_limits(self, limits: list[tuple[float, float]]) -> None:
-        """The path constraints' (lower, upper) limits (``path_limits``), in the order of the
-        problem's ``path`` (an infinite side is not a constraint: its parameter is unused)."""
-        vals = np.array(limits, dtype=float).reshape(-1, 2)
-        self.opti.set_value(self.p_limits, np.where(np.isfinite(vals), vals, 0.0))
+        self.set_bounds(lo, hi)
 
     def set_bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
         """The free controls' bounds per interval (rows: controls, columns: intervals)."""
-        self.opti.set_value(self.lo, lo)
-        self.opti.set_value(self.hi, hi)
+        self.core.parameters["lo"] = lo
+        self.core.parameters["hi"] = hi
 
     def set_initial_state(self, x0: np.ndarray) -> None:
         """The NLP's initial state (dynamic states of the NLP, SI units)."""
-        self.opti.set_value(self.p_x0, x0)
+        self.core.parameters["x0"] = x0
 
     def set_case_initial_states(self) -> None:
-        """Each case's initial state, its own boat's."""
-        for p_x0, c in zip(self.p_x0_cases, self.cases):
-            self.opti.set_value(p_x0, c.prob.x0)
+        """Each case's initial state, its own boat's (one boat: set with ``x0``)."""
 
     def set_guess(self, src: SimulationResult | Trajectory, z_guess: np.ndarray,
                   case_sources: list | None = None) -> None:
         """States from a simulation or a trajectory, by name, interpolated onto every node and
         collocation point; controls per interval (rows). ``case_sources``: each case's own
         (a robust plan's; by default ``src`` for every case)."""
-        opti, ph = self.opti, self.phase
+        core = self.core
         sources = case_sources or [src] * len(self.case_phases)
-        by_phase = {id(p_): s_ for p_, s_ in zip(self.case_phases, sources)}
-        for p_, pr, continued in self._every:
-            source = by_phase.get(id(p_), src)
-            tlist = _node_times(p_)
-            xs = source.states_at(pr.state_names, tlist)
-            for k, xk in enumerate(p_.X):
-                if not (continued and k == 0):
-                    opti.set_initial(xk, xs[k])
-            for k, xc in enumerate(p_.XC):
-                tc = tlist[k] + p_.tau * (tlist[k + 1] - tlist[k])
-                opti.set_initial(xc, source.states_at(pr.state_names, tc).T)
+        by_phase = {id(p): s_ for p, s_ in zip(self.case_phases, sources)}
+        for p in self.every_phase:
+            guess_states(core, p, by_phase.get(id(p), src))
         T2 = None
         if self.T2 is not None:
             T2 = max(float(src.t[-1]) - self.opt.horizon, 1.0)   # the guess's own rise
-            opti.set_initial(self.T2, T2)
+            core.guess(self.T2, T2)
         z_guess = self._with_rates(src, z_guess, T2)
-        for k, z in enumerate(ph.Z):
-            opti.set_initial(z, z_guess[k])
-        for k, zp in enumerate(ph.ZP):
-            opti.set_initial(zp, z_guess[k])
-        if self.epigraph is not None:   # at the guess's costs and largest case objective
-            start = opti.initial()
-            for v, expr in self._lifted:
-                opti.set_initial(v, float(opti.debug.value(expr, start)))
-            opti.set_initial(self.epigraph, max(float(opti.debug.value(Jc, start))
-                                                for Jc in self.case_J)
-                             - float(opti.debug.value(self.rate, start))
-                             * self.opt.weights.rate)
+        for k, z in enumerate(self.phase.Z):
+            core.guess(z, z_guess[k])
+        for k, zp in enumerate(self.phase.ZP):
+            core.guess(zp, z_guess[k])
 
     def _with_rates(self, src, z_guess: np.ndarray, T2: float | None) -> np.ndarray:
         """The valves' guess ``z_guess`` (one row per interval) with the free actuators'
@@ -431,7 +292,7 @@ class Nlp:
             N2 = self.opt.after_intervals
             t2 = self.opt.horizon + np.linspace(0.0, T2, N2 + 1)
             for r_var, r in zip(self._after_rates(), slopes(t2)):
-                self.opti.set_initial(r_var, r)
+                self.core.guess(r_var, r)
         return np.hstack([np.asarray(z_guess, dtype=float)[:, :prob.nv], rates])
 
     def _after_rates(self) -> list:
@@ -444,25 +305,35 @@ class Nlp:
         """The scheduled valve apertures, one row per interval (the cold start)."""
         return self.z_sched[:self.prob.nv].T.copy()
 
-    # -- solving -------------------------------------------------------------------------
+    # -- the start and the solve ----------------------------------------------------------
+    def start(self, primal=None, dual=None) -> None:
+        """The next run's start: a decision vector and the constraints' multipliers, of this
+        NLP or of one of its shape (``takes_answer_of``); None keeps what is set."""
+        self.core.start(primal, dual)
+
+    def answer(self, it: Iterate) -> tuple[np.ndarray, np.ndarray]:
+        """The iterate's primal and dual vectors (``start``'s arguments)."""
+        return self.core.answer(it)
+
+    def takes_answer_of(self, other: "Nlp | None") -> bool:
+        """Whether ``other``'s answers start this NLP as they are: the same variables and
+        constraints in the same order."""
+        return (other is not None and other.prob.state_names == self.prob.state_names
+                and other.core.shape == self.core.shape)
+
     def run(self, label: str = "solve") -> Iterate:
         """One solver call from the current start; ``label`` names the pass in the progress."""
-        report, cb = self.report, self._callback
+        report = self.report
         report.start(f"N = {self.opt.intervals} {self.opt.controls}, {label}")
-        if cb is not None:
-            cb.begin(report, self.opti)
-        try:
-            it = Iterate(self.opti, WARM_MAX_ITER if self.warm else self.opt.max_iterations)
-        finally:
-            if cb is not None:
-                cb.report = None
-        shown = "" if cb is None else f", objective {cb.objective:.6g}"
+        it = self.core.solve(report, WARM_MAX_ITER if self.warm else self.opt.max_iterations)
+        objective = self.core.last_objective
+        shown = "" if objective is None else f", objective {objective:.6g}"
         report.end(f"{it.status} after {it.iterations} iterations{shown}")
         return it
 
     def start_from(self, it: Iterate) -> None:
         """Primal start of the next run at the iterate's values."""
-        self.opti.set_initial(self.opti.x, it.value(self.opti.x))
+        self.start(self.answer(it)[0])
 
     def warm_solver(self, warm: bool = True, near: bool = True) -> float:
         """Switch to the warm-start options, or back to the usual ones, and build the solver
@@ -485,29 +356,16 @@ class Nlp:
     def use_solver_options(self, opts: tuple) -> None:
         """Set nlpsol options (``solver_options``' form) and build the solver for them."""
         set_solver_threads()
-        if self._callback is not None:
-            opts[1].update(self._callback.options)
-        self.opti.solver(*opts)
+        self.core.use_solver(opts, callback=self.opt.solver == "ipopt")
         self.build_solver()
 
     def build_solver(self) -> None:
-        """Build the solver now, not at the next run. Opti builds it lazily, at the first solve
-        after a change of options (the NLP's derivative graphs: 0.45 s at N = 100), and has no
-        call to build it alone; so IPOPT is started from the current guess and stopped at its
-        first iterate by an iteration callback (``_IterationCallback``), its own output
-        silenced: its 'stopping as requested' is not a failure. FATROP keeps the lazy build
-        (it has no iteration callback)."""
-        if self._callback is None:
-            return
-        self.report.step("-- building the solver: IPOPT starts and is stopped at its first point")
-        self._callback.armed = True
-        try:
-            with silenced_stdout():
-                self.opti.solve_limited()
-        except RuntimeError:   # User_Requested_Stop, as meant (or a start it cannot evaluate)
-            pass
-        finally:
-            self._callback.armed = False
+        """Build the solver now, not at the next run (``Core.build``): IPOPT started and
+        stopped at its first point. FATROP keeps the lazy build."""
+        if self.opt.solver == "ipopt":
+            self.report.step("-- building the solver: IPOPT starts and is stopped at its "
+                             "first point")
+        self.core.build()
 
     def resolve(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         """Re-plan from a new initial state, starting from the previous answer, with the
@@ -529,14 +387,18 @@ class Nlp:
 
     def _resolve_from(self, x0: np.ndarray, previous: Iterate) -> Iterate:
         self.set_initial_state(x0)
-        self.opti.set_initial(self.opti.x, previous.value(self.opti.x))
-        self.opti.set_initial(self.opti.lam_g, previous.value(self.opti.lam_g))
+        self.start(*self.answer(previous))
         return self.run()
 
     # -- reading the answer --------------------------------------------------------------
     def states(self, it: Iterate, case: int = 0) -> np.ndarray:
         """The states at the nodes (rows), of the first case or of case ``case``."""
         return np.array([np.array(it.value(xk)).ravel() for xk in self.case_phases[case].X])
+
+    def soft_violations(self, it: Iterate) -> dict:
+        """Each soft path constraint's violation at the iterate, in its unit
+        (``Core.soft_violations``: name -> ``SoftViolation``)."""
+        return self.core.soft_violations(it)
 
     def trajectory(self, it: Iterate) -> Trajectory:
         """The iterate's states at every node and collocation point of every phase: the start
@@ -570,60 +432,6 @@ class Nlp:
             t.extend(times[keep])
             D.extend(X[keep][:, cols])
         return np.array(t), np.array(D).reshape(len(t), len(cols))
-
-
-class _IterationCallback(ca.Callback):
-    """IPOPT's iteration callback, every iteration: while ``armed`` it stops the solver at its
-    first iterate (how ``Nlp.build_solver`` makes Opti build the solver without solving);
-    otherwise it counts the iterations and gives the live progress line its objective and
-    constraint violation (``progress.Reporter``). Being called every iteration also makes
-    CasADi keep the whole history in the solver's statistics (obj, inf_pr, inf_du, mu), which
-    summary.json records; about 0.1 ms an iteration at N = 100."""
-
-    def __init__(self, opti: ca.Opti):
-        ca.Callback.__init__(self)
-        self.armed = False
-        self.report = None
-        self.iterations, self.objective = 0, float("nan")
-        self._bounds = None
-        nx, ng, np_ = opti.nx, opti.ng, opti.np
-        # the inputs are nlpsol's outputs: x, f, g, lam_x, lam_g, lam_p
-        self._sizes = [(nx, 1), (1, 1), (ng, 1), (nx, 1), (ng, 1), (np_, 1)]
-        self.construct("subopt_iteration_callback", {})
-        self.options = {"iteration_callback": self, "iteration_callback_step": 1}
-
-    def begin(self, report, opti: ca.Opti) -> None:
-        """A run begins: report to ``report``, with the constraint bounds of its parameters."""
-        self.report, self.iterations, self.objective = report, 0, float("nan")
-        self._bounds = None
-        if report is not None and not report.quiet:
-            self._bounds = (np.array(opti.value(opti.lbg)).ravel(),
-                            np.array(opti.value(opti.ubg)).ravel())
-
-    def get_n_in(self):
-        return 6
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return ca.nlpsol_out(i)
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(*self._sizes[i])
-
-    def eval(self, arg):
-        if self.armed:
-            return [1.0]
-        self.objective = float(arg[1])
-        if self.report is not None and self._bounds is not None:
-            g = np.array(arg[2]).ravel()
-            lo, hi = self._bounds
-            viol = float(np.max(np.maximum(lo - g, g - hi), initial=0.0))
-            self.report.update(f"iteration {self.iterations}, objective {self.objective:.6g}, "
-                               f"constraint violation {viol:.1e}")
-        self.iterations += 1
-        return [0.0]
 
 
 WARM_MAX_ITER = 200

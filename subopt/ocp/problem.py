@@ -24,13 +24,13 @@ import numpy as np
 from .. import units
 from ..errors import ScenarioError
 from ..model import Model, build_model, same_equations
+# the hull's states the objective and the constraints name, from the constraint table
+from ..scenario.limits import DEPTH, PITCH, ROLL, PathLimit, path_table  # noqa: F401
 from ..scenario.settings import Optimisation, Scenario, Schedule
 
 DEG = units.RAD_PER_DEG
 #: Integral terms of the objective, in the order of Problem.stage_cost's output.
 INTEGRAL_TERMS = ("roll", "pitch_tracking", "effort", "actuator_effort", "actuator_rate")
-#: The hull's states the objective and the constraints name (``Model.index``).
-DEPTH, ROLL, PITCH = "eta.z_n", "eta.phi", "eta.theta"
 
 
 @dataclass(frozen=True)
@@ -57,11 +57,31 @@ class FreeActuator:
 
 @dataclass
 class PathConstraint:
-    name: str
+    """A row of the path-constraint table (``scenario.limits``) on the NLP's states."""
+
+    limit: PathLimit
     expr: ca.SX        # function of x (dynamic states)
-    lower: float
-    upper: float
-    scale: float
+
+    @property
+    def name(self) -> str:
+        return self.limit.name
+
+    @property
+    def lower(self) -> float:
+        """The lower limit as the NLP holds it (``PathLimit.held``) [SI]."""
+        return self.limit.held[0]
+
+    @property
+    def upper(self) -> float:
+        return self.limit.held[1]
+
+    @property
+    def scale(self) -> float:
+        return self.limit.scale
+
+    @property
+    def soft(self) -> bool:
+        return self.limit.soft
 
 
 @dataclass
@@ -281,8 +301,7 @@ def build_problem(sc: Scenario, opt: Optimisation | None = None) -> Problem:
     air_t = air_used(xfull) / 1000.0
     terminal = W.final_depth * depth + W.air * air_t
     exprs = {"pitch": pitch, "roll": roll, "depth": depth}
-    path = [PathConstraint(name, exprs[name], lo, hi, scale)
-            for name, lo, hi, scale in path_limits(opt)]
+    path = [PathConstraint(pl, exprs[pl.name]) for pl in path_table(opt)]
 
     # only the states the objective and the constraints see, directly or through the others'
     # dynamics, enter the NLP (the default rise: all but x_n, y_n and psi, which no force
@@ -352,20 +371,6 @@ def planned_scenario(sc: Scenario, prob: Problem, times: np.ndarray, D: np.ndarr
     plans = {a.name: Schedule(tuple(float(t) for t in times), tuple(float(v) for v in D[:, i]),
                               "linear") for i, a in enumerate(prob.actuators)}
     return dataclasses.replace(sc, actuators=dataclasses.replace(sc.actuators, **plans))
-
-
-def path_limits(opt: Optimisation) -> list[tuple[str, float, float, float]]:
-    """The path constraints the settings ask for: (name, lower, upper, scale) in the order
-    the NLP holds them (pitch and roll [rad], depth [m]); the angles ``back_off`` inside
-    their limits."""
-    out, b = [], opt.back_off
-    if opt.pitch_max is not None:
-        out.append(("pitch", -np.inf, opt.pitch_max - b, DEG))
-    if opt.roll_max is not None:
-        out.append(("roll", -(opt.roll_max - b), opt.roll_max - b, DEG))
-    if opt.depth_min is not None:
-        out.append(("depth", opt.depth_min, np.inf, 1.0))
-    return out
 
 
 def same_problem(a: Scenario, b: Scenario) -> bool:

@@ -15,7 +15,8 @@ from ..metrics import SolveMetrics
 from ..scenario.settings import ObjectiveWeights, Optimisation, Scenario
 from ..simulate import SimulationResult
 from .diagnose import Diagnosis
-from .nlp import Iterate, Nlp
+from .core import Iterate
+from .nlp import Nlp
 from .status import EXIT_CODES, USABLE
 
 
@@ -114,6 +115,9 @@ class OptimalResult(writers.Saveable):
     inconsistency: str | None = None
     """With status ``inconsistent``: how the re-simulation departs from the NLP."""
     compile_info: dict = field(default_factory=dict)
+    soft_violations: dict = field(default_factory=dict)
+    """Each soft path constraint's largest violation in the answer: name -> (amount in its
+    unit, time [s]); empty without soft constraints."""
     robust: object | None = None
     """A robust plan's cases and the nominal optimum (``robust.RobustOutcome``); None for the
     plan of the scenario's own boat."""

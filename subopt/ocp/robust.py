@@ -1,8 +1,9 @@
 """A robust plan: one valve schedule for several boats at once (``optimisation.robust``).
 
-The NLP (``Nlp(cases=)``) has one block of states, path constraints and objective per case,
-coupled only by the shared controls; its objective is the weighted mean of the cases'
-objectives, or (``worst``) the largest of them through an epigraph variable. It starts from the
+The NLP (``RobustNlp``, composed on the core as every ``Nlp`` is) has one phase of states,
+path constraints and objective per case, coupled only by the shared controls; its objective
+is the weighted mean of the cases' objectives, or (``worst``) the largest of them through an
+epigraph variable, and the nominal case's regret may be bounded. It starts from the
 nominal optimum, each case's states from that plan re-simulated on that case. The answer is
 re-simulated on every case (its own boat, its faults from their times), beside the nominal
 optimum on the same case: that table is what the robust plan buys (docs/solving.md, *Robust
@@ -13,6 +14,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import casadi as ca
+
 from .. import interrupt
 from ..metrics import Metrics, manoeuvre, solve_metrics
 from ..model import tank_names
@@ -21,8 +24,10 @@ from ..scenario.settings import Fault, Optimisation, Plant, Scenario
 from ..simulate import SimulationResult, simulate, with_faults
 from .answer import departures_of, finite, optimal_result, state_gap
 from .cases import Case, build_cases
-from .nlp import IPOPT_ROBUST, Iterate, Nlp
-from .problem import ControlSchedule
+from .core import Iterate
+from .nlp import IPOPT_ROBUST, Nlp
+from .phases import Phase
+from .problem import ControlSchedule, Problem
 from .result import OptimalResult, ResimGap
 from .status import USABLE
 
@@ -60,6 +65,109 @@ class RobustOutcome:
         return max(float(getattr(getattr(c, f"{plan}_metrics"), metric)) for c in self.cases)
 
 
+class RobustNlp(Nlp):
+    """The NLP of several boats (``cases.Case``) on shared controls: each case its own phase
+    (its own initial state, states, path constraints and objective); the first case is the
+    one ``phase``, ``states`` and ``set_initial_state`` speak of."""
+
+    def __init__(self, scenario: Scenario, opt: Optimisation, standard, cases: list[Case],
+                 **kwargs):
+        self.cases = cases
+        super().__init__(scenario, opt, standard, **kwargs)
+
+    def _problem(self) -> Problem:
+        return self.cases[0].prob
+
+    def _refuse(self) -> None:
+        super()._refuse()
+        if self.opt.after_horizon == "constrain" or self.opt.solver == "fatrop":
+            raise ValueError("a robust plan is one phase, solved by IPOPT")
+        if self.prob.actuators:
+            raise ValueError("free actuators are planned in one solve, not robust")
+
+    def _controls(self):
+        return [self.core.variable(self.prob.nz) for _ in range(self.opt.intervals)]
+
+    def _stages(self):
+        return ([self.h] * self.opt.intervals,
+                self.cases[0].fixed_inputs(self.t_grid, self.opt.pitch_tracking_from))
+
+    def _control_map(self, controls):
+        return self.cases[0].control_map(self.t_grid, controls)
+
+    def _other_cases(self, durations: list, controls) -> list[Phase]:
+        out = []
+        for i, c in enumerate(self.cases[1:], start=1):
+            x0 = self._initial_state(f"x0.{i}", c.prob)
+            out.append(self.transcription.transcribe(
+                self.core, c.prob, x0, 0.0, durations, [self.h] * self.opt.intervals,
+                controls, self.opt.pitch_tracking_from,
+                stage_inputs=c.fixed_inputs(self.t_grid, self.opt.pitch_tracking_from),
+                control_map=c.control_map(self.t_grid, controls)))
+        return out
+
+    def _declare_phases(self) -> None:
+        super()._declare_phases()
+        for p, c in zip(self.case_phases, self.cases):
+            p.label = f" ({c.name})"
+
+    def _combine(self):
+        """The cases' objectives by their weighted mean, or (``worst``) the largest of them
+        through an epigraph variable; with ``regret_max``, the nominal case's bounded by a
+        parameter (unbounded until the nominal optimum is known, ``bound_regret``)."""
+        rb, core = self.opt.robust, self.core
+        self.epigraph, self._lifted = None, []
+        if rb.combine == "worst":
+            J = self._worst()
+        else:
+            J = sum(c.weight * Jc for c, Jc in zip(self.cases, self.case_J))
+        self.has_regret = rb.regret_max is not None
+        if self.has_regret:   # J_nominal <= (1 + r) J*_nominal
+            p = core.parameter("regret")
+            i = next(i for i, c in enumerate(self.cases) if c.nominal)
+            core.constrain(self.case_J[i] <= p)
+            core.parameters["regret"] = 1e20
+        return J
+
+    def _worst(self):
+        core = self.core
+        self.epigraph = core.variable()   # the largest case objective but the shared rate
+        tie = 0
+        for p in self.case_phases:
+            # each interval's cost a variable: the epigraph rows then hold N + nx entries,
+            # not every state of the case (which made their Jacobian 9x dearer)
+            case_cost = p.prob.terminal_cost(p.X[-1])
+            for q in p.stage_costs:
+                v, cost = core.variable(), ca.dot(self.Wv, q)
+                core.constrain(v == cost)
+                self._lifted.append((v, cost))
+                case_cost += v
+            core.constrain(case_cost <= self.epigraph)
+            tie += case_cost
+        return (self.epigraph + self.opt.robust.tie_break * tie / len(self.cases)
+                + self.opt.weights.rate * self.rate)
+
+    def bound_regret(self, bound: float) -> None:
+        """The nominal case's objective at most ``bound`` (``regret_max``)."""
+        self.core.parameters["regret"] = bound
+
+    def set_case_initial_states(self) -> None:
+        for i, c in enumerate(self.cases):
+            self.core.parameters["x0" if i == 0 else f"x0.{i}"] = c.prob.x0
+
+    def set_guess(self, src, z_guess, case_sources: list | None = None) -> None:
+        """``Nlp.set_guess``; under ``worst`` the lifted costs and the epigraph at the guess's
+        costs and largest case objective."""
+        super().set_guess(src, z_guess, case_sources)
+        if self.epigraph is None:
+            return
+        core = self.core
+        for v, expr in self._lifted:
+            core.guess(v, float(core.at_guess(expr)))
+        core.guess(self.epigraph, max(float(core.at_guess(Jc)) for Jc in self.case_J)
+                   - float(core.at_guess(self.rate)) * self.opt.weights.rate)
+
+
 def case_run(sc: Scenario, boat: Plant, commanded) -> SimulationResult:
     """A time table of commands (a plan) simulated on a case's boat, through its faults."""
     case_sc = sc.with_boat(boat)
@@ -79,11 +187,11 @@ def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
         raise interrupt.Interrupted(f"{interrupt.requested()} before the robust solve")
 
     report.step(f"== robust plan: {len(cases)} cases, combined by their {opt.robust.combine}")
-    nlp = Nlp(scenario, opt, nominal.standard, report=report, warm=True, near=False,
-              far_options=IPOPT_ROBUST, cases=cases)
-    if nlp.p_regret is not None and nominal.objective is not None:
+    nlp = RobustNlp(scenario, opt, nominal.standard, cases, report=report, warm=True,
+                    near=False, far_options=IPOPT_ROBUST)
+    if nlp.has_regret and nominal.objective is not None:
         bound = (1.0 + opt.robust.regret_max) * nominal.objective
-        nlp.opti.set_value(nlp.p_regret, bound)
+        nlp.bound_regret(bound)
         report.step(f"-- the nominal case's objective at most {bound:.6g} "
                     f"({opt.robust.regret_max:.0%} above the nominal optimum's)")
     nlp.set_guess(nominal.standard, nominal.Z, case_sources=nominal_runs)
@@ -139,7 +247,7 @@ def _resimulate_cases(res: OptimalResult, nlp: Nlp, sol: Iterate, cases: list[Ca
         interrupt.reset()
     first = outcomes[0]
     res.resim, res.gap = first.robust_plan, first.gap
-    res.metrics = solve_metrics(first.robust_plan, res.standard, st.horizon, st.pitch_max)
+    res.metrics = solve_metrics(first.robust_plan, res.standard, st)
     res.robust = RobustOutcome(st.robust.combine, outcomes, nominal)
     if res.status in USABLE and departs:
         res.status = "inconsistent"

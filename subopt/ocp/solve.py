@@ -16,7 +16,9 @@ from .. import interrupt
 from ..errors import ScenarioWarning
 from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
+from ..scenario.limits import path_table
 from .answer import optimal_result, resimulate
+from .diagnose import limit_conflicts
 from .problem import ControlSchedule, check_against_standard
 from .result import OptimalResult, Replan
 from .robust import solve_robust
@@ -48,7 +50,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     with interrupt.handle_signals():   # a signal stops the run between passes (and IPOPT in one)
         report = report or Reporter.of(quiet, verbose, log)
         if opt.robust is None:
-            return resimulate(_solve(scenario, opt, report, warm_start, standard), report)
+            res = resimulate(_solve(scenario, opt, report, warm_start, standard), report)
+            return name_conflicts(res, report)
         if opt.solver == "fatrop" or opt.after_horizon == "constrain":
             raise scenario.error("optimisation.robust", "a robust plan is one phase solved by "
                                  "IPOPT: expected solver ipopt and after_horizon simulate")
@@ -56,6 +59,39 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         nominal_opt = dataclasses.replace(opt, robust=None)
         nominal = resimulate(_solve(scenario, nominal_opt, report, warm_start, standard), report)
         return solve_robust(scenario, opt, nominal, report)
+
+
+#: The statuses whose diagnosis looks for the user's limits that make the problem infeasible,
+#: and the iterations that search may take (the soft problem always has an answer; the default
+#: rise with an impossible pitch limit finds it in about 110).
+CONFLICTS_SOUGHT = ("infeasible", "limit")
+CONFLICT_SEARCH_ITERATIONS = 500
+
+
+def name_conflicts(res: OptimalResult, report: Reporter) -> OptimalResult:
+    """An infeasible (or unfinished) solve with hard path constraints, solved again with every
+    path constraint soft (``constraints.soft``): the limits its least violating plan passes
+    are named first in the diagnosis, with where and by how much, since they, not the
+    dynamics' defects the last iterate shows, are what the user can change."""
+    opt = res.settings
+    table = path_table(opt)
+    if (res.status not in CONFLICTS_SOUGHT or res.diagnosis is None or not table
+            or all(pl.soft for pl in table) or interrupt.requested()):
+        return res
+    report.step(f"== the solve ended {res.status}: again with every path constraint soft, "
+                "to find the limits no plan can hold")
+    soft = dataclasses.replace(opt, soft=tuple(pl.name for pl in table), solver="ipopt",
+                               max_iterations=CONFLICT_SEARCH_ITERATIONS)
+    try:
+        probe = _solve(res.scenario, soft, report, None, res.standard)
+    except interrupt.Interrupted:
+        return res
+    res.passes = res.passes + [dict(p, stage="diagnosis: every path constraint soft")
+                               for p in probe.passes]
+    if probe.status in USABLE:
+        conflicts = limit_conflicts(table, probe.soft_violations)
+        res.diagnosis = dataclasses.replace(res.diagnosis, conflicts=conflicts)
+    return res
 
 
 def _stop_if_asked(where: str) -> None:

@@ -5,37 +5,20 @@
 Radau points, as the stiff flood ports need) both turn one phase of ``Problem`` into Opti
 variables and constraints and return a ``Phase``. They know nothing of submarines.
 
-Variables are declared stage by stage (x_k, then the stage's controls and collocation states,
-then x_k+1, with the gap-closing constraint first), the order FATROP's structure detection
-needs. For IPOPT, Radau collocation shares its last point with the next node
-(``Collocation.shared_end``): no separate end state and no gap-closing constraint.
+Variables are declared stage by stage on the core (x_k, then the stage's controls and
+collocation states, then x_k+1, with the gap-closing constraint first), the order FATROP's
+structure detection needs. For IPOPT, Radau collocation shares its last point with the next
+node (``Collocation.shared_end``): no separate end state and no gap-closing constraint. Where
+FATROP is the solver, the transcription also carries each interval's controls into the next
+(``carry_controls``), so that the rate penalty couples one stage only.
 """
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from .phases import Phase
 from .problem import Problem
-
-
-@dataclass
-class Phase:
-    """One transcribed phase: its variables and what the solver layer needs of them."""
-
-    t0: float
-    durations: list               # h_k: floats, or MX when the phase's duration is free
-    X: list                       # MX (nx) at the N+1 nodes
-    Z: list                       # MX (nz) per interval (empty when the controls are fixed)
-    XC: list = field(default_factory=list)   # collocation states per interval (collocation)
-    tau: np.ndarray = field(default_factory=lambda: np.zeros(0))  # collocation points in [0, 1]
-    integral: object = 0          # int of the stage cost
-    stage_costs: list = field(default_factory=list)   # its part on each interval
-    path_points: list = field(default_factory=list)   # (t_nominal, x MX) where path holds
-    ZP: list = field(default_factory=list)   # previous interval's controls, carried (FATROP)
-    defects: list = field(default_factory=list)
-    """(t, MX, kind): the dynamics residuals per interval, scaled by the state magnitudes."""
 
 
 def collocation_coefficients(degree: int, scheme: str):
@@ -77,6 +60,9 @@ class _Transcription:
 
     name = ""
     tau = np.zeros(0)
+    carry_controls = False
+    """Carry the previous interval's free controls as variables of the next stage
+    (``Phase.ZP``): FATROP needs every objective term to couple one stage only."""
 
     @property
     def _functions(self) -> dict:
@@ -86,17 +72,16 @@ class _Transcription:
             self._stage_functions = {}
         return self._stage_functions
 
-    def transcribe(self, opti: ca.Opti, prob: Problem, x_start, t0: float, durations: list,
+    def transcribe(self, core, prob: Problem, x_start, t0: float, durations: list,
                    nominal_h: list, controls, tracking_from: float,
-                   carry_controls: bool = False, stage_inputs=None, control_map=None) -> Phase:
-        """Declare the phase stage by stage. ``controls``: ``free`` (variables of this phase),
-        ``fixed`` (the schedules), or the controls of each stage, already declared (shared by
-        the cases of a robust plan). ``carry_controls``: also carry the previous interval's
-        controls as states (``Phase.ZP``), so a rate penalty stays stage-wise (FATROP needs
-        every objective term to couple one stage only). ``stage_inputs``: k -> (u_fixed, w,
-        tracking on) of stage k, where they are not the schedules at the stage's nominal time
-        (a closed loop's moving window, a robust case's faulted valves). ``control_map``:
-        (k, z) -> the apertures the valves deliver for the commanded z (a failed valve's)."""
+                   stage_inputs=None, control_map=None) -> Phase:
+        """Declare the phase stage by stage on ``core`` (``core.Core``). ``controls``: ``free``
+        (variables of this phase; carried if ``carry_controls``), ``fixed`` (the schedules),
+        or the controls of each stage, already declared (shared by the cases of a robust
+        plan). ``stage_inputs``: k -> (u_fixed, w, tracking on) of stage k, where they are not
+        the schedules at the stage's nominal time (a closed loop's moving window, a robust
+        case's faulted valves). ``control_map``: (k, z) -> the apertures the valves deliver
+        for the commanded z (a failed valve's)."""
         if id(prob) not in self._functions:   # the problem is kept with it: its id stays its own
             self._functions[id(prob)] = (prob, self.stage_function(prob))
         F = self._functions[id(prob)][1]
@@ -109,10 +94,10 @@ class _Transcription:
             if given:
                 z = controls[k]
             else:
-                z = opti.variable(prob.nz) if free else ca.DM(prob.scheduled_z(t))
-            xc = self._collocation_states(opti, prob)
-            xn = opti.variable(prob.nx)
-            zp = (opti.variable(prob.nz) if free and not given and carry_controls
+                z = core.variable(prob.nz) if free else ca.DM(prob.scheduled_z(t))
+            xc = self._collocation_states(core, prob)
+            xn = core.variable(prob.nx)
+            zp = (core.variable(prob.nz) if free and not given and self.carry_controls
                   and k < len(durations) - 1 else None)
             if stage_inputs is None:
                 uf, w = prob.fixed_controls(t), prob.inputs(t)
@@ -122,13 +107,13 @@ class _Transcription:
             delivered = z if control_map is None else control_map(k, z)
             res, x_end, q = self._stage(F, X[-1], xc, xn, delivered, uf, w, h, on)
             if x_end is not None:
-                opti.subject_to(xn == x_end, scale)   # gap closing first
+                core.constrain(xn == x_end, scale)   # gap closing first
                 defects.append((t, (xn - x_end) / scale, "continuity"))
             if zp is not None:
-                opti.subject_to(zp == z)
+                core.constrain(zp == z)
                 ZP.append(zp)
             if res is not None:
-                opti.subject_to(res == 0)
+                core.constrain(res == 0)
                 defects.append((t, res, "collocation"))
             points.append((t, X[-1]))
             if xc is not None:
@@ -141,7 +126,8 @@ class _Transcription:
                 Z.append(z)
             t += hn
         points.append((t, X[-1]))
-        return Phase(t0, durations, X, Z, XC, self.tau, integral, costs, points, ZP, defects)
+        return Phase(t0, durations, X, Z, XC, self.tau, integral, costs, points, ZP, defects,
+                     prob=prob)
 
 
 class Collocation(_Transcription):
@@ -207,9 +193,9 @@ class Collocation(_Transcription):
         return ca.Function("interval", [xk, XC, z, uf, w, h, on],
                            list(interval(xk, XC, z, uf, w, h, on)))
 
-    def _collocation_states(self, opti, prob):
+    def _collocation_states(self, core, prob):
         n = len(self.tau)
-        return opti.variable(prob.nx, n) if n else None
+        return core.variable(prob.nx, n) if n else None
 
     def _stage(self, F, xk, xc, xn, z, uf, w, h, on):
         if not self.shared_end:
@@ -250,7 +236,7 @@ class MultipleShooting(_Transcription):
         out = I(x0=x / scale, p=ca.vertcat(z, uf, w, h, on))
         return ca.Function("shoot", [x, z, uf, w, h, on], [out["xf"] * scale, out["qf"]])
 
-    def _collocation_states(self, opti, prob):
+    def _collocation_states(self, core, prob):
         return None
 
     def _stage(self, F, xk, xc, xn, z, uf, w, h, on):
@@ -259,9 +245,14 @@ class MultipleShooting(_Transcription):
 
 
 def make_transcription(settings, log=None) -> Collocation | MultipleShooting:
-    """``log``: a ``progress.Reporter`` for the compile's notice (None: silent)."""
+    """The settings' transcription, shaped for their solver (FATROP: no shared end, the
+    controls carried where a rate term couples two stages). ``log``: a ``progress.Reporter``
+    for the compile's notice (None: silent)."""
     if settings.transcription == "collocation":
-        return Collocation(settings.scheme, settings.degree, settings.derivatives, log,
-                           shared_end=settings.solver != "fatrop")
-    return MultipleShooting(settings.scheme, settings.degree, settings.shooting_steps,
-                            settings.derivatives)
+        tr = Collocation(settings.scheme, settings.degree, settings.derivatives, log,
+                         shared_end=settings.solver != "fatrop")
+    else:
+        tr = MultipleShooting(settings.scheme, settings.degree, settings.shooting_steps,
+                              settings.derivatives)
+    tr.carry_controls = settings.solver == "fatrop" and settings.weights.rate > 0
+    return tr

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .. import drawing, units
+from .. import drawing
+from ..scenario.limits import limit_of
 from .spec import Sweep
 from .summary import MEASURED, SUMMARISED, measured
 
@@ -46,8 +47,9 @@ def histograms(sweep: Sweep, rows: list[dict]) -> Figure:
             for job, v in data:
                 ax.hist(v, bins=bins, histtype="step", lw=1.6, color=COLOURS[job],
                         label=f"{job} ({v.size})")
-        if key.startswith("max_pitch") and sweep.base.optimisation.pitch_max is not None:
-            limit = units.rad_to_deg(sweep.base.optimisation.pitch_max)
+        pitch = limit_of(sweep.base.optimisation, "pitch")
+        if key.startswith("max_pitch") and pitch is not None:
+            limit = pitch.limit_shown
             ax.axvline(limit, color="red", ls="--", lw=1, label=f"limit on the horizon, {limit:g} deg")
         ax.set_xlabel(SUMMARISED[key], fontsize=8)
         ax.set_ylabel("cases")
@@ -106,8 +108,9 @@ def fan(sweep: Sweep, rows: list[dict], folder: Path) -> Figure | None:
         ax.set_ylabel(label)
         if opt.valves:
             ax.axvline(opt.horizon, color="0.5", ls=":", lw=1)
-    if opt.pitch_max is not None:
-        axes[1].axhline(units.rad_to_deg(opt.pitch_max), color="red", ls="--", lw=1)
+    pitch = limit_of(opt, "pitch")
+    if pitch is not None:
+        axes[1].axhline(pitch.limit_shown, color="red", ls="--", lw=1)
     if sweep.base.stop.depth is not None:
         axes[2].axhline(sweep.base.stop.depth, color="0.5", ls="--", lw=1)
     axes[2].invert_yaxis()

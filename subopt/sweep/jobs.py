@@ -4,11 +4,12 @@ What a worker builds once (``_BUILT``, per worker process, kept across its cases
 
 * the nominal optimum: the base scenario solved as ``subopt solve`` solves it (the plan that
   ``evaluate`` and ``mpc`` apply, and the start of every re-plan);
-* the template NLP: that optimum's NLP with its stages as parameters (``Nlp(moving=True)``, as
-  the closed loop's), whose model takes the varied coefficients and the shut tanks' air as
-  inputs (``Scenario.model_parameters``). A case that poses the base's NLP up to its parameters
-  (``ocp.problem.same_problem``) is solved on it: its initial state, stage inputs, bounds, path
-  limits and fault set as numbers, warm-started from the nominal optimum. No model, NLP or C library is built for it.
+* the template NLP: that optimum's NLP on a moving window, its stages and path limits as
+  parameters (``ocp.window.WindowNlp``, as the closed loop's), whose model takes the varied
+  coefficients and the shut tanks' air as inputs (``Scenario.model_parameters``). A case that
+  poses the base's NLP up to its parameters (``ocp.problem.same_problem``) is solved on it:
+  its initial state, stage inputs, bounds, path limits and fault set as numbers,
+  warm-started from the nominal optimum. No model, NLP or C library is built for it.
 
 Every case starts from the same point (the nominal optimum, never the previous case's answer),
 so its result does not depend on which worker ran it or in which order: the same sweep gives
@@ -28,15 +29,14 @@ import numpy as np
 from ..closedloop.loop import run_closed_loop
 from ..compare import compare
 from ..errors import EXIT_FAILED, SuboptError
-from .. import units
-from ..metrics import CASE_METRICS, PITCH_LIMIT_MARGIN_DEG, Metrics, manoeuvre
+from ..metrics import CASE_METRICS, Metrics, manoeuvre, pitch_limit_met
 from ..ocp.answer import departures_of, finite, state_gap
-from ..ocp.nlp import Nlp
+from ..ocp.window import WindowNlp, stage_schedules
 from ..model import build_model, renumbered, same_equations, tank_names
-from ..ocp.problem import (ControlSchedule, Problem, free_controls, interval_at, path_limits,
-                           same_problem)
+from ..ocp.problem import ControlSchedule, Problem, free_controls, interval_at, same_problem
 from ..ocp.solve import solve
 from ..ocp.status import EXIT_CODES, USABLE
+from ..scenario.limits import path_table
 from ..scenario.settings import Fault, Scenario
 from ..simulate import scheduled_controls, simulate, with_faults
 from .spec import Case, Sweep
@@ -127,18 +127,14 @@ class Template:
     def __init__(self, sweep: Sweep, res):
         t0 = time.perf_counter()
         sc, opt = res.scenario, res.settings
-        self.nlp = Nlp(sc, opt, res.standard, warm=True, near=True, moving=True,
-                       path_limits=True)
+        self.nlp = WindowNlp(sc, opt, res.standard, warm=True, near=True,
+                             limits_as_parameters=True)
         self.prob = self.nlp.prob
-        it, base_nlp = res.iterate, res.nlp
-        same = (base_nlp is not None and base_nlp.opti.nx == self.nlp.opti.nx
-                and base_nlp.opti.ng == self.nlp.opti.ng)
         self.start = None
         """The nominal optimum's primal and dual values, every case's start; None when the
         nominal did not converge (each case then starts from its own scheduled run)."""
-        if same and res.status in USABLE:
-            self.start = (np.array(it.value(base_nlp.opti.x), dtype=float).ravel(),
-                          np.array(it.value(base_nlp.opti.lam_g), dtype=float).ravel())
+        if self.nlp.takes_answer_of(res.nlp) and res.status in USABLE:
+            self.start = res.nlp.answer(res.iterate)
         self.Z = np.array(res.Z, dtype=float)
         self.build_s = time.perf_counter() - t0
 
@@ -168,12 +164,11 @@ def template(sweep: Sweep) -> Template:
 
 def _metrics(m: Metrics, sc: Scenario | None = None) -> dict:
     """The row's metrics; with the scenario, whether its pitch limit held on the horizon
-    (within ``PITCH_LIMIT_MARGIN_DEG``, as ``subopt solve`` says it)."""
+    (``metrics.pitch_limit_met``, as ``subopt solve`` says it)."""
     out = {k: getattr(m, k) for k in METRICS}
-    limit = None if sc is None else sc.optimisation.pitch_max
-    if limit is not None and m.max_pitch_window_deg is not None:
-        out["pitch_limit_met"] = bool(m.max_pitch_window_deg
-                                      <= units.rad_to_deg(limit) + PITCH_LIMIT_MARGIN_DEG)
+    met = None if sc is None else pitch_limit_met(m, sc.optimisation)
+    if met is not None:
+        out["pitch_limit_met"] = met
     return out
 
 
@@ -249,7 +244,7 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
     if reused:
         nlp, start = tpl.nlp, tpl.start
     else:   # other equations: an NLP of its own, from its own run (deterministic, not kept)
-        nlp = Nlp(sc, opt, simulate(sc), moving=True, path_limits=True)
+        nlp = WindowNlp(sc, opt, simulate(sc), limits_as_parameters=True)
         prob, start = nlp.prob, None
     build_s = time.perf_counter() - t0
     it, tries = _plan_case(nlp, prob, sc, tpl, start)
@@ -273,20 +268,18 @@ def _solve(sweep: Sweep, sc: Scenario, case: Case, plan) -> dict:
             **_metrics(manoeuvre(resim, opt.horizon), sc)}
 
 
-def _plan_case(nlp: Nlp, prob: Problem, sc: Scenario, tpl: Template, start):
+def _plan_case(nlp: WindowNlp, prob: Problem, sc: Scenario, tpl: Template, start):
     """Solve the case on ``nlp``: its stages and fault as parameters; from ``start`` (the
     nominal optimum's primal and dual values) with the warm-start options, and if that fails
     (or without a start) from the case's scheduled controls with the usual ones."""
     faults = sc.plant.faults
     _set_case(nlp, prob, sc, faults, held=_held(faults, tpl))
-    opti = nlp.opti
     tries = 0
     if start is not None:
         tries += 1
         if not (nlp.warm and nlp.near):
             nlp.warm_solver(True, near=True)
-        opti.set_initial(opti.x, start[0])
-        opti.set_initial(opti.lam_g, start[1])
+        nlp.start(*start)
         it = nlp.run("sweep case, from the nominal optimum")
         if it.status in USABLE:
             return it, tries
@@ -322,16 +315,15 @@ def _held(faults: tuple[Fault, ...], tpl: Template) -> dict[str, float]:
     return out
 
 
-def _set_case(nlp: Nlp, prob: Problem, sc: Scenario, faults, held: dict[str, float]) -> None:
+def _set_case(nlp: WindowNlp, prob: Problem, sc: Scenario, faults,
+              held: dict[str, float]) -> None:
     """The case's numbers in a moving NLP: initial state, stage inputs from its own schedules
     (coefficients and shut tanks' air among them), and its faults from the grid node nearest
     their time (a free valve by its bounds, a scheduled one in its stage inputs)."""
     times = nlp.t_grid[:-1]
     N = len(times)
     h = np.diff(nlp.t_grid)
-    uf = np.array([prob.fixed_controls(t) for t in times]).T
-    w = np.array([prob.inputs(t) for t in times]).T
-    on = np.array([1.0 if t >= sc.optimisation.pitch_tracking_from else 0.0 for t in times])
+    uf, w, on = stage_schedules(prob, times, sc.optimisation.pitch_tracking_from)
     # the case's own bounds of the free valves (the template's controls, by name)
     own = {c.name: (c.lower, c.upper) for c in free_controls(sc, sc.optimisation)}
     names = [c.name for c in prob.free]
@@ -339,14 +331,10 @@ def _set_case(nlp: Nlp, prob: Problem, sc: Scenario, faults, held: dict[str, flo
     hi = np.array([[own[n][1]] * N for n in names], dtype=float).reshape(len(names), N)
     for f in faults:
         k = min(int(round(f.at / h[0])), N)
-        value = f.aperture(0.0, held.get(f.control, 0.0))
-        uf[prob.model.control_names.index(f.control), k:] = value
-        if f.control in names:
-            i = names.index(f.control)
-            lo[i, k:] = hi[i, k:] = value
-    nlp.set_stages(h, uf, w, on, np.zeros(len(nlp.path_times)))
+        nlp.hold(f, f.aperture(0.0, held.get(f.control, 0.0)), np.arange(k, N), uf, lo, hi)
+    nlp.set_stages(h, uf, w, on, nlp.relaxation())
     nlp.set_bounds(lo, hi)
-    nlp.set_path_limits([(lo_, hi_) for _, lo_, hi_, _ in path_limits(sc.optimisation)])
+    nlp.set_path_limits([p.held for p in path_table(sc.optimisation)])
     nlp.set_initial_state(prob.x0)
 
 

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .. import __version__
+from ..version import __version__
 from ..errors import OutputError
 from ..files import check_target, csv_text, jsonable, write_atomic, write_json
 from .jobs import DIED, METRICS

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..metrics import PITCH_LIMIT_MARGIN_DEG
+from ..scenario.limits import MARGIN
 from ..ocp.status import USABLE
 from .spec import Case, Sweep, describe
 
@@ -128,7 +128,7 @@ def markdown(sweep: Sweep, rows: list[dict], cases: list[Case]) -> str:
                              f"| {p['max']:.3g} | {p['n']} |")
         if js["pitch_limited"]:
             lines += ["", f"Over the pitch limit on the horizon (by more than "
-                      f"{PITCH_LIMIT_MARGIN_DEG:g} deg): {js['over_pitch_limit']} of "
+                      f"{MARGIN['deg']:g} deg): {js['over_pitch_limit']} of "
                       f"{js['pitch_limited']} cases."]
         for key, ids in js["worst"].items():
             if ids:
