@@ -264,8 +264,22 @@ def _target(sc, args) -> Path:
     return out
 
 
+def _saved(result, out: Path, args, code: int, note: str = "") -> int:
+    """Write the results folder of a run whose summary is printed already; a signal while its
+    figures are drawn leaves the data files (``output.save``) and ends the command as
+    interrupted."""
+    from .output import save
+    save(result, out, format=args.format, plots=not args.no_plots, replace=args.replace)
+    if interrupt.requested():
+        print(f"results in {out}/ (interrupted while the figures were drawn: the data files "
+              "are complete, the figures absent)")
+        return EXIT_INTERRUPTED
+    print(f"results in {out}/{note}")
+    return code
+
+
 def _simulate(sc, args) -> int:
-    from .output import save, simulation_lines
+    from .output import simulation_lines
     from .progress import Reporter
     from .simulate import simulate
     out = _target(sc, args)
@@ -273,27 +287,24 @@ def _simulate(sc, args) -> int:
     if sc.stop.depth is not None and res.status == "completed":
         warnings.warn(str(sc.error("stop.depth_m", f"the run does not reach {sc.stop.depth:g} m in "
                                    f"{res.t[-1]:g} s (simulation.duration_s)")), ScenarioWarning)
-    save(res, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print("\n".join(simulation_lines(res)))
-    print(f"results in {out}/")
-    return res.exit_code
+    return _saved(res, out, args, res.exit_code)
 
 
 def _solve(sc, args) -> int:
     from .ocp.problem import require_free_controls
     from .ocp.solve import solve
     from .ocp.warmstart import WarmStart
-    from .output import save, solve_lines
+    from .output import solve_lines
     # before any work: an optimisation needs a free valve (the file's own section was checked,
     # with its line, when it was read; this is for --controls blow)
     require_free_controls(sc, sc.optimisation, "--controls blow")
     out = _target(sc, args)
     warm = WarmStart.from_folder(args.warm_start, sc) if args.warm_start else None
     r = solve(sc, quiet=args.quiet, verbose=args.verbose, warm_start=warm)
-    save(r, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print("\n".join(solve_lines(r)))
-    print(f"results in {out}/" + (" (interrupted: the last iterate)" if r.status == "interrupted" else ""))
-    return r.exit_code
+    return _saved(r, out, args, r.exit_code,
+                  " (interrupted: the last iterate)" if r.status == "interrupted" else "")
 
 
 def _compare(sc, args) -> int:
@@ -301,15 +312,12 @@ def _compare(sc, args) -> int:
 
     from .compare import compare
     from .ocp.problem import require_free_controls
-    from .output import save
     require_free_controls(sc, dataclasses.replace(sc.optimisation, controls="blow"),
                           "compare's blow-only run")
     out = _target(sc, args)
     c = compare(sc, quiet=args.quiet, verbose=args.verbose)
-    save(c, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print(c.markdown())
-    print(f"results in {out}/")
-    return c.exit_code
+    return _saved(c, out, args, c.exit_code)
 
 
 def _sweep(args) -> int:
@@ -336,7 +344,7 @@ def _sweep(args) -> int:
 def _mpc(sc, args) -> int:
     from .closedloop import run_closed_loop
     from .ocp.problem import require_free_controls
-    from .output import closed_loop_lines, save
+    from .output import closed_loop_lines
     from .progress import Reporter
     require_free_controls(sc, sc.optimisation)
     if sc.optimisation.after_horizon == "constrain":
@@ -350,10 +358,8 @@ def _mpc(sc, args) -> int:
                             "optimisation.actuators")
     out = _target(sc, args)
     c = run_closed_loop(sc, args.scheme, report=Reporter.of(args.quiet, args.verbose))
-    save(c, out, format=args.format, plots=not args.no_plots, replace=args.replace)
     print("\n".join(closed_loop_lines(c)))
-    print(f"results in {out}/")
-    return c.exit_code
+    return _saved(c, out, args, c.exit_code)
 
 
 if __name__ == "__main__":

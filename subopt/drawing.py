@@ -26,6 +26,8 @@ from .model import Model
 
 #: The drawing processes ``start`` started: (process, this end of its pipe).
 _DRAWERS: list = []
+#: The processes ``_forked`` started and not yet joined.
+_CHILDREN: list = []
 
 
 def _can_fork() -> bool:
@@ -49,6 +51,21 @@ def start(processes: int = 2) -> None:
         proc = _fork(_serve, (theirs, others), "subopt-drawing")
         theirs.close()
         _DRAWERS.append((proc, ours))
+
+
+def stop() -> None:
+    """End every drawing process now (a signal stopped the figures): each dies silently on
+    SIGTERM, and is waited for, so that none writes a figure after this returns."""
+    procs = [p for p, _ in _DRAWERS] + list(_CHILDREN)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5.0)
+    for _, conn in _DRAWERS:
+        conn.close()
+    _DRAWERS.clear()
+    _CHILDREN.clear()
 
 
 def _context():
@@ -194,6 +211,7 @@ def _forked(items, out_dir: Path, fmt: str):
         _reply(send, lambda: _here(items, out_dir, fmt))
 
     proc = _fork(child, (), "subopt-figures")
+    _CHILDREN.append(proc)
     send.close()
 
     def wait() -> dict[str, bytes]:
@@ -202,6 +220,8 @@ def _forked(items, out_dir: Path, fmt: str):
         finally:
             proc.join()
             recv.close()
+            if proc in _CHILDREN:
+                _CHILDREN.remove(proc)
         got = _checked(kind, value, "their process")
         return _here(items, out_dir, fmt) if got is None else got
     return wait

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import drawing, plots, report, units, writers
+from . import drawing, interrupt, plots, report, units, writers
 from .version import __version__
 from .closedloop import ClosedLoopResult
 from .compare import Comparison
@@ -254,11 +254,34 @@ def steps_csv(c: ClosedLoopResult) -> str:
 
 
 # -- the folders ---------------------------------------------------------------------------
+def _drawn(make, folder: Path, fmt: str, with_plots: bool, summary: dict | None = None):
+    """The run's figures (``make()``: its drawings) written into ``folder``, and their PNGs;
+    None if a signal stopped them (or had before): the drawing processes are ended, the
+    figures written so far removed, and ``summary`` (written again into the folder) says so.
+    The data files, written first, stay: once the answer exists, a Ctrl-C keeps it."""
+    if not with_plots:
+        return {}
+    if not interrupt.requested():
+        try:
+            return drawing.write(make(), folder, fmt)
+        except interrupt.Interrupted:
+            drawing.stop()
+    for f in folder.iterdir():
+        if f.is_file() and (f.suffix == f".{fmt}" or f.name.endswith(".tmp")):
+            f.unlink()
+    if summary is not None:
+        summary["interrupted"] = {"signal": interrupt.requested(),
+                                  "while": "the figures were drawn",
+                                  "figures": "absent: the data files are complete"}
+        write_json(folder / "summary.json", summary)
+    return None
+
+
 def _write_simulation(res: SimulationResult, folder: Path, fmt: str, with_plots: bool) -> None:
     write_atomic(folder / "trajectory.csv", trajectory_csv(res))
     summary = simulation_summary(res)
     write_json(folder / "summary.json", summary)
-    pngs = drawing.write(plots.simulation_figures(res), folder, fmt) if with_plots else {}
+    pngs = _drawn(lambda: plots.simulation_figures(res), folder, fmt, with_plots, summary)
     write_atomic(folder / "report.html", report.simulation_page(res, summary, pngs))
 
 
@@ -280,7 +303,7 @@ def _write_solve(r: OptimalResult, folder: Path, fmt: str, with_plots: bool,
             write_atomic(sub / "nominal_plan.csv", trajectory_csv(c.nominal_plan))
     summary = solve_summary(r, command)
     write_json(folder / "summary.json", summary)
-    pngs = drawing.write(plots.solve_figures(r), folder, fmt) if with_plots else {}
+    pngs = _drawn(lambda: plots.solve_figures(r), folder, fmt, with_plots, summary)
     write_atomic(folder / "report.html", report.solve_page(r, summary, pngs))
     return summary
 
@@ -297,7 +320,7 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
         sub = folder / COMPARE_FOLDERS[name]
         sub.mkdir()
         summaries[name] = _write_solve(r, sub, fmt, with_plots, command="compare")
-    pngs = drawing.write(plots.comparison_figures(c), folder, fmt) if with_plots else {}
+    pngs = _drawn(lambda: plots.comparison_figures(c), folder, fmt, with_plots)
     write_atomic(folder / "report.html", report.comparison_page(c, pngs, summaries))
 
 
@@ -310,8 +333,8 @@ def _write_closed_loop(c: ClosedLoopResult, folder: Path, fmt: str, with_plots: 
                                                            c.plan.control_names))
     write_atomic(folder / "steps.csv", steps_csv(c))
     write_json(folder / "summary.json", summary)
-    pngs = (drawing.write(plots.closed_loop_figures(c), folder, fmt)
-            if with_plots and c.closed is not None else {})
+    pngs = _drawn(lambda: plots.closed_loop_figures(c), folder, fmt,
+                    with_plots and c.closed is not None, summary)
     write_atomic(folder / "report.html", report.closed_loop_page(c, summary, pngs))
 
 
@@ -371,7 +394,8 @@ def _rounded(v: float | None) -> float | None:
 
 def solve_lines(r: OptimalResult) -> list[str]:
     m, s = r.metrics.optimal, r.metrics.standard
-    why = r.inconsistency if r.status == "inconsistent" else r.solver_status
+    why = {"inconsistent": r.inconsistency,
+           "interrupted": "stopped by a signal, at its last iterate"}.get(r.status, r.solver_status)
     word = "optimal" if r.ok else f"NOT OPTIMAL ({r.status}: {why})"
     obj = "not a number" if r.objective is None else f"{r.objective:.4g}"
     g = r.gap

@@ -101,7 +101,10 @@ def _metrics_rows(runs: list[tuple[str, object]]) -> tuple[list[str], list[list]
     return ["quantity", *[name for name, _ in runs]], rows
 
 
-def _figures(pngs: dict[str, bytes]) -> str:
+def _figures(pngs: dict[str, bytes] | None) -> str:
+    if pngs is None:
+        return ("<p>Figures absent: the command was interrupted while they were drawn; the "
+                "data files are complete.</p>")
     if not pngs:
         return "<p>Figures were not drawn (<code>--no-plots</code>).</p>"
     out = []
@@ -119,6 +122,11 @@ def page(title: str, status: str, sections: list[tuple[str, str]], summary: dict
     code = EXIT_CODES.get(status)
     banner = (f'<div class="status {cls}">{_e(status.upper())}: {_e(meaning)}'
               + (f" (exit code {code})" if code is not None else "") + "</div>")
+    stopped = summary.get("interrupted")
+    if stopped:
+        banner += (f'<div class="status bad">INTERRUPTED ({_e(stopped["signal"])}) while '
+                   f'{_e(stopped["while"])}: figures {_e(stopped["figures"])} (exit code '
+                   f'{EXIT_CODES["interrupted"]})</div>')
     body = "".join(f"<h2>{_e(h)}</h2>{content}" for h, content in sections)
     versions = summary.get("versions", {})
     prov = table(["software", "version"], [[k, v] for k, v in versions.items()])

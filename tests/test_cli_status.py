@@ -155,11 +155,39 @@ def test_sigterm_during_a_solve_saves_the_last_iterate(tmp_path):
     rest, err = p.communicate(timeout=600)
     assert p.returncode == 130, rest[-2000:] + err[-2000:]
     assert "Traceback" not in err
+    # one line of ours, none of CasADi's internals
+    assert "KeyboardInterruptException" not in err and "WARNING" not in err
+    assert "NOT OPTIMAL (interrupted: stopped by a signal" in rest
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "interrupted" and s["exit_code"] == 130
     assert not (out / "stale.txt").exists()
     assert (out / "controls.csv").exists() and (out / "trajectory.csv").exists()
     assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]   # no temporary left
+
+
+def test_a_ctrl_c_while_the_figures_are_drawn_keeps_the_answer(tmp_path, capsys, monkeypatch):
+    """Once the answer exists, an interrupt while the figures are drawn leaves the data files
+    (trajectory, controls, summary.json saying so) and a report without figures; the summary
+    was printed before the figures began; exit 130."""
+    from subopt import drawing, interrupt
+
+    def interrupted(*args, **kwargs):   # as the signal handler raises it, mid-drawing
+        interrupt._raise(signal.SIGINT, None)
+    monkeypatch.setattr(drawing, "write", interrupted)
+    monkeypatch.setattr(interrupt, "_state", {"signal": None, "depth": 0})   # this test's own
+    out = tmp_path / "o"
+    code, stdout, err = cli_run(capsys, "solve", scenario(tmp_path), "-N", "10",
+                                "--controls", "blow", "-o", out)
+    assert code == 130
+    assert stdout.index("emergency_rise [blow]: optimal") < stdout.index("results in")
+    assert "interrupted while the figures were drawn" in stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "converged" and s["interrupted"]["signal"] == "SIGINT"
+    assert "absent" in s["interrupted"]["figures"]
+    assert (out / "trajectory.csv").exists() and (out / "controls.csv").exists()
+    assert not list(out.glob("*.png")) and not list(out.glob(".*"))
+    assert "INTERRUPTED (SIGINT) while the figures were drawn" in (out / "report.html").read_text()
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]
 
 
 def test_sigterm_before_any_result_leaves_the_old_results(tmp_path, capsys, monkeypatch):
