@@ -207,3 +207,38 @@ def test_chunked_integration_is_the_segment_by_segment_one(rise, monkeypatch):
                      ("MBT3.tank_air_kg", 1e-2)):
         np.testing.assert_allclose(np.interp(t, chunked.t, chunked[col]),
                                    np.interp(t, single.t, single[col]), atol=tol, err_msg=col)
+
+
+@pytest.mark.parametrize("old, new, key, words", [
+    ("    centroid_m: [22.0, -2.0, 0.0]", "    centroid_m: [22.0, -3.5, 0.0]",
+     "tanks[1].centroid_m", "reaches 4.3 m from the hull's axis"),
+    ("    centroid_m: [29.0, 0.0, 0.0]", "    centroid_m: [36.0, 0.0, 0.0]",
+     "tanks[0].centroid_m", "inside the hull's envelope (x from -35 to 35 m, radius 3.9 m"),
+    ("  centre_of_gravity_m: [0.0, 0.0, 0.4]", "  centre_of_gravity_m: [0.0, 0.0, 4.4]",
+     "hull.centre_of_gravity_m", "expected a point inside the hull's envelope"),
+    ("  # displacement_m3 defaults", "  displacement_m3: 3500.0\n  # displacement_m3 defaults",
+     "hull.displacement_m3", "does not fit in the hull's envelope"),
+    ("    volume_m3: 40.0\n    height_m: 5.0\n    initial_air_volume_m3: 0.40",
+     "    volume_m3: 2900.0\n    height_m: 5.0\n    initial_air_volume_m3: 0.40",
+     "tanks", "expected less than the hull's displacement"),
+])
+def test_a_vessel_whose_geometry_does_not_fit_its_hull_is_refused(tmp_path, old, new, key, words):
+    """Tanks, their bottles and the centres must lie in the hull's envelope (its length and
+    hull.diameter_m), which must hold the displacement: one line at the vessel file's line,
+    exit 2."""
+    import subprocess
+    import sys
+    from .conftest import SCENARIOS
+    text = (SCENARIOS / "vessels" / "generic_70m.yaml").read_text()
+    assert old in text, old
+    vessel = tmp_path / "boat.yaml"
+    vessel.write_text(text.replace(old, new, 1))
+    rise = (SCENARIOS / "emergency_rise.yaml").read_text().replace(
+        "vessel: vessels/generic_70m.yaml", f"vessel: {vessel}")
+    (tmp_path / "rise.yaml").write_text(rise)
+    r = subprocess.run([sys.executable, "-m", "subopt", "check", str(tmp_path / "rise.yaml")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, r.stdout + r.stderr
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and line.startswith(f"error: {vessel}:"), line
+    assert f": {key}: " in line and words in line, line

@@ -48,10 +48,46 @@ class VesselParams:
     limits: ActuatorLimits = field(default_factory=ActuatorLimits)
     """Travel and rate of the planes, rudder and shaft (``actuators.py``), which bound what
     the optimiser may ask of them."""
+    diameter: float | None = None
+    """The hull's largest diameter [m]; None: the crossflow strips' larger section side."""
 
     @property
     def bg(self) -> float:
         return self.centre_of_gravity[2] - self.centre_of_buoyancy[2]
+
+    @property
+    def envelope(self) -> "HullEnvelope":
+        """The cylinder every tank, bottle and centre must lie in (``HullEnvelope``)."""
+        cf = self.hydro.crossflow
+        d = self.diameter if self.diameter is not None else max(cf.height, cf.breadth)
+        return HullEnvelope(cf.x_aft, cf.x_fwd, 0.5 * d)
+
+
+@dataclass(frozen=True)
+class HullEnvelope:
+    """A cylinder about the body x axis, from ``x_aft`` to ``x_fwd`` [m], of ``radius`` [m]:
+    the room a hull of that length and largest diameter has (its ends taper, so a point
+    inside may still be outside the real hull; one outside is outside it)."""
+
+    x_aft: float
+    x_fwd: float
+    radius: float
+
+    @property
+    def volume(self) -> float:
+        """[m^3]: no hull inside it displaces more."""
+        return math.pi * self.radius ** 2 * (self.x_fwd - self.x_aft)
+
+    def reach(self, point, half_height: float = 0.0) -> float:
+        """How far from the axis a body at ``point`` (body axes) reaches with ``half_height``
+        above and below it [m]."""
+        _, y, z = point
+        return math.hypot(y, abs(z) + half_height)
+
+    def holds(self, point, half_height: float = 0.0) -> bool:
+        x = point[0]
+        return (self.x_aft <= x <= self.x_fwd
+                and self.reach(point, half_height) <= self.radius + 1e-9)
 
 
 def equations_of_motion(v: VesselParams, env: Environment, tanks: tuple[TankParams, ...], eta,

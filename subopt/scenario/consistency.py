@@ -90,10 +90,31 @@ def _check_tanks(s: Scenario, doc: Document, tanks_path: Path_, warnings: list[s
                 f"tank_volume_m3: {nlp_width:g} m^3): the optimiser sees it much smoothed; "
                 "expect a large re-simulation gap")))
     if s.vessel is not None:
+        _check_in_hull(s, doc, tanks_path)
         water = sum(s.environment.sea_density * (t.volume - t.initial_air_volume) for t in s.tanks)
         if water >= s.vessel.mass:
             raise doc.error(tanks_path + ("tanks",), f"the tanks' water ({water:.0f} kg) "
                             f"outweighs the boat ({s.vessel.mass:.0f} kg)")
+
+
+def _check_in_hull(s: Scenario, doc: Document, tanks_path: Path_) -> None:
+    """Every tank inside the hull's envelope (its centroid within the length, its full height
+    within the radius), and the tanks with their bottles within the displacement: a vessel
+    whose geometry does not fit is refused at the tank's line."""
+    env = s.vessel.envelope
+    for i, t in enumerate(s.tanks):
+        if not env.holds(t.centroid, 0.5 * t.height):
+            raise doc.error(tanks_path + ("tanks", i, "centroid_m"), (
+                f"the tank (centroid {list(t.centroid)}, {t.height:g} m high) reaches "
+                f"{env.reach(t.centroid, 0.5 * t.height):.3g} m from the hull's axis at x = "
+                f"{t.centroid[0]:g} m: expected it inside the hull's envelope (x from "
+                f"{env.x_aft:g} to {env.x_fwd:g} m, radius {env.radius:g} m; "
+                "vessel hull.diameter_m)"))
+    room = sum(t.volume + t.bottle_volume for t in s.tanks)
+    if room >= s.vessel.displacement:
+        raise doc.error(tanks_path + ("tanks",), f"the tanks and their bottles take "
+                        f"{room:.0f} m^3: expected less than the hull's displacement "
+                        f"({s.vessel.displacement:.0f} m^3)")
 
 
 def _check_limits(opt, mo, doc: Document) -> None:

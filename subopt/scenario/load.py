@@ -243,12 +243,32 @@ def read_vessel(sec: Section, env: Environment) -> VesselParams:
         coeffs.update(read_coefficients(scaled))
     sec.has("tanks")   # read by the scenario's loader, unless the scenario has its own
     reader.finish()
-    return VesselParams(
+    vessel = VesselParams(
         name=name, description=description, **hull,
         hydro=hydrodynamics.HydroParams(length=length, coefficients=coeffs,
                                         resistance=scale * hydro["resistance"],
                                         crossflow=hydrodynamics.CrossflowParams(**cross)),
         propeller=prop, limits=limits)
+    _check_hull(vessel, reader.sub("hull"))
+    return vessel
+
+
+def _check_hull(v: VesselParams, hull: Section) -> None:
+    """What a naval architect would call impossible in a hull: a centre of gravity or of
+    buoyancy outside it, a displacement its envelope cannot hold (``VesselParams.envelope``:
+    the cylinder of its length and largest diameter)."""
+    env = v.envelope
+    shape = (f"the hull's envelope (x from {env.x_aft:g} to {env.x_fwd:g} m, radius "
+             f"{env.radius:g} m)")
+    for key, point in (("centre_of_gravity_m", v.centre_of_gravity),
+                       ("centre_of_buoyancy_m", v.centre_of_buoyancy)):
+        if not env.holds(point):
+            raise hull.error(key, f"expected a point inside {shape}, got {list(point)}")
+    if v.displacement > env.volume:
+        key = "displacement_m3" if hull.has("displacement_m3") else "mass_kg"
+        raise hull.error(key, f"a displacement of {v.displacement:.0f} m^3 does not fit in "
+                         f"{shape}, which holds {env.volume:.0f} m^3: expected a larger "
+                         "diameter_m or length_m, or less displacement")
 
 
 def read_environment(sec: Section | None) -> Environment:

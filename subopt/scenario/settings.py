@@ -542,6 +542,11 @@ DECLARED = {
         "displacement": Key("hull.displacement_m3", "∇: buoyancy ρ g ∇; the default is neutral "
                             "with the tanks flooded", unit="m³", positive=True, optional=True,
                             default=None, default_text="mass / ρ"),
+        "diameter": Key("hull.diameter_m", "the hull's largest diameter: the tanks, their "
+                        "bottles and the centres of gravity and buoyancy must lie in a "
+                        "cylinder of it and the hull's length, which must hold ∇",
+                        unit="m", positive=True, optional=True, default=None,
+                        default_text="crossflow section's larger side"),
     },
     HydroParams: {
         "length": Key("hull.length_m", "reference length L of the prime system", unit="m",

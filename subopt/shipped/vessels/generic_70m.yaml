@@ -20,6 +20,7 @@ hull:
   centre_of_gravity_m: [0.0, 0.0, 0.4]   # docs/vessel.md: BG = 0.4 m, trimmed (G below B)
   centre_of_buoyancy_m: [0.0, 0.0, 0.0]  # origin at the centre of buoyancy
   radii_of_gyration_m: [3.43, 17.5, 17.5]  # BB2 (docs/vessel.md): k_x = 0.049 L, k_y = k_z = 0.25 L
+  diameter_m: 7.8                    # docs/vessel.md: the Collins class's beam (77 m, 3,353 t submerged)
   # displacement_m3 defaults to mass_kg / sea density: neutrally buoyant with tanks flooded
 
 hydrodynamics:
