@@ -183,6 +183,10 @@ def _run(args) -> int:
         return _export(args)
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "check" and _is_sweep_file(args.scenario):
+        from .sweep.spec import describe_sweep, load_sweep
+        print(f"{args.scenario}: ok: a sweep: {describe_sweep(load_sweep(args.scenario))}")
+        return EXIT_OK
     try:
         sc = load_scenario(args.scenario)
     except ScenarioError:
@@ -207,16 +211,27 @@ def _run(args) -> int:
     return _solve(sc, args) if args.command == "solve" else _compare(sc, args)
 
 
+def _is_sweep_file(path: str) -> bool:
+    """Whether ``path`` (a file, or a shipped sweep's name: ``sweeps/depth_speed``) is a sweep
+    file: a mapping with a ``job`` and a ``scenario``. ``check`` takes every kind of file
+    subopt reads."""
+    from .scenario.yamlio import load_document
+    from .sweep.spec import find_sweep
+    found = find_sweep(path)
+    if not Path(found).is_file():
+        return False
+    try:
+        data = load_document(found).data
+    except ScenarioError:
+        return False
+    return isinstance(data, dict) and "job" in data and "scenario" in data
+
+
 def _refuse_a_sweep_file(path: str, command: str) -> None:
     """A sweep file given where a scenario is expected: say so, not its first missing key."""
-    from .scenario.yamlio import load_document
-    try:
-        data = load_document(path).data
-    except ScenarioError:
-        return
-    if "job" in data and "scenario" in data:
-        raise ScenarioError(f"a sweep file, not a scenario: expected subopt sweep {path}"
-                            + (" --check" if command == "check" else ""), path)
+    if _is_sweep_file(path):
+        raise ScenarioError(f"a sweep file, not a scenario: expected subopt sweep {path}",
+                            path)
 
 
 def _export(args) -> int:
@@ -268,8 +283,12 @@ def _saved(result, out: Path, args, code: int, note: str = "") -> int:
     """Write the results folder of a run whose summary is printed already; a signal while its
     figures are drawn leaves the data files (``output.save``) and ends the command as
     interrupted."""
+    from .files import earlier_results
     from .output import save
+    before = earlier_results(out)
     save(result, out, format=args.format, plots=not args.no_plots, replace=args.replace)
+    if before is not None:
+        print(f"replaced {before} in {out}/")
     if interrupt.requested():
         print(f"results in {out}/ (interrupted while the figures were drawn: the data files "
               "are complete, the figures absent)")

@@ -16,6 +16,7 @@ import math
 import os
 import shutil
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -53,6 +54,23 @@ def results_command(folder: Path) -> str | None:
     except (OSError, ValueError, AttributeError):
         return None
     return str(command) if command else None
+
+
+def earlier_results(folder: Path) -> str | None:
+    """What a results folder holds, for the line that says it was replaced: ``the results of
+    subopt solve (converged) written 2026-12-21 12:00:31``; None where it holds none."""
+    folder = Path(folder)
+    command = results_command(folder) if folder.is_dir() else None
+    if command is None:
+        return None
+    marker = next(folder / m for m in RESULT_MARKERS if (folder / m).is_file())
+    try:
+        status = json.loads((folder / "summary.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        status = None
+    when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(marker.stat().st_mtime))
+    return (f"the results of subopt {command}" + (f" ({status})" if status else "")
+            + f" written {when}")
 
 
 def check_target(final: Path, command: str | None = None, replace: bool = False) -> None:

@@ -121,3 +121,19 @@ def test_help_describes_every_argument_and_ends_with_an_example(capsys):
     text = next(a for a in cli._parser()._actions if a.dest == "command").choices[
         "solve"].format_help()
     assert "[default: png]" in text and "[default: the scenario's solver.name]" in text
+
+
+def test_a_re_run_says_what_it_replaced(tmp_path):
+    """The one rule for re-runs: a command's own earlier results are replaced whole, in one
+    line that names them; a first run says nothing of the kind."""
+    import subprocess
+    import sys
+    out = tmp_path / "sim"
+    args = [sys.executable, "-m", "subopt", "simulate", "blow_test", "--no-plots", "-o", str(out)]
+    first = subprocess.run(args, capture_output=True, text=True)
+    again = subprocess.run(args, capture_output=True, text=True)
+    assert first.returncode == again.returncode == 0
+    assert "replaced" not in first.stdout
+    lines = [line for line in again.stdout.splitlines() if line.startswith("replaced ")]
+    assert lines == [lines[0]] and lines[0].startswith(
+        "replaced the results of subopt simulate (completed) written ") and str(out) in lines[0]

@@ -10,6 +10,8 @@ import json
 import subprocess
 import sys
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -215,7 +217,10 @@ def test_bad_plant_and_mpc_keys_are_refused_in_one_line(tmp_path, extra, key, me
 
 def test_the_shipped_closed_loop_scenarios_are_reachable_by_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert load_scenario("mpc/bottle_failure").name == "mpc_bottle_failure"
+    sc = load_scenario("mpc/bottle_failure")
+    from subopt.output import default_folder
+    assert sc.name == "bottle_failure"   # its folder is named after it, as every command's
+    assert default_folder(sc, "mpc") == Path("results") / "bottle_failure" / "mpc"
     with pytest.raises(ScenarioError, match="mpc/mismatch"):
         load_scenario("mpc/nothing")
 

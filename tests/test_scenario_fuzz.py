@@ -73,7 +73,7 @@ def test_the_loader_only_raises_its_own_error(which, pick, action, value):
             vpath = Path(d) / "vessel.yaml"
             vpath.write_text(yaml.safe_dump(data, allow_unicode=True))
             text = (SCENARIOS / "emergency_rise.yaml").read_text().replace(
-                "vessel: vessels/generic_70m.yaml", f"vessel: {vpath}")
+                "vessel: generic_70m", f"vessel: {vpath}")
         else:
             try:
                 text = yaml.safe_dump(data, allow_unicode=True)

@@ -150,10 +150,20 @@ def test_check_counts_the_cases_and_writes_nothing(tmp_path):
 
 def test_a_sweep_file_given_as_a_scenario_is_named_as_one():
     p = SCENARIOS / "sweeps" / "depth_speed.yaml"
-    r = subprocess.run([str(BIN / "subopt"), "check", str(p)], capture_output=True, text=True)
+    r = subprocess.run([str(BIN / "subopt"), "solve", str(p)], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.strip() == (f"error: {p}: a sweep file, not a scenario: expected subopt "
-                                f"sweep {p} --check")
+                                f"sweep {p}")
+
+
+@pytest.mark.parametrize("name", ["sweeps/depth_speed", str(SCENARIOS / "sweeps" /
+                                                             "uncertainty.yaml")])
+def test_check_takes_a_sweep_file_by_path_or_by_name(name):
+    """`subopt check` takes every kind of file subopt reads: a sweep, by its path or by a
+    shipped sweep's name, as `subopt sweep` does."""
+    r = subprocess.run([str(BIN / "subopt"), "check", name], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"{name}: ok: a sweep: sweep '") and " cases " in r.stdout
 
 
 def test_the_shipped_sweeps_load():

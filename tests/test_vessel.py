@@ -234,7 +234,7 @@ def test_a_vessel_whose_geometry_does_not_fit_its_hull_is_refused(tmp_path, old,
     vessel = tmp_path / "boat.yaml"
     vessel.write_text(text.replace(old, new, 1))
     rise = (SCENARIOS / "emergency_rise.yaml").read_text().replace(
-        "vessel: vessels/generic_70m.yaml", f"vessel: {vessel}")
+        "vessel: generic_70m", f"vessel: {vessel}")
     (tmp_path / "rise.yaml").write_text(rise)
     r = subprocess.run([sys.executable, "-m", "subopt", "check", str(tmp_path / "rise.yaml")],
                        capture_output=True, text=True)

@@ -5,7 +5,7 @@ description: >-
   Standard emergency rise from 100 m at 2 m/s: stern planes -20 deg, bow planes +20 deg,
   150 rpm, tanks 2-5 blown at half aperture from t = 0, vents shut, until 10 m depth.
 
-vessel: vessels/generic_70m.yaml
+vessel: generic_70m
 
 motion:
   type: free

@@ -10,7 +10,7 @@ description: >-
   tanks 2-5 optimised on [0, 30] s and the stern and bow planes over the whole rise (at most
   25 deg, 2 deg/s), pitch at most 25 deg to the stop depth, free final time.
 
-vessel: vessels/generic_70m.yaml
+vessel: generic_70m
 
 motion:
   type: free

@@ -12,7 +12,7 @@ description: >-
   the heel grows from the propeller's ~3 deg to ~30 deg.
 
 vessel:
-  file: vessels/generic_70m.yaml
+  file: generic_70m
   scaled_coefficients:
     K_vw: 0.2               # sail-like (positive), above the threshold derived above
 

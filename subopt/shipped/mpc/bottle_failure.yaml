@@ -1,7 +1,7 @@
 # The standard emergency rise, re-planned every second in closed loop, when MBT3's blow valve
 # fails shut at 5 s (MBT3 is the forward starboard tank of the generic boat, docs/vessel.md).
 # The plant is otherwise the controller's model.
-name: mpc_bottle_failure
+name: bottle_failure
 description: >-
   Emergency rise from 100 m at 2 m/s with the valves of tanks 2-5 re-planned every second;
   MBT3's blow valve fails shut at 5 s.

@@ -2,7 +2,7 @@
 # coefficient K'vw is 0.1 instead of 0 (within the tens of percent the coefficients are
 # uncertain by), the boat starts 1 deg heeled and 3 m deeper, a heeling moment of 2 MN m acts
 # over the first 30 s (a beam sea's mean moment, for example), and the measurements are noisy.
-name: mpc_mismatch
+name: mismatch
 description: >-
   Emergency rise from 100 m at 2 m/s re-planned every second on a plant whose K'vw, initial
   roll and depth, and a heeling moment differ from the controller's model.
