@@ -70,3 +70,30 @@ def test_a_compile_is_announced_once_and_a_cached_library_is_not(tmp_path, monke
     assert len(lines) == 1 and lines[0].startswith("compiling the model for these free valves, "
                                                    "once: ")
     assert " s of " in lines[0] and str(tmp_path) in lines[0]
+
+
+def test_a_solve_s_compile_record_is_the_whole_solve_s():
+    """The first NLP that needs the library compiles it; a later one (the fine grid, the
+    answer's) finds it cached: the solve's record is not cached, with both times summed."""
+    coarse = {"library": "/c/lib.so", "cached": False, "codegen_s": 0.3, "compile_s": 9.0}
+    fine = {"library": "/c/lib.so", "cached": True, "codegen_s": 0.0, "compile_s": 0.0}
+    merged = codegen.merged_info([coarse, fine])
+    assert merged == {"library": "/c/lib.so", "cached": False, "codegen_s": 0.3,
+                      "compile_s": 9.0}
+    assert codegen.merged_info([fine, fine])["cached"]
+    assert codegen.merged_info([{"fallback": "sx (no compiler)"}, {}]) == {
+        "fallback": "sx (no compiler)"}
+
+
+@pytest.mark.slow
+def test_the_solve_that_compiled_says_so_in_its_summary(tmp_path, monkeypatch):
+    import json
+
+    from subopt import load_scenario, save, solve
+    from .conftest import SCENARIOS
+    monkeypatch.setenv("SUBOPT_CACHE_DIR", str(tmp_path / "cache"))
+    r = solve(load_scenario(SCENARIOS / "emergency_rise.yaml"), quiet=True)
+    assert r.status == "converged" and len(r.passes) >= 3   # the coarse grid first
+    save(r, tmp_path / "out", plots=False)
+    lib = json.loads((tmp_path / "out" / "summary.json").read_text())["solver"]["compiled_library"]
+    assert lib["cached"] is False and lib["compile_s"] > 0.5

@@ -116,3 +116,23 @@ def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
         info["compile_s"] = time.perf_counter() - t1
     ext = ca.external(fun.name(), str(lib), {"enable_fd": False})
     return ext, info
+
+
+def merged_info(infos: list[dict]) -> dict:
+    """The compile record of a whole solve from its NLPs' (a coarse grid's, then the answer's,
+    which finds the library the first one compiled): ``cached`` only if no NLP compiled, the
+    code generation and compile times summed, a fallback kept."""
+    infos = [i for i in infos if i]
+    if not infos:
+        return {}
+    out = dict(infos[-1])
+    libs = [i for i in infos if "library" in i]
+    if libs:
+        out["cached"] = all(i.get("cached", True) for i in libs)
+        out["codegen_s"] = sum(i.get("codegen_s", 0.0) for i in libs)
+        out["compile_s"] = sum(i.get("compile_s", 0.0) for i in libs)
+    fallback = next((i["fallback"] for i in infos if "fallback" in i), None)
+    if fallback is not None:
+        out["fallback"] = fallback
+    return out
+

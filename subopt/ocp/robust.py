@@ -24,6 +24,7 @@ from ..scenario.settings import Fault, Optimisation, Plant, Scenario
 from ..simulate import SimulationResult, simulate, with_faults
 from .answer import departures_of, finite, optimal_result, state_gap
 from .cases import Case, build_cases
+from .codegen import merged_info
 from .core import Iterate
 from .nlp import IPOPT_ROBUST, Nlp
 from .phases import Phase
@@ -218,6 +219,7 @@ def _answer(scenario, opt, nlp: Nlp, sol: Iterate, passes, solve_s, nominal) -> 
     res.iterations += nominal.iterations
     res.build_time += nominal.build_time
     res.solve_time += nominal.solve_time
+    res.compile_info = merged_info([nominal.compile_info, res.compile_info])
     res.passes = [dict(p, stage=f"nominal, {p['stage']}" if p.get("stage") else "nominal")
                   for p in nominal.passes] + passes
     return res

@@ -18,6 +18,7 @@ from ..scenario.settings import Optimisation, Scenario
 from ..simulate import SimulationResult, simulate
 from ..scenario.limits import path_table
 from .answer import optimal_result, resimulate
+from .codegen import merged_info
 from .diagnose import limit_conflicts
 from .problem import ControlSchedule, check_against_standard
 from .result import OptimalResult, Replan
@@ -213,6 +214,9 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
             answer.solve_time += r.solve_time
             answer.build_time += r.build_time
     answer.passes = passes
+    # the library is compiled by the first NLP that needs it: the answer's may find it cached
+    answer.compile_info = merged_info([r.compile_info for r, _ in runs if r is not answer]
+                                      + [answer.compile_info])
     return answer
 
 
