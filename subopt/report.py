@@ -230,3 +230,35 @@ def closed_loop_page(c, summary: dict, pngs: dict[str, bytes]) -> str:
              [["re-plan", lat["median"], lat["p95"], lat["max"]]])),
         ("Figures", _figures(pngs))]
     return page(f"{c.scenario.name}: closed loop ({c.scheme})", c.status, sections, summary)
+
+
+def sweep_page(name: str, status: str, s: dict, labels: dict, describe: dict, pngs: dict,
+               provenance: dict) -> str:
+    """A sweep: its cases by status, each job's percentiles over the cases it measured, what
+    re-planning buys, the cases that did not end normally, the figures. ``s``: the sweep's
+    summary (``sweep.summary.summarise``); ``labels``: metric -> its heading; ``describe``:
+    case id -> what it is; ``provenance``: the page's provenance (command, versions,
+    resolved sweep)."""
+    rows = [[job, st, n] for job, by in s["counts"].items() for st, n in sorted(by.items())]
+    sections = [("Cases", f"<p>{s['finished']} of {s['cases']} cases finished.</p>"
+                 + table(["job", "status", "cases"], rows))]
+    for job, js in s["jobs"].items():
+        body = table(["metric", "p5", "p50", "p95", "max", "cases"], [
+            [labels[k]] + ([p["p5"], p["p50"], p["p95"], p["max"], p["n"]] if p else
+                           ["–"] * 4 + [0]) for k, p in js["percentiles"].items()])
+        if js["pitch_limited"]:
+            body += (f"<p>Over the pitch limit on the horizon: {js['over_pitch_limit']} of "
+                     f"{js['pitch_limited']} cases.</p>")
+        for key, ids in js["worst"].items():
+            if ids:
+                body += (f"<p>Worst by {_e(labels[key])}: "
+                         + "; ".join(f"case {i} ({_e(describe.get(i, ''))})" for i in ids)
+                         + ".</p>")
+        sections.append((f"{job}: percentiles over the cases it measured", body))
+    if s.get("replanning"):
+        sections.append(("What re-planning buys (solve against evaluate, case by case)", table(
+            ["metric", "median change", "cases improved"],
+            [[labels[k], d["median_change"], f"{d['improved']} of {d['n']}"]
+             for k, d in s["replanning"].items()])))
+    sections.append(("Figures", _figures(pngs)))
+    return page(f"Sweep {name}", status, sections, provenance)

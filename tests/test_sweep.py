@@ -362,8 +362,11 @@ def test_two_local_workers_run_every_case_once(two_workers):
     assert {r["status"] for r in rows} == {"stopped"}   # each rise reaches 10 m
     lines = (out / "cases.jsonl").read_text().splitlines()
     assert len(lines) == 12
-    for f in ("cases.csv", "cases.parquet", "summary.md", "sweep.json", "sweep_metrics.png"):
+    for f in ("cases.csv", "cases.parquet", "summary.md", "sweep.json", "sweep_maps.png",
+              "report.html"):
         assert (out / f).is_file(), f
+    page = (out / "report.html").read_text()
+    assert "Sweep engine" in page and "COMPLETED" in page and "sweep_maps.png" in page
     manifest = json.loads((out / "sweep.json").read_text())
     assert manifest["complete"] and manifest["by_status"] == {"stopped": 12}
     # faster means deeper sooner: at the horizon the faster boat is shallower, case by case
@@ -580,6 +583,61 @@ vary:
     text = markdown(sw, rows, cases)
     assert "| solve | infeasible | 1 |" in text and "What re-planning buys" in text
     assert "case 5 (solve, speed_mps=2.2): infeasible" in text
+
+
+def _grid_rows(sw):
+    rows = []
+    for c in sw.cases():
+        v = c.values
+        rows.append({"case": c.id, "job": c.job, **v, "fault": "none", "status": "stopped",
+                     "rms_roll_after_5s_window_deg": v["motion.initial.speed_mps"],
+                     "max_pitch_window_deg": 20.0 + v["motion.initial.depth_m"] / 100,
+                     "max_pitch_deg": 25.0, "max_abs_roll_window_deg": 1.0, "message": ""})
+    return rows
+
+
+def test_a_grid_is_drawn_as_maps_and_a_monte_carlo_as_distributions(tmp_path):
+    """A grid of two numbers (depth x speed) is drawn as a map of each metric over its axes,
+    each cell labelled with its case's value; samples keep their histograms."""
+    from subopt.sweep import figures
+    grid = load_sweep(sweep_file(tmp_path, """job: simulate
+vary:
+  motion.initial.depth_m: [80.0, 100.0, 120.0]
+  motion.initial.speed_mps: [1.5, 2.0]
+"""))
+    figs = figures.figures(grid, _grid_rows(grid), tmp_path)
+    assert "sweep_maps" in figs and "sweep_metrics" not in figs
+    ax = figs["sweep_maps"].axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["80", "100", "120"]
+    assert {t.get_text() for t in ax.texts} == {"1.5", "2"}   # RMS roll = speed, per cell
+    mc = load_sweep(sweep_file(tmp_path, """job: simulate
+samples: 4
+vary:
+  motion.initial.speed_mps: {uniform: [1.5, 2.5]}
+"""))
+    rows = [dict(r, **{"motion.initial.speed_mps": 1.5 + 0.2 * r["case"]})
+            for r in _grid_rows_of(mc)]
+    figs = figures.figures(mc, rows, tmp_path)
+    assert "sweep_metrics" in figs and "sweep_maps" not in figs
+
+
+def _grid_rows_of(sw):
+    return [{"case": c.id, "job": c.job, **c.values, "fault": "none", "status": "stopped",
+             "rms_roll_after_5s_window_deg": 1.0, "max_pitch_window_deg": 20.0,
+             "max_pitch_deg": 25.0, "max_abs_roll_window_deg": 1.0, "message": ""}
+            for c in sw.cases()]
+
+
+def test_the_time_left_comes_from_the_cases_own_times():
+    """A worker's first case carries its setup (the nominal solve, the template): the time
+    left counts only the cases' own time, spread over the workers."""
+    from subopt.progress import QUIET
+    from subopt.sweep.engine import Progress
+    p = Progress(QUIET, total=10, skipped=0, workers=2)
+    assert p.left() is None
+    p.finished({"status": "converged", "wall_s": 30.0, "setup_s": 28.0})   # 2 s of its own
+    p.finished({"status": "converged", "wall_s": 2.0, "setup_s": 0.0})
+    assert p.left() == pytest.approx(8 * 2.0 / 2)
 
 
 @pytest.mark.slow

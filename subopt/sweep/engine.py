@@ -21,13 +21,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import interrupt
+from ..report import sweep_page
 from ..errors import EXIT_FAILED, EXIT_INTERRUPTED, SuboptError
 from ..files import read_controls_csv, write_atomic
 from ..progress import QUIET, Reporter
 from . import figures, summary
 from .jobs import DIED, ERROR, Plan, row_of, run_case
 from .spec import Case, Sweep, describe
-from .store import Store
+from .store import Store, versions
 
 #: A task is run again this many times when its worker dies (then its row says ``died``).
 RETRIES_IF_WORKER_DIES = 1
@@ -182,11 +183,16 @@ def _outcome(future, case: Case) -> tuple[dict, dict | None]:
 
 
 class Progress:
-    """One live line: done, failed, running, cases per minute, time left."""
+    """One live line: done, failed, running, cases per minute, time left. The time left comes
+    from the cases' own times (each row's ``wall_s`` less its worker's setup, the nominal
+    solve and the template), not from the wall clock since the start, which holds the
+    cluster's start and every worker's setup: the first estimate would be several times too
+    long."""
 
     def __init__(self, report: Reporter, total: int, skipped: int, workers: int):
         self.report, self.total, self.skipped, self.workers = report, total, skipped, workers
         self.done = self.failed = self._tenth = 0
+        self.case_s: list[float] = []
         self.t0 = time.perf_counter()
         report.start(f"sweep on {workers} worker(s)")
         self._show()
@@ -194,12 +200,22 @@ class Progress:
     def finished(self, row: dict) -> None:
         self.done += 1
         self.failed += row["status"] not in summary.MEASURED
+        own = (row.get("wall_s") or 0.0) - (row.get("setup_s") or 0.0)
+        if own > 0:
+            self.case_s.append(own)
         self._show()
+
+    def left(self) -> float | None:
+        """The time left [s]: the cases to run, at the median case's time, on the workers."""
+        if not self.case_s:
+            return None
+        median = sorted(self.case_s)[len(self.case_s) // 2]
+        return (self.total - self.done) * median / max(self.workers, 1)
 
     def _show(self) -> None:
         dt = time.perf_counter() - self.t0
         rate = self.done / dt * 60 if self.done and dt > 0 else 0.0
-        left = (self.total - self.done) / (rate / 60) if rate else None
+        left = self.left()
         running = min(self.workers, self.total - self.done)
         text = (f"{self.done}/{self.total} done, {self.failed} failed, {running} running"
                 + (f", {rate:.1f} cases/min" if rate else "")
@@ -235,8 +251,16 @@ def _write_summary(run: SweepRun, store: Store) -> None:
     run.files = ["sweep.json", "cases.jsonl", "cases.csv", "summary.md"]
     if store.write_parquet():
         run.files.append("cases.parquet")
-    if rows:
-        run.files += figures.write(sweep, rows, folder)
+    pngs = figures.write(sweep, rows, folder) if rows else {}
+    run.files += [f"{n}.png" for n in pngs]
+    status = ("interrupted" if run.interrupted else "completed" if not run.failed
+              and len(rows) == len(run.cases) else "some cases did not end normally")
+    provenance = {"command": "sweep", "scenario": sweep.name, "versions": versions(),
+                  "source": sweep.source, "resolved_scenario": sweep.resolved()}
+    write_atomic(folder / "report.html", sweep_page(
+        sweep.name, status, summary.summarise(sweep, rows, len(run.cases)), summary.SUMMARISED,
+        {c.id: describe(c) for c in run.cases}, pngs, provenance))
+    run.files.append("report.html")
 
 
 def terminal_lines(run: SweepRun) -> list[str]:

@@ -1,7 +1,8 @@
-"""A sweep's figures: the distribution of each metric per job, each varied value against each
-metric, and the fan of the trajectories (``--keep-trajectories``). Drawn from the rows alone;
-only cases their job measured (``summary.MEASURED``) are drawn, and the titles say how many
-were left out."""
+"""A sweep's figures: a grid of two numbers (depth x speed) as a map of each metric over its two
+axes, anything else (a Monte Carlo) as the distribution of each metric per job; each varied
+value against each metric; the fan of the trajectories (``--keep-trajectories``). Drawn from
+the rows alone; only cases their job measured (``summary.MEASURED``) are drawn, and the titles
+say how many were left out."""
 from __future__ import annotations
 
 import csv
@@ -53,9 +54,57 @@ def histograms(sweep: Sweep, rows: list[dict]) -> Figure:
             ax.axvline(limit, color="red", ls="--", lw=1, label=f"limit on the horizon, {limit:g} deg")
         ax.set_xlabel(SUMMARISED[key], fontsize=8)
         ax.set_ylabel("cases")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     fig.suptitle(f"Sweep {sweep.name}: {len(rows)} cases{_left_out(rows)}", fontsize=10)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.09, hspace=0.35, wspace=0.3)
+    return fig
+
+
+def grid_axes(sweep: Sweep):
+    """The two varied numbers of a grid sweep (both ``grid``, with numbers, two values or
+    more; one fault entry at most), or None: a map of each metric over them reads better than
+    its distribution."""
+    v = sweep.variables
+    if (len(v) != 2 or any(x.random for x in v) or len(sweep.faults) > 1
+            or any(isinstance(x.values[0], tuple) or len(x.values) < 2 for x in v)):
+        return None
+    return v[0], v[1]
+
+
+def maps(sweep: Sweep, rows: list[dict]) -> Figure | None:
+    """Each metric of ``SCATTERED`` (columns) for each job (rows) as a map over the grid's two
+    axes, every cell labelled with its value; a cell whose case did not end normally is
+    blank."""
+    axes2 = grid_axes(sweep)
+    if axes2 is None:
+        return None
+    a, b = axes2
+    xs, ys = sorted(set(a.values)), sorted(set(b.values))
+    jobs = list(sweep.jobs)
+    fig = Figure(figsize=(4.2 * len(SCATTERED), 3.4 * len(jobs)))
+    grid = np.atleast_2d(fig.subplots(len(jobs), len(SCATTERED), squeeze=False))
+    for i, job in enumerate(jobs):
+        cells = {(r[a.name], r[b.name]): r for r in measured(rows, job)}
+        for j, key in enumerate(SCATTERED):
+            ax = grid[i, j]
+            Z = np.full((len(ys), len(xs)), np.nan)
+            for (x, y), r in cells.items():
+                if r.get(key) is not None and x in xs and y in ys:
+                    Z[ys.index(y), xs.index(x)] = float(r[key])
+            img = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
+            for (yi, xi), v in np.ndenumerate(Z):
+                if np.isfinite(v):
+                    ax.text(xi, yi, f"{v:.3g}", ha="center", va="center", fontsize=8,
+                            color="white" if v < np.nanmean(Z) else "black")
+            ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], fontsize=8)
+            ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys], fontsize=8)
+            ax.set_xlabel(a.name, fontsize=8)
+            ax.set_ylabel(b.name, fontsize=8)
+            ax.set_title(f"{job}: {SUMMARISED[key]}", fontsize=8)
+            fig.colorbar(img, ax=ax, shrink=0.8)
+    fig.suptitle(f"Sweep {sweep.name}: each metric over the grid{_left_out(rows)}", fontsize=10)
+    fig.subplots_adjust(left=0.07, right=0.97, top=0.9, bottom=0.1, hspace=0.45, wspace=0.35)
     return fig
 
 
@@ -123,7 +172,8 @@ def fan(sweep: Sweep, rows: list[dict], folder: Path) -> Figure | None:
 
 
 def figures(sweep: Sweep, rows: list[dict], folder: Path) -> dict[str, Figure]:
-    out = {"sweep_metrics": histograms(sweep, rows)}
+    grid = maps(sweep, rows)
+    out = {"sweep_maps": grid} if grid is not None else {"sweep_metrics": histograms(sweep, rows)}
     for name, fig in (("sweep_values", scatter(sweep, rows)),
                       ("sweep_trajectories", fan(sweep, rows, folder))):
         if fig is not None:
@@ -131,7 +181,6 @@ def figures(sweep: Sweep, rows: list[dict], folder: Path) -> dict[str, Figure]:
     return out
 
 
-def write(sweep: Sweep, rows: list[dict], folder: Path) -> list[str]:
-    figs = figures(sweep, rows, folder)
-    drawing.write(figs, folder)
-    return [f"{n}.png" for n in figs]
+def write(sweep: Sweep, rows: list[dict], folder: Path) -> dict[str, bytes]:
+    """The figures written into the folder; their PNGs, for the report."""
+    return drawing.write(figures(sweep, rows, folder), folder)
