@@ -321,7 +321,8 @@ def _write_comparison(c: Comparison, folder: Path, fmt: str, with_plots: bool) -
         sub.mkdir()
         summaries[name] = _write_solve(r, sub, fmt, with_plots, command="compare")
     pngs = _drawn(lambda: plots.comparison_figures(c), folder, fmt, with_plots)
-    write_atomic(folder / "report.html", report.comparison_page(c, pngs, summaries))
+    write_atomic(folder / "report.html", report.comparison_page(
+        c, pngs, summaries, {name: COMPARE_FOLDERS[name] for name, _ in c.optima}))
 
 
 def _write_closed_loop(c: ClosedLoopResult, folder: Path, fmt: str, with_plots: bool) -> None:

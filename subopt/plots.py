@@ -14,6 +14,8 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
+import numpy as np
+
 from . import units
 from .files import write_atomic
 from .scenario.limits import limit_of
@@ -70,29 +72,68 @@ def status_title(title: str, status: str) -> str:
     return title if status in ("completed", "stopped", "converged") else f"{title}  [{status.upper()}]"
 
 
-def tank_figure(result, tank: str, status: str | None = None, run: str | None = None) -> Figure:
-    """Four panels for one tank: bottle pressure, tank pressure, water expelled, air flows."""
+#: A tank's rows in the tanks figure: (column of trajectory.csv or "flows", label, scale).
+TANK_ROWS = (("bottle_pressure_pa", "bottle pressure [bar]", 1e-5),
+             ("tank_pressure_pa", "tank pressure [bar]", 1e-5),
+             ("water_expelled_kg", "water expelled [t]", 1e-3),
+             ("flows", "air mass flow [kg/s]", 1.0))
+FLOWS = (("blow_flow_kg_s", "blow (bottle to tank)"), ("vent_flow_kg_s", "vent"),
+         ("blowthrough_flow_kg_s", "blow-through (flood port)"))
+
+
+def _flow_scale(result, tanks) -> float:
+    """The flow row's top: the blow and vent flows whole, the blow-through to its 99th
+    percentile, so that its brief spike when a tank runs dry (hundreds of kg/s for a moment)
+    does not flatten every other curve; a spike above it is said on its panel."""
+    top = 0.0
+    for t in tanks:
+        for key, _ in FLOWS:
+            v = np.asarray(result[f"{t.name}.{key}"], dtype=float)
+            top = max(top, float(np.nanpercentile(v, 99) if "blowthrough" in key else np.nanmax(v)))
+    return 1.15 * top if top > 0 else 1.0
+
+
+def tanks_figure(result, status: str | None = None, run: str | None = None,
+                 horizon: float | None = None) -> Figure:
+    """Every tank as small multiples: a column per tank, a row per quantity (bottle pressure,
+    tank pressure, water expelled, air flows), each row on one scale, so that the tanks read
+    side by side; the end of the horizon marked where given."""
+    tanks = list(result.scenario.tanks)
+    n = len(tanks)
     t = result.t
-    fig = _margins(_figure(figsize=(10, 7)), left=0.08, top=0.92)
-    ax = fig.subplots(2, 2, sharex=True)
-    ax[0, 0].plot(t, units.pa_to_bar(result[f"{tank}.bottle_pressure_pa"]))
-    ax[0, 0].set_ylabel("bottle pressure [bar]")
-    ax[0, 1].plot(t, units.pa_to_bar(result[f"{tank}.tank_pressure_pa"]))
-    ax[0, 1].set_ylabel("tank pressure [bar]")
-    ax[1, 0].plot(t, result[f"{tank}.water_expelled_kg"] / 1000.0)
-    ax[1, 0].set_ylabel("water expelled [t]")
-    for key, label in (("blow_flow_kg_s", "blow (bottle to tank)"), ("vent_flow_kg_s", "vent"),
-                       ("blowthrough_flow_kg_s", "blow-through (flood port)")):
-        ax[1, 1].plot(t, result[f"{tank}.{key}"], label=label)
-    ax[1, 1].set_ylabel("air mass flow [kg/s]")
-    ax[1, 1].legend(fontsize=8)
-    for a in ax[1]:
-        a.set_xlabel("time [s]")
-    for a in ax.flat:
-        a.grid(True, alpha=0.3)
-    place = tank_place(result.scenario.tank(tank))
-    fig.suptitle(status_title(f"{result.scenario.name}{': ' + run if run else ''}: tank {tank} "
-                              f"({place})", status or result.status))
+    fig = _margins(_figure(figsize=(max(6.0, 2.6 * n + 1.5), 8.5)), left=0.07 if n > 2 else 0.12,
+                   top=0.9, hspace=0.15)
+    ax = np.atleast_2d(fig.subplots(len(TANK_ROWS), n, sharex=True, sharey="row",
+                                    squeeze=False))
+    top = _flow_scale(result, tanks)
+    for j, tank in enumerate(tanks):
+        for i, (key, label, k) in enumerate(TANK_ROWS):
+            a = ax[i, j]
+            if key == "flows":
+                for fkey, flabel in FLOWS:
+                    v = np.asarray(result[f"{tank.name}.{fkey}"], dtype=float)
+                    a.plot(t, v, label=flabel, lw=1.0)
+                    if np.nanmax(v) > top:
+                        m = int(np.nanargmax(v))
+                        a.annotate(f"{flabel.split(' ')[0]} peaks at {v[m]:.0f} kg/s\n"
+                                   f"at {t[m]:.1f} s (off scale)", (0.98, 0.95),
+                                   xycoords="axes fraction", ha="right", va="top", fontsize=7,
+                                   color="0.3")
+                a.set_ylim(bottom=min(0.0, a.get_ylim()[0]), top=top)
+            else:
+                a.plot(t, np.asarray(result[f"{tank.name}.{key}"]) * k)
+            if horizon is not None:
+                a.axvline(horizon, color="0.6", lw=0.8)
+            if j == 0:
+                a.set_ylabel(label, fontsize=8)
+            a.grid(True, alpha=0.3)
+            a.tick_params(labelsize=7)
+        ax[0, j].set_title(f"{tank.name} ({tank_place(tank)})", fontsize=9)
+        ax[-1, j].set_xlabel("time [s]", fontsize=8)
+    ax[-1, 0].legend(fontsize=7, loc="upper left")
+    line = "; grey line: end of the horizon" if horizon is not None else ""
+    fig.suptitle(status_title(f"{result.scenario.name}{': ' + run if run else ''}: the tanks"
+                              f"{line}", status or result.status), fontsize=10)
     return fig
 
 
@@ -100,9 +141,10 @@ def tank_figure(result, tank: str, status: str | None = None, run: str | None = 
 Drawings = dict[str, Callable[[], "Figure"]]
 
 
-def tank_figures(result, status: str | None = None, run: str | None = None) -> Drawings:
-    return {f"tank_{t.name}": partial(tank_figure, result, t.name, status, run)
-            for t in result.scenario.tanks}
+def tank_figures(result, status: str | None = None, run: str | None = None,
+                 horizon: float | None = None) -> Drawings:
+    """The tanks' figure (``tanks_figure``): one picture of small multiples."""
+    return {"tanks": partial(tanks_figure, result, status, run, horizon)}
 
 
 def made(drawings: Drawings) -> dict[str, Figure]:
@@ -157,9 +199,11 @@ def motion_figure(runs, title: str, status: str = "completed", *, horizon: float
     if horizon is not None:
         for a in ax:
             a.axvline(horizon, color="0.6", lw=0.8)
-        ax[2].annotate(f"horizon {horizon:g} s", (horizon, 0), xytext=(3, 3),
+        # at the foot of the depth panel: by the horizon the boat has left its start depth,
+        # so the label meets no curve (on the roll panel it sat on the roll)
+        ax[0].annotate(f"horizon {horizon:g} s", (horizon, 0.0), xytext=(3, 3),
                        textcoords="offset points", xycoords=("data", "axes fraction"),
-                       fontsize=8, color="0.4")
+                       va="bottom", fontsize=8, color="0.4")
     ax[0].invert_yaxis()
     ax[0].set_ylabel("depth [m]")
     ax[1].set_ylabel("pitch [deg] (+ bow up)")
@@ -259,7 +303,8 @@ def solve_figures(r) -> Drawings:
     if r.actuator_plan is not None:
         out["figure4_actuators"] = partial(actuator_figure, runs, r.actuator_plan[2], title,
                                            r.status, r.settings.horizon)
-    out.update(tank_figures(r.resim, status=r.status, run=f"{run} optimum, re-simulated"))
+    out.update(tank_figures(r.resim, status=r.status, run=f"{run} optimum, re-simulated",
+                            horizon=r.settings.horizon))
     if r.robust is not None:
         st = r.settings
         out["robust_cases"] = partial(

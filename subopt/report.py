@@ -74,9 +74,11 @@ def _num(v) -> str:
     return _e(number(v))
 
 
-def table(header: list[str], rows: list[list]) -> str:
+def table(header: list[str], rows: list[list], raw: tuple[int, ...] = ()) -> str:
+    """An HTML table; the columns ``raw`` hold HTML of ours (a link), the others text."""
     head = "".join(f"<th>{_e(h)}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{_num(c)}</td>" for c in r) + "</tr>" for r in rows)
+    body = "".join("<tr>" + "".join(f"<td>{c if i in raw else _num(c)}</td>"
+                                    for i, c in enumerate(r)) + "</tr>" for r in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
@@ -206,10 +208,19 @@ def solve_page(r, summary: dict, pngs: dict[str, bytes]) -> str:
     return page(f"{r.scenario.name}: {run} optimum", r.status, sections, summary)
 
 
-def comparison_page(c, pngs: dict[str, bytes], summaries: dict) -> str:
+def comparison_page(c, pngs: dict[str, bytes], summaries: dict,
+                    folders: dict[str, str] | None = None) -> str:
+    """A comparison: each optimum's solve (status, objective, iterations, solve time, a link
+    to its own page in ``folders``), the metrics of every run, the figures."""
     runs = [("standard", c.blow.metrics.standard)] + [(n, r.metrics.optimal) for n, r in c.optima]
     head, rows = _metrics_rows(runs)
-    sections = [("Metrics (re-simulated)", table(head, rows)), ("Figures", _figures(pngs))]
+    folders = folders or {}
+    solves = [[name, r.status, r.objective, r.iterations, r.solve_time,
+               f'<a href="{_e(folders[name])}/report.html">{_e(folders[name])}/</a>'
+               if name in folders else "–"] for name, r in c.optima]
+    sections = [("Solves", table(["optimum", "status", "objective", "iterations",
+                                  "solve time [s]", "its page"], solves, raw=(5,))),
+                ("Metrics (re-simulated)", table(head, rows)), ("Figures", _figures(pngs))]
     first = next(iter(summaries.values()))
     status = "converged" if c.ok else "not all converged"
     names = ", ".join(n for n, _ in c.optima)

@@ -21,7 +21,7 @@ def test_simulate_blow_test_writes_the_published_files(tmp_path):
     r = subprocess.run([sys.executable, "-m", "subopt", "simulate", str(SCENARIOS / "blow_test.yaml"),
                         "-o", str(out)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["report.html", "summary.json", "tank_MBT2.png",
+    assert sorted(p.name for p in out.iterdir()) == ["report.html", "summary.json", "tanks.png",
                                                      "trajectory.csv"]
     rows = list(csv.reader((out / "trajectory.csv").open()))
     assert rows[0] == ["t_s"] + [f"MBT2.{c}" for c in TANK_COLUMNS]

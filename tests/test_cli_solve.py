@@ -82,3 +82,7 @@ def test_compare_writes_the_table(tmp_path):
     blow = json.loads((out / "blow" / "summary.json").read_text())
     both = json.loads((out / "blow_vent" / "summary.json").read_text())
     assert both["objective"] <= blow["objective"] * (1 + 1e-6)
+    # the report has the terminal's solve rows, and links to each optimum's own page
+    page = (out / "report.html").read_text()
+    assert "<th>objective</th><th>iterations</th><th>solve time [s]</th>" in page
+    assert '<a href="blow/report.html">' in page and '<a href="blow_vent/report.html">' in page

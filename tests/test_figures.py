@@ -32,8 +32,8 @@ def drawers():
 
 
 def panels(sim, n=4):
-    """n copies of one tank's panels, under n names: each process draws two of four."""
-    make = plots.tank_figures(sim)["tank_MBT2"]
+    """n copies of the tanks' figure, under n names: each process draws two of four."""
+    make = plots.tank_figures(sim)["tanks"]
     return {f"panel_{i}": make for i in range(n)}
 
 
@@ -120,3 +120,25 @@ def test_importing_subopt_does_not_import_matplotlib():
     code = "import sys, subopt, subopt.cli; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_the_tanks_are_one_figure_of_small_multiples_on_shared_scales(tmp_path):
+    """One column per tank, one row per quantity on one scale; the flows' scale is not set by
+    the blow-through's brief spike when a tank runs dry, which is said on its panel, and the
+    end of the horizon is marked on every panel."""
+    from subopt import load_scenario, simulate
+    from .conftest import SCENARIOS
+    res = simulate(load_scenario(SCENARIOS / "emergency_rise.yaml"))
+    fig = plots.tanks_figure(res, horizon=30.0)
+    tanks = res.scenario.tanks
+    assert len(fig.axes) == 4 * len(tanks)
+    flows = fig.axes[3 * len(tanks):]
+    assert len({a.get_ylim() for a in flows}) == 1   # one scale for the row
+    top = flows[0].get_ylim()[1]
+    spikes = [max(res[f"{t.name}.blowthrough_flow_kg_s"]) for t in tanks]
+    assert max(spikes) > top, "the default rise's blow-through spike is off the scale"
+    said = [" ".join(x.get_text() for x in a.texts) for a in flows]
+    assert all(("peaks at" in text) == (spike > top) for text, spike in zip(said, spikes))
+    assert all(any(abs(line.get_xdata()[0] - 30.0) < 1e-9 for line in a.lines
+                   if len(line.get_xdata()) == 2) for a in fig.axes)
+

@@ -60,7 +60,7 @@ def test_simulate_writes_a_self_contained_report(tmp_path):
     text = (out / "report.html").read_text()
     assert_self_contained(text)
     assert "COMPLETED: the simulation ran to its duration" in text
-    assert text.count("data:image/png;base64,") == 1    # tank_MBT2, embedded
+    assert text.count("data:image/png;base64,") == 1    # tanks.png, embedded
     assert "Provenance" in text and "water expelled [kg]" in text
 
 
@@ -68,7 +68,7 @@ def test_the_report_renders_in_a_browser(tmp_path):
     out = tmp_path / "sim"
     run("simulate", SCENARIOS / "emergency_rise.yaml", "--quiet", "-o", out)
     attrs, console, shot = rendered(out / "report.html", tmp_path)
-    assert attrs.get("figures") == attrs.get("figures-expected") == "7", attrs   # 6 tanks + motion
+    assert attrs.get("figures") == attrs.get("figures-expected") == "2", attrs   # tanks + motion
     assert int(attrs["tables"]) >= 2 and "errors" not in attrs
     assert console == [], console
     import matplotlib.image

@@ -297,7 +297,7 @@ def test_a_file_name_that_is_no_folder_name_needs_a_scenario_name(tmp_path):
 
 @pytest.mark.parametrize("name", ["MBT.2", "../MBT2", "MBT 2"])
 def test_a_tank_name_is_a_plain_word(tmp_path, name):
-    """Tank names go into column names (NAME.blow) and file names (tank_NAME.png)."""
+    """Tank names go into column names (NAME.blow) and figure titles."""
     text = BASE.replace("name: MBT2", f'name: "{name}"').replace("MBT2: {", f'"{name}": {{')
     e = str(error_of(write(tmp_path, text)))
     assert "tanks[0].name: expected a tank name of letters, digits, _ and -" in e

@@ -32,7 +32,7 @@ SMOOTHING_MODES = ("smooth", "exact")
 #: A scenario's name is its default results folder (results/NAME): one folder name, so a
 #: scenario file cannot send its results elsewhere ('../..') or hide them ('.x').
 SCENARIO_NAME = re.compile(r"\w[\w .,+()-]*")
-#: A tank's name is in file names (tank_NAME.png) and column names (NAME.blow): letters,
+#: A tank's name is in column names (NAME.blow) and figure titles: letters,
 #: digits, '_' and '-', no '.' (it separates the tank from the column).
 TANK_NAME = re.compile(r"[A-Za-z0-9_-]+")
 

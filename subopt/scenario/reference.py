@@ -46,7 +46,7 @@ HAND_KEYS = {
     ],
     "tanks[i]": [
         (None, Key("name", "unique tank name, used in `valves`, in column names (`NAME.blow`) "
-                     "and file names (`tank_NAME.png`): letters, digits, `_` and `-`",
+                     "and figure titles: letters, digits, `_` and `-`",
                      kind="text", default_text="required")),
     ],
     "optimisation": [

@@ -9,8 +9,9 @@ plan: nominal
 samples: 32
 seed: 1
 vary:
-  # the roll coupling K'vw: 0 in the default boat (docs/vessel.md); 0.1 gives the roll
-  # instability of the paper's Figure 4 (scenarios/roll_instability.yaml)
+  # the roll coupling K'vw: 0 in the default boat (docs/vessel.md); above the quasi-steady
+  # threshold of about 0.14 the heel grows (scenarios/roll_instability.yaml: 0.2); the spread
+  # here, std 0.05, stays below it
   vessel.scaled_coefficients.K_vw: {normal: {mean: 0.0, std: 0.05}}
   motion.initial.depth_m: {uniform: [90.0, 110.0]}
   motion.initial.speed_mps: {uniform: [1.5, 2.5]}
