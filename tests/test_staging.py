@@ -35,6 +35,7 @@ def calls(monkeypatch):
         return SimpleNamespace(status=status, iterations=5, solve_time=1.0, build_time=0.5,
                                passes=[{"pass": "optimisation", "iterations": 5}],
                                t_grid=[0.0], Z=[], control_names=[], iterate=None,
+                               settings=opt, diagnosis=None, compile_info={},
                                nlp=SimpleNamespace(trajectory=lambda it: None))
 
     monkeypatch.setattr(S, "_solve_once", fake)

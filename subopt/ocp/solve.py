@@ -74,10 +74,11 @@ def name_conflicts(res: OptimalResult, report: Reporter) -> OptimalResult:
     path constraint soft (``constraints.soft``): the limits its least violating plan passes
     are named first in the diagnosis, with where and by how much, since they, not the
     dynamics' defects the last iterate shows, are what the user can change."""
+    if res.status not in CONFLICTS_SOUGHT or res.diagnosis is None or interrupt.requested():
+        return res
     opt = res.settings
     table = path_table(opt)
-    if (res.status not in CONFLICTS_SOUGHT or res.diagnosis is None or not table
-            or all(pl.soft for pl in table) or interrupt.requested()):
+    if not table or all(pl.soft for pl in table):
         return res
     report.step(f"== the solve ended {res.status}: again with every path constraint soft, "
                 "to find the limits no plan can hold")
