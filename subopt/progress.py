@@ -54,7 +54,7 @@ class Reporter:
             self.log(text)
 
     def notice(self, text: str) -> None:
-        """A step the user should know of before it (a compile of about 15 s): normal and
+        """A step the user should know of before it (a compile of 10-25 s): normal and
         verbose."""
         if self.quiet:
             return

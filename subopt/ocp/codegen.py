@@ -39,9 +39,10 @@ FLAGS = ("-O1", "-fPIC", "-shared")
 #: part of the cache key, to be changed with ``source``.
 LIBRARY_FORMAT = "F, jac_F, adj1_F, jac_adj1_F (1)"
 
-#: gcc -O1 on the point library, seconds per MB of C (12 s for the default boat's 2.2 MB on the
-#: 2-core CI machine): the compile notice's estimate.
-GCC_S_PER_MB = 5.5
+#: gcc -O1 on the point library, seconds per MB of C, on the 2-core CI machines of this
+#: project: 12 s for the default boat's 2.2 MB on an Intel Xeon, 21 s on an AMD EPYC (quiet;
+#: a loaded machine takes longer): the compile notice's range.
+GCC_S_PER_MB = (5.5, 10.0)
 
 
 class CompileError(RuntimeError):
@@ -100,8 +101,9 @@ def compiled(fun: ca.Function, log=None) -> tuple[ca.Function, dict]:
         info["codegen_s"] = time.perf_counter() - t0
         d.mkdir(parents=True, exist_ok=True)
         if log is not None:
+            lo, hi = (max(5, round(k * len(src) / 1e6 / 5) * 5) for k in GCC_S_PER_MB)
             log.notice(f"compiling the model for these free valves, once: {len(src) / 1e6:.1f} "
-                       f"MB of C, about {max(5, round(GCC_S_PER_MB * len(src) / 1e6, -1)):.0f} s "
+                       f"MB of C, about {lo:.0f}-{hi:.0f} s "
                        f"of {cc} (cached in {d})")
         t1 = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=d) as tmp:
