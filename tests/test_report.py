@@ -88,7 +88,8 @@ def test_a_solve_report_shows_its_status_figures_and_history(tmp_path):
     assert "LIMIT: stopped at the iteration or time limit" in text and "(exit code 4)" in text
     assert "Diagnosis" in text and "Convergence of the final pass" in text
     attrs, console, _ = rendered(out / "report.html", tmp_path)
-    assert attrs.get("figures") == attrs.get("figures-expected") == "9" and console == []
+    # Figure 1, the blow and vent apertures, the tanks
+    assert attrs.get("figures") == attrs.get("figures-expected") == "4" and console == []
 
 
 @pytest.mark.slow
@@ -124,4 +125,5 @@ def test_a_robust_report_shows_every_case_beside_the_nominal_optimum(tmp_path):
     assert "MBT3.blow shut at 0 s" in page
     attrs, console, _ = rendered(out / "report.html", tmp_path)
     # the solve's nine figures and the cases overlaid
-    assert attrs.get("figures") == attrs.get("figures-expected") == "10" and console == []
+    # the solve's four and the cases'
+    assert attrs.get("figures") == attrs.get("figures-expected") == "5" and console == []

@@ -216,6 +216,8 @@ def test_chunked_integration_is_the_segment_by_segment_one(rise, monkeypatch):
      "tanks[0].centroid_m", "inside the hull's envelope (x from -35 to 35 m, radius 3.9 m"),
     ("  centre_of_gravity_m: [0.0, 0.0, 0.4]", "  centre_of_gravity_m: [0.0, 0.0, 4.4]",
      "hull.centre_of_gravity_m", "expected a point inside the hull's envelope"),
+    ("  radii_of_gyration_m: [3.43, 17.5, 17.5]", "  radii_of_gyration_m: [3.43, 40.0, 17.5]",
+     "hull.radii_of_gyration_m", "k_y, k_z at most its half length (35 m)"),
     ("  # displacement_m3 defaults", "  displacement_m3: 3500.0\n  # displacement_m3 defaults",
      "hull.displacement_m3", "does not fit in the hull's envelope"),
     ("    volume_m3: 40.0\n    height_m: 5.0\n    initial_air_volume_m3: 0.40",

@@ -264,6 +264,14 @@ def _check_hull(v: VesselParams, hull: Section) -> None:
                        ("centre_of_buoyancy_m", v.centre_of_buoyancy)):
         if not env.holds(point):
             raise hull.error(key, f"expected a point inside {shape}, got {list(point)}")
+    kx, ky, kz = v.radii_of_gyration
+    half = 0.5 * (env.x_fwd - env.x_aft)
+    if kx > env.radius or max(ky, kz) > half:
+        # no mass inside the envelope has a radius of gyration beyond its radius (about x) or
+        # its half length (about y and z)
+        raise hull.error("radii_of_gyration_m", f"expected k_x at most the hull's radius "
+                         f"({env.radius:g} m) and k_y, k_z at most its half length ({half:g} m), "
+                         f"got {list(v.radii_of_gyration)}")
     if v.displacement > env.volume:
         key = "displacement_m3" if hull.has("displacement_m3") else "mass_kg"
         raise hull.error(key, f"a displacement of {v.displacement:.0f} m^3 does not fit in "
