@@ -244,12 +244,16 @@ def steps_csv(c: ClosedLoopResult) -> str:
     import io
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
+    soft = [pl for pl in path_table(c.scenario.optimisation)
+            if any(pl.name in st.violations for st in c.steps)]
     w.writerow(["t_s", "status", "iterations", "wall_s", "fallback", "prepare_s", "reanchored",
-                "objective"])
+                "objective", *[f"{pl.name}_violation_{pl.unit}" for pl in soft]])
     for st in c.steps:
         w.writerow([f"{st.t_s:.10g}", st.status, st.iterations, f"{st.wall_s:.6g}",
                     str(st.fallback).lower(), f"{st.prepare_s:.6g}", str(st.reanchored).lower(),
-                    "" if st.objective is None else f"{st.objective:.10g}"])
+                    "" if st.objective is None else f"{st.objective:.10g}",
+                    *["" if pl.name not in st.violations else f"{st.violations[pl.name]:.6g}"
+                      for pl in soft]])
     return buf.getvalue()
 
 

@@ -255,3 +255,34 @@ def test_subopt_mpc_writes_its_folder_and_says_how_it_went(tmp_path):
     header = (out / "trajectory.csv").read_text().splitlines()[0]
     assert header.startswith("t_s,x_m,y_m,depth_m,roll_deg")
     assert (out / "report.html").is_file() and (out / "controls.csv").is_file()
+
+
+@pytest.mark.slow
+def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp_path):
+    """A plant pushed bow-up late in the window (a pitch moment no valve can answer in time,
+    besides another K'vw, an off-plan start and a bottle failing shut): with hard limits the
+    re-plans of the last seconds have no answer (measured: 6 of 30 ended limit or
+    infeasible); with the closed loop's soft ones every re-plan converges, each says how far
+    its plan passes the limit (steps.csv's pitch_violation_deg), and the violation grows as the
+    moment lasts."""
+    from subopt.output import steps_csv
+    text = (SCENARIOS / "mpc" / "mismatch.yaml").read_text()
+    old = text[text.index("plant:"):text.index("mpc:")]
+    text = text.replace(old, """plant:
+  vessel: {file: generic_70m, scaled_coefficients: {K_vw: 0.12}}
+  initial: {roll_deg: 2.0, depth_m: 106.0, pitch_deg: 2.0}
+  faults:
+    - {tank: MBT3, valve: blow, fails: shut, at_s: 2.0}
+  disturbance:
+    - {pitch_moment_Nm: 3.0e7, from_s: 20.0, to_s: 30.0}
+
+""")
+    p = tmp_path / "pushed.yaml"
+    p.write_text(text)
+    c = run_closed_loop(load_scenario(p), "full")
+    assert c.status == "converged" and c.fallbacks == 0
+    late = [s.violations["pitch"] for s in c.steps if s.t_s >= 25.0]
+    assert all(v > 0.5 for v in late) and late == sorted(late)
+    assert all(s.violations["pitch"] < 1e-3 for s in c.steps if s.t_s < 20.0)
+    rows = steps_csv(c).splitlines()
+    assert rows[0].endswith(",pitch_violation_deg") and float(rows[-1].split(",")[-1]) > 0.5

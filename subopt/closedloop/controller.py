@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from ..ocp.result import OptimalResult
 from ..ocp.status import USABLE
 from ..ocp.warmstart import WarmStart
 from ..progress import QUIET, Reporter
+from ..scenario.limits import path_table
 from ..scenario.settings import Fault, Scenario
 from ..simulate import Trajectory
 
@@ -61,12 +62,20 @@ class Step:
     not part of the latency."""
     reanchored: bool = False
     """RTI: after a failed step, the preparation re-solved the window to tolerance first."""
+    violations: dict = field(default_factory=dict)
+    """The plan's largest violation of each soft path constraint, in its unit (name ->
+    amount): what the re-plan could not hold."""
 
 
-def controller_settings(sc: Scenario):
+def controller_settings(sc: Scenario, soft: bool = True):
     """The optimisation the controller re-solves: the scenario's, on a receding window if
-    asked, with every tank a fault touches dynamic (a valve that fails open in a shut tank)."""
+    asked, with every tank a fault touches dynamic (a valve that fails open in a shut tank),
+    and (``soft``) every path constraint soft: the measured state may leave no plan within
+    the limits (near the end of a shrinking window, after a fault), and a re-plan must still
+    give the least violating one rather than fail (docs/solving.md, *The closed loop*)."""
     opt, mpc = sc.optimisation, sc.mpc
+    if soft and opt.solver == "ipopt":
+        opt = dataclasses.replace(opt, soft=tuple(pl.name for pl in path_table(opt)))
     h = opt.horizon / opt.intervals
     if mpc.horizon == "receding":
         window = mpc.window or opt.horizon
@@ -80,14 +89,16 @@ def controller_settings(sc: Scenario):
 class Controller:
     """Re-plans from a measured state (``step``), warm-started from its previous answer."""
 
-    def __init__(self, sc: Scenario, plan: OptimalResult, report: Reporter = QUIET):
+    def __init__(self, sc: Scenario, plan: OptimalResult, report: Reporter = QUIET,
+                 soft: bool = True):
+        """``soft``: the path constraints soft in every re-plan (``controller_settings``)."""
         self.scenario, self.plan = sc, plan
         opt0 = sc.optimisation
         self.h = opt0.horizon / opt0.intervals
         self.m = int(round((sc.mpc.interval or self.h) / self.h))
         """Control intervals per re-plan."""
         self.receding = sc.mpc.horizon == "receding"
-        self.opt = controller_settings(sc)
+        self.opt = controller_settings(sc, soft)
         self.nlp = nlp = WindowNlp(sc, self.opt, plan.standard, report=report, warm=True,
                                    near=True, near_options=REPLAN_IPOPT)
         self.prob = nlp.prob
@@ -165,9 +176,12 @@ class Controller:
         if usable:
             self.w, self.lam = nlp.answer(it)
             self.Z = nlp.controls(it)
+        violations = ({name: v.amount for name, v in nlp.soft_violations(it).items()}
+                      if usable else {})
         return Step(t_s=t, status=it.status, iterations=it.iterations,
                     wall_s=time.perf_counter() - t0, fallback=not usable,
-                    objective=float(it.value(nlp.J)) if usable else None)
+                    objective=float(it.value(nlp.J)) if usable else None,
+                    violations=violations)
 
     def command(self) -> ControlSchedule:
         """The current plan as a time table on the plant's clock."""

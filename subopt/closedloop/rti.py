@@ -71,7 +71,8 @@ class RtiController(Controller):
         """``condensed``: the states eliminated in the preparation and a dense QP in the
         controls solved in the feedback (``DENSE_QP``); else the sparse QP in every variable
         (``qp_solver``)."""
-        super().__init__(sc, plan, report)
+        # hard path constraints: the QP's rows (the soft ones' slacks are not in its partition)
+        super().__init__(sc, plan, report, soft=False)
         nlp = self.nlp.core.symbols()
         X, P = nlp.x, nlp.p
         sx, sg = nlp.x_scale, nlp.g_scale
