@@ -155,3 +155,52 @@ def test_cases_are_named_by_what_they_change(tmp_path):
         "vessel.scaled_coefficients.K_vw=0.1"]
     k_vw = sc.optimisation.robust.cases[3].boat.vessel.hydro.coefficients["K_vw"]
     assert k_vw == 0.1 and sc.vessel.hydro.coefficients["K_vw"] != 0.1
+
+
+def _with_cases(tmp_path, cases: str, extra: str = ""):
+    text = (SCENARIOS / "robust_rise.yaml").read_text()
+    text = text[:text.index("  robust:")] + f"  robust:\n    cases: {cases}\n    combine: worst\n"
+    p = tmp_path / "faults.yaml"
+    p.write_text(text.replace("optimisation:\n", f"optimisation:\n{extra}"))
+    return p
+
+
+def test_single_faults_are_every_free_valve_failing_each_way(tmp_path):
+    """`single_faults` expands to the set a safety case asks about: each free valve shut, open
+    and stuck from 0 s (8 free valves: 24 cases, with the nominal 25), named by what each
+    changes; at a list of times, that many sets; with the vents held shut (controls blow),
+    only the blow valves fail."""
+    sc = load_scenario(_with_cases(tmp_path, "[nominal, single_faults]"))
+    cases = sc.optimisation.robust.cases
+    assert len(cases) == 25 and cases[0].name == "nominal"
+    free = [c for t, kinds in sc.optimisation.valves.items() for c in (f"{t}.blow", f"{t}.vent")]
+    assert {(c.boat.faults[0].control, c.boat.faults[0].fails) for c in cases[1:]} == {
+        (v, f) for v in free for f in ("shut", "open", "stuck")}
+    assert all(len(c.boat.faults) == 1 and c.name == f"{c.boat.faults[0].control} "
+               f"{c.boat.faults[0].fails} at 0 s" for c in cases[1:])
+    two = load_scenario(_with_cases(tmp_path, "[nominal, {single_faults: {at_s: [0.0, 10.0]}}]"))
+    assert len(two.optimisation.robust.cases) == 49
+    assert two.optimisation.robust.cases[-1].name == "MBT5.vent stuck at 10 s"
+    blow = load_scenario(_with_cases(tmp_path, "[single_faults]", "  controls: blow\n"))
+    assert len(blow.optimisation.robust.cases) == 12
+
+
+def test_check_says_how_many_cases_single_faults_makes(tmp_path):
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "subopt", "check",
+                        str(_with_cases(tmp_path, "[nominal, single_faults]"))],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "one plan for 25 cases by their worst (nominal; MBT2.blow shut at 0 s;" in r.stdout
+    assert "... 20 more; MBT5.vent stuck at 0 s)" in r.stdout
+
+
+@pytest.mark.parametrize("cases, key, message", [
+    ("[{single_faults: {at_s: -1.0}}]", "optimisation.robust.cases[0].single_faults.at_s",
+     "expected"),
+    ("[{single_faults: {at: 1.0}}]", "optimisation.robust.cases[0].single_faults.at",
+     "did you mean 'at_s'"),
+])
+def test_a_bad_single_faults_entry_is_refused_in_one_line(tmp_path, cases, key, message):
+    assert_refused_in_one_line(_with_cases(tmp_path, cases), key, message)

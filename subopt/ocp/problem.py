@@ -196,8 +196,10 @@ def what_solves(sc: Scenario) -> str:
         out += ", to the stop depth (free final time)"
     rb = sc.optimisation.robust
     if rb is not None:
-        out += (f", one plan for {len(rb.cases)} cases by their {rb.combine} "
-                f"({'; '.join(c.name for c in rb.cases)})")
+        names = [c.name for c in rb.cases]
+        shown = "; ".join(names if len(names) <= 6 else names[:4] + [f"... {len(names) - 5} "
+                                                                    "more", names[-1]])
+        out += f", one plan for {len(rb.cases)} cases by their {rb.combine} ({shown})"
     return out
 
 

@@ -18,7 +18,8 @@ from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
 from . import consistency
 from .declare import SectionReader, read_declared
-from .settings import (INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault, FreeMotion,
+from .settings import (FAILURES, INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault,
+                       FreeMotion,
                        MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Robust,
                        RobustCase, Scenario,
                        Schedule, SimulationSettings, StopConditions, VENT_MODEL_KEYS,
@@ -135,7 +136,11 @@ def scenario_of(doc: Document, path: str | Path) -> Scenario:
     plant = read_plant(top.section("plant", None), Path(path).parent, environment, motion, tanks,
                        vessel)
     if robust_sec is not None:
-        robust = read_robust(robust_sec, Path(path).parent, environment, motion, tanks, vessel)
+        free = tuple(f"{tank}.{kind}" for tank, kinds in optimisation.valves.items()
+                     for kind, bounds in kinds.items() if bounds is not None
+                     and not (kind == "vent" and optimisation.controls == "blow"))
+        robust = read_robust(robust_sec, Path(path).parent, environment, motion, tanks, vessel,
+                             free)
         optimisation = dataclasses.replace(optimisation, robust=robust)
     mpc = read_mpc(top.section("mpc", None), optimisation)
     top.finish()
@@ -604,8 +609,9 @@ def read_boat(sec: Section, reader: SectionReader, base: Path, env: Environment,
 
 def read_robust(sec: Section | None, base: Path, env: Environment, motion,
                 scenario_tanks: tuple[TankParams, ...],
-                own: VesselParams | None = None) -> Robust | None:
-    """``optimisation.robust``: the cases (``nominal``, or the keys of a boat: ``vessel``,
+                own: VesselParams | None = None, free: tuple[str, ...] = ()) -> Robust | None:
+    """``optimisation.robust``: the cases (``nominal``; ``single_faults``, every free valve of
+    ``free`` failing each way, ``single_faults_cases``; or the keys of a boat: ``vessel``,
     ``initial``, ``faults``, and a ``name``), ``combine`` and the weights of ``mean``."""
     if sec is None:
         return None
@@ -626,13 +632,16 @@ def read_robust(sec: Section | None, base: Path, env: Environment, motion,
         return RobustCase(name, boat)
 
     for i, entry in enumerate(raw):
+        where = Section(sec.doc, sec.path + ("cases",), {i: entry})
         if entry == "nominal":
             cases.append(RobustCase("nominal"))
+        elif entry == "single_faults" or (isinstance(entry, dict) and "single_faults" in entry):
+            cases += single_faults_cases(where, i, free)
         elif isinstance(entry, dict):
             cases.append(case(Section(sec.doc, sec.path + ("cases", i), entry)))
         else:
-            raise sec.doc.error(sec.path + ("cases", i), f"expected 'nominal' or a mapping "
-                                f"(faults, vessel, initial, name), got {entry!r}")
+            raise sec.doc.error(sec.path + ("cases", i), f"expected 'nominal', 'single_faults' "
+                                f"or a mapping (faults, vessel, initial, name), got {entry!r}")
     names = [c.name for c in cases]
     for i, n in enumerate(names):
         if n in names[:i]:
@@ -657,6 +666,37 @@ def read_robust(sec: Section | None, base: Path, env: Environment, motion,
     reader.finish()
     total = float(sum(weights))
     return Robust(tuple(cases), weights=tuple(float(w) / total for w in weights), **values)
+
+
+def single_faults_cases(where: Section, i: int, free: tuple[str, ...]) -> list[RobustCase]:
+    """``single_faults`` (from 0 s) or ``{single_faults: {at_s: T or [T, ...]}}``: a case for
+    every free valve failing each way (``FAILURES``: shut, open, stuck) from each time, named
+    by what it changes (``MBT3.blow shut at 0 s``): the set a safety case asks about."""
+    times: tuple[float, ...] = (0.0,)
+    entry = where.value[i]
+    if isinstance(entry, dict):
+        outer = where.sub(where.path + (i,), entry)
+        spec = outer.raw("single_faults")
+        if spec is not None:
+            inner = outer.sub(outer.path + ("single_faults",), spec,
+                              "a mapping ({at_s: a time or a list of times})")
+            raw_t = inner.raw("at_s", 0.0)
+            times = (inner.numbers("at_s", nonnegative=True) if isinstance(raw_t, list)
+                     else (inner.number("at_s", 0.0, nonnegative=True),))
+            inner.finish()
+        outer.finish()
+    if not free:
+        raise where.error(i, "single_faults fails each free valve: expected free valves "
+                             "(optimisation.valves)")
+    out = []
+    for at in times:
+        for control in free:
+            tank, valve = control.split(".")
+            for fails in FAILURES:
+                fault = Fault(tank=tank, valve=valve, fails=fails, at=float(at))
+                out.append(RobustCase(f"{control} {fails} at {float(at):g} s",
+                                      Plant(faults=(fault,))))
+    return out
 
 
 def case_name(data: dict, boat: Plant) -> str:

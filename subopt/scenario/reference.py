@@ -67,7 +67,9 @@ HAND_KEYS = {
                                "`mu_init: 0.01`)", kind="text", default_text="none")),
     ],
     "optimisation.robust": [
-        (None, Key("cases", "the boats the plan is for, in order: `nominal`, or a mapping of "
+        (None, Key("cases", "the boats the plan is for, in order: `nominal`; `single_faults` "
+                "(every free valve shut, open and stuck from 0 s, or `{single_faults: {at_s: "
+                "T or [T, ...]}}` from each time: 8 free valves give 24 cases); or a mapping of "
                 "`vessel` and `initial` (the forms of `plant`'s), `faults` (the schema of "
                 "`plant.faults[i]`) and a `name`", kind="text", default_text="required")),
         ("combine", Key("weights", "one per case, for `mean`, normalised to sum 1", kind="text",
