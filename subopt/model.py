@@ -262,6 +262,8 @@ def disturbance_schedules(disturbances) -> list[Schedule]:
     return out
 
 
+#: The force coefficients a model may take as inputs (``Scenario.model_parameters``).
+FORCE_COEFFICIENTS = hydrodynamics.FORCE_COEFFICIENTS
 #: The input name of a coefficient taken as an input (``Scenario.model_parameters``).
 COEFFICIENT_INPUT = "coefficient."
 #: In ``Scenario.model_parameters``: the quasi-static tanks' air masses [kg] as inputs, at

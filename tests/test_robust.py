@@ -123,7 +123,7 @@ def scenario_with(tmp_path, robust_text: str):
 @pytest.mark.parametrize("text, key, message", [
     ("  robust:\n    cases: []\n", "optimisation.robust.cases", "expected a list of cases"),
     ("  robust:\n    cases: [nominal, 3]\n", "optimisation.robust.cases[1]",
-     "expected 'nominal' or a mapping"),
+     "expected 'nominal', 'single_faults' or a mapping"),
     ("  robust:\n    cases: [nominal, nominal]\n", "optimisation.robust.cases[1]",
      "a second case named 'nominal'"),
     ("  robust:\n    cases: [nominal, {faults: [{tank: MBT9, valve: blow, fails: shut}]}]\n",
@@ -133,7 +133,7 @@ def scenario_with(tmp_path, robust_text: str):
     ("  robust:\n    cases: [nominal, {vessel: {scaled_coefficients: {K_xx: 1}}}]\n",
      "optimisation.robust.cases[1].vessel.scaled_coefficients.K_xx", "unknown coefficient"),
     ("  robust:\n    cases: [nominal, nominal2]\n", "optimisation.robust.cases[1]",
-     "expected 'nominal' or a mapping"),
+     "expected 'nominal', 'single_faults' or a mapping"),
     ("  robust:\n    cases: [nominal]\n    weights: [1, 2]\n", "optimisation.robust.weights",
      "expected 1 weights"),
     ("  robust:\n    cases: [nominal]\n    combine: worst\n    weights: [1]\n",
@@ -204,3 +204,30 @@ def test_check_says_how_many_cases_single_faults_makes(tmp_path):
 ])
 def test_a_bad_single_faults_entry_is_refused_in_one_line(tmp_path, cases, key, message):
     assert_refused_in_one_line(_with_cases(tmp_path, cases), key, message)
+
+
+def test_coefficient_and_start_cases_share_the_nominal_equations(rise):
+    """Cases that differ from the scenario's boat only in force coefficients or their start
+    share one model and so one stage function and compiled library: each case's coefficient
+    and start are its inputs' numbers, not equations of its own."""
+    from subopt.model import COEFFICIENT_INPUT
+    from subopt.ocp.cases import build_cases
+    from subopt.ocp.problem import build_problem
+    sc = load_scenario(SCENARIOS / "robust_rise.yaml")
+    base_vessel = sc.vessel
+    hydro = dataclasses.replace(base_vessel.hydro, coefficients={
+        **base_vessel.hydro.coefficients, "K_vw": 0.05})
+    other = dataclasses.replace(base_vessel, hydro=hydro)
+    start = dataclasses.replace(sc.motion, depth=104.0)
+    cases = [RobustCase("nominal"), *sc.optimisation.robust.cases[1:],
+             RobustCase("K_vw 0.05", Plant(vessel=other)), RobustCase("deeper", Plant(motion=start))]
+    opt = robust(sc, cases)
+    built = build_cases(sc, opt, build_problem(sc, opt))
+    assert len({id(c.prob.f) for c in built}) == 1
+    i = built[0].prob.model.input_names.index(COEFFICIENT_INPUT + "K_vw")
+    k_vw = {c.name: float(c.prob.inputs(0.0)[i]) for c in built}
+    assert k_vw["nominal"] == 0.0 and k_vw["K_vw 0.05"] == 0.05
+    assert k_vw[sc.optimisation.robust.cases[3].name] == pytest.approx(0.1)
+    depth = built[0].prob.index("eta.z_n")
+    deeper = next(c for c in built if c.name == "deeper")
+    assert deeper.prob.x0[depth] == 104.0 and built[0].prob.x0[depth] == 100.0

@@ -9,13 +9,15 @@ boats are alike share one ``Problem``, so one stage function and one compiled li
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from ..model import QUASI_STATIC_AIR, FORCE_COEFFICIENTS
 from ..scenario.settings import Fault, Optimisation, Plant, RobustCase, Scenario
-from .problem import Problem, build_problem
+from .problem import Problem, build_problem, problem_on
 
 
 @dataclass
@@ -82,14 +84,23 @@ class Case:
 
 def build_cases(sc: Scenario, opt: Optimisation, nominal: Problem) -> list[Case]:
     """The NLP's cases of ``opt.robust``, in its order; ``nominal``: the problem of the
-    scenario's own boat, which every case on that boat shares."""
+    scenario's own boat, which every case on that boat shares. Cases whose boats differ from
+    the scenario's only in force coefficients or in their start share one problem too, those
+    numbers its inputs (``shared_inputs``; ``problem.problem_on``): one model and one compiled
+    library for all of them, not one each."""
     robust = opt.robust
+    inputs = shared_inputs(sc, robust)
+    base = dataclasses.replace(sc, model_parameters=inputs) if inputs else sc
+    shared = build_problem(base, opt) if inputs else nominal
     built: list[tuple[RobustCase, Problem]] = []
 
     def problem(case: RobustCase) -> Problem:
         b = case.boat
         if b.vessel is None and b.tanks is None and b.motion is None:
-            return nominal
+            return shared
+        on = problem_on(shared, base.with_boat(b))
+        if on is not None:
+            return on
         for other, prob in built:
             o = other.boat
             if (o.vessel, o.tanks, o.motion) == (b.vessel, b.tanks, b.motion):
@@ -100,3 +111,21 @@ def build_cases(sc: Scenario, opt: Optimisation, nominal: Problem) -> list[Case]
 
     return [Case(c.name, problem(c), w, c.boat.faults, c.boat == Plant())
             for c, w in zip(robust.cases, robust.weights)]
+
+
+def shared_inputs(sc: Scenario, robust) -> tuple[str, ...]:
+    """What the cases' shared model takes as inputs (``Scenario.model_parameters``): the force
+    coefficients in which a case's vessel differs from the scenario's, and the shut tanks'
+    air when a case starts elsewhere (the start sets it); () when no case needs them."""
+    own = sc.vessel.hydro.coefficients if sc.vessel is not None else {}
+    names, moved = set(), False
+    for c in robust.cases:
+        v = c.boat.vessel
+        if v is not None:
+            theirs = v.hydro.coefficients
+            names |= {k for k in set(own) | set(theirs)
+                      if k in FORCE_COEFFICIENTS and own.get(k, 0.0) != theirs.get(k, 0.0)}
+        moved = moved or c.boat.motion is not None
+    if not names and not moved:
+        return ()
+    return tuple(sorted(names)) + ((QUASI_STATIC_AIR,) if moved else ())

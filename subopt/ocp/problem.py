@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import units
 from ..errors import ScenarioError
-from ..model import Model, build_model, same_equations
+from ..model import Model, build_model, renumbered, same_equations
 # the hull's states the objective and the constraints name, from the constraint table
 from ..scenario.limits import DEPTH, PITCH, ROLL, PathLimit, path_table  # noqa: F401
 from ..scenario.settings import Optimisation, Scenario, Schedule
@@ -373,6 +373,22 @@ def planned_scenario(sc: Scenario, prob: Problem, times: np.ndarray, D: np.ndarr
     plans = {a.name: Schedule(tuple(float(t) for t in times), tuple(float(v) for v in D[:, i]),
                               "linear") for i, a in enumerate(prob.actuators)}
     return dataclasses.replace(sc, actuators=dataclasses.replace(sc.actuators, **plans))
+
+
+def problem_on(prob: Problem, sc: Scenario) -> Problem | None:
+    """``sc``'s problem on ``prob``'s equations, where they are one set (``same_equations``:
+    they differ only in what the model takes as inputs, its start and its schedules): ``sc``'s
+    numbers (start, input schedules) and ``prob``'s functions, so nothing is built or compiled
+    for it; None where the equations differ or ``sc``'s start lies outside ``prob``'s state
+    bounds. How a sweep's cases share their worker's NLP and a robust plan's coefficient
+    cases the nominal library."""
+    if not same_equations(sc, prob.scenario) or prob.actuators:
+        return None
+    model = renumbered(prob.model, sc)
+    need = [model.state_names.index(n) for n in prob.state_names]
+    out = dataclasses.replace(prob, scenario=sc, model=model, x0=model.x0[need])
+    inside = np.all(out.x0 >= prob.x_lower) and np.all(out.x0 <= prob.x_upper)
+    return out if inside else None
 
 
 def same_problem(a: Scenario, b: Scenario) -> bool:

@@ -66,8 +66,9 @@ class _Transcription:
 
     @property
     def _functions(self) -> dict:
-        """The stage function of each problem transcribed (cases that share a model share
-        it, and its compiled library)."""
+        """The stage function of each set of equations transcribed, by its right-hand side
+        (cases on one model, or on one another's equations, ``problem.problem_on``, share it
+        and its compiled library)."""
         if "_stage_functions" not in self.__dict__:
             self._stage_functions = {}
         return self._stage_functions
@@ -82,9 +83,10 @@ class _Transcription:
         the schedules at the stage's nominal time (a closed loop's moving window, a robust
         case's faulted valves). ``control_map``: (k, z) -> the apertures the valves deliver
         for the commanded z (a failed valve's)."""
-        if id(prob) not in self._functions:   # the problem is kept with it: its id stays its own
-            self._functions[id(prob)] = (prob, self.stage_function(prob))
-        F = self._functions[id(prob)][1]
+        key = (id(prob.f), id(prob.stage_cost))
+        if key not in self._functions:   # the functions are kept with it: their ids stay theirs
+            self._functions[key] = (prob.f, prob.stage_cost, self.stage_function(prob))
+        F = self._functions[key][2]
         X, Z, ZP, XC, points, defects, costs = [x_start], [], [], [], [], [], []
         scale = ca.DM(prob.x_scale)
         integral, t = 0, t0

@@ -33,7 +33,8 @@ from ..metrics import CASE_METRICS, Metrics, manoeuvre, pitch_limit_met
 from ..ocp.answer import departures_of, finite, state_gap
 from ..ocp.window import WindowNlp, stage_schedules
 from ..model import build_model, renumbered, same_equations, tank_names
-from ..ocp.problem import ControlSchedule, Problem, free_controls, interval_at, same_problem
+from ..ocp.problem import (ControlSchedule, Problem, free_controls, interval_at, problem_on,
+                           same_problem)
 from ..ocp.solve import solve
 from ..ocp.status import EXIT_CODES, USABLE
 from ..scenario.limits import path_table
@@ -142,13 +143,7 @@ class Template:
         """The case's problem on this NLP: its numbers (start, schedules, inputs) in the
         template's equations, if it poses the base's NLP up to its parameters and its start is
         inside the template's bounds; else None."""
-        if not same_problem(sc, self.prob.scenario):
-            return None
-        model = renumbered(self.prob.model, sc)
-        need = [model.state_names.index(n) for n in self.prob.state_names]
-        prob = dataclasses.replace(self.prob, scenario=sc, model=model, x0=model.x0[need])
-        inside = np.all(prob.x0 >= self.prob.x_lower) and np.all(prob.x0 <= self.prob.x_upper)
-        return prob if inside else None
+        return problem_on(self.prob, sc) if same_problem(sc, self.prob.scenario) else None
 
 
 def template(sweep: Sweep) -> Template:
