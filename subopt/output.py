@@ -198,16 +198,17 @@ def robust_summary(rb) -> dict:
 
 
 def robust_cases_csv(rb) -> str:
-    """robust_cases.csv: one row per case and plan."""
+    """robust_cases.csv: one row per case and plan, the cases worst first (``rank``: by the
+    RMS roll after 5 s under the robust plan)."""
     import csv
     import io
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["case", "plan", *CASE_METRICS])
-    for c in rb.cases:
+    w.writerow(["rank", "case", "plan", *CASE_METRICS])
+    for rank, c in enumerate(rb.ranked(), start=1):
         for plan, m in (("robust", c.robust_metrics), ("nominal", c.nominal_metrics)):
-            w.writerow([c.name, plan, *["" if getattr(m, f) is None else f"{getattr(m, f):.10g}"
-                                        for f in CASE_METRICS]])
+            w.writerow([rank, c.name, plan, *["" if getattr(m, f) is None else
+                                              f"{getattr(m, f):.10g}" for f in CASE_METRICS]])
     return buf.getvalue()
 
 
@@ -449,19 +450,29 @@ def actuator_lines(r: OptimalResult) -> list[str]:
     return out
 
 
+#: The cases a robust plan's terminal table shows, worst first (the rest: robust_cases.csv).
+TERMINAL_CASES = 10
+
+
 def robust_lines(rb) -> list[str]:
-    """The terminal's table of a robust plan: each case, the robust plan beside the nominal
-    optimum (max |roll| and RMS roll on the horizon, max pitch on it)."""
+    """The terminal's table of a robust plan: its cases worst first (``TERMINAL_CASES`` of
+    them), the robust plan beside the nominal optimum (max |roll| and RMS roll on the horizon,
+    max pitch on it)."""
     out = [f"  robust plan ({rb.combine} of {len(rb.cases)} cases) against the nominal optimum, "
            "re-simulated on each case: max |roll| / RMS roll after 5 s / max pitch on the "
            "horizon [deg]"]
-    width = max(len(c.name) for c in rb.cases)
-    for c in rb.cases:
+    ranked = rb.ranked()
+    shown = ranked[:TERMINAL_CASES]
+    width = max(len(c.name) for c in shown)
+    for c in shown:
         r_, n_ = c.robust_metrics, c.nominal_metrics
         out.append(f"    {c.name:<{width}}  robust {r_.max_abs_roll_window_deg:5.2f} / "
                    f"{r_.rms_roll_after_5s_window_deg:5.3f} / {r_.max_pitch_window_deg:4.1f}"
                    f"   nominal {n_.max_abs_roll_window_deg:5.2f} / "
                    f"{n_.rms_roll_after_5s_window_deg:5.3f} / {n_.max_pitch_window_deg:4.1f}")
+    if len(ranked) > len(shown):
+        out.append(f"    ... {len(ranked) - len(shown)} more cases, worst first: "
+                   "robust_cases.csv")
     f = "rms_roll_after_5s_window_deg"
     out.append(f"  worst case RMS roll: robust {rb.worst(f):.3f} deg, nominal plan "
                f"{rb.worst(f, 'nominal'):.3f} deg")

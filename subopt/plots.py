@@ -307,12 +307,56 @@ def solve_figures(r) -> Drawings:
                             horizon=r.settings.horizon))
     if r.robust is not None:
         st = r.settings
-        out["robust_cases"] = partial(
-            robust_figure, [(c.name, c.robust_plan, c.nominal_plan) for c in r.robust.cases],
-            f"{r.scenario.name}: robust plan ({r.robust.combine}) on each case, solid; "
-            "nominal optimum, dashed", r.status, st.horizon,
-            _pitch_limit_deg(st))
+        ranked = r.robust.ranked()
+        out["robust_ranking"] = partial(
+            robust_ranking_figure,
+            [(c.name, c.robust_metrics.rms_roll_after_5s_window_deg,
+              c.nominal_metrics.rms_roll_after_5s_window_deg,
+              c.robust_metrics.max_pitch_window_deg, c.nominal_metrics.max_pitch_window_deg)
+             for c in ranked],
+            f"{r.scenario.name}: robust plan ({r.robust.combine}) against the nominal optimum",
+            r.status, _pitch_limit_deg(st))
+        if len(ranked) <= OVERLAID_CASES:
+            out["robust_cases"] = partial(
+                robust_figure, [(c.name, c.robust_plan, c.nominal_plan) for c in r.robust.cases],
+                f"{r.scenario.name}: robust plan ({r.robust.combine}) on each case, solid; "
+                "nominal optimum, dashed", r.status, st.horizon,
+                _pitch_limit_deg(st))
     return out
+
+
+#: Up to how many cases a robust plan's runs are overlaid (beyond, the ranking alone reads).
+OVERLAID_CASES = 6
+
+
+def robust_ranking_figure(rows, title: str, status: str,
+                          pitch_limit_deg: float | None) -> Figure:
+    """A robust plan's cases ranked worst first (rows: name, RMS roll after 5 s under the
+    robust plan and the nominal optimum, max pitch on the horizon under each): a bar per
+    case and plan, readable at the 25 cases of every single valve failure."""
+    n = len(rows)
+    fig = _margins(_figure(figsize=(10, max(3.0, 1.2 + 0.28 * n))), left=0.28, top=0.9,
+                   hspace=0.2)
+    ax = fig.subplots(1, 2, sharey=True)
+    y = np.arange(n)[::-1]   # the worst at the top
+    names = [r[0] for r in rows]
+
+    def bars(a, robust, nominal, label):
+        a.barh(y + 0.2, [v or 0.0 for v in robust], height=0.4, color="tab:blue",
+               label="robust plan")
+        a.barh(y - 0.2, [v or 0.0 for v in nominal], height=0.4, color="0.7",
+               label="nominal optimum")
+        a.set_xlabel(label, fontsize=8)
+        a.grid(True, axis="x", alpha=0.3)
+        a.tick_params(labelsize=7)
+    bars(ax[0], [r[1] for r in rows], [r[2] for r in rows], "RMS roll after 5 s [deg]")
+    bars(ax[1], [r[3] for r in rows], [r[4] for r in rows], "max pitch on the horizon [deg]")
+    if pitch_limit_deg is not None:
+        ax[1].axvline(pitch_limit_deg, color="tab:red", ls=":", lw=1.0, label="pitch limit")
+    ax[0].set_yticks(y, names)
+    ax[0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(status_title(f"{title}: {n} cases, worst first", status), fontsize=10)
+    return fig
 
 
 def robust_figure(cases, title: str, status: str, horizon: float,

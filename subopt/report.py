@@ -162,11 +162,12 @@ def _solve_sections(r, summary: dict) -> list[tuple[str, str]]:
     head, rows = _metrics_rows([("standard", m.standard), ("optimum", m.optimal)])
     out = [("Metrics (re-simulated; the horizon's window and the whole run)", table(head, rows))]
     if r.robust is not None:
-        rows = [[c.name, plan, *[getattr(m, f) for f in CASE_METRICS]]
-                for c in r.robust.cases
+        rows = [[rank, c.name, plan, *[getattr(m, f) for f in CASE_METRICS]]
+                for rank, c in enumerate(r.robust.ranked(), start=1)
                 for plan, m in (("robust", c.robust_metrics), ("nominal", c.nominal_metrics))]
         out.append((f"Cases ({r.robust.combine}): the robust plan and the nominal optimum, "
-                    "re-simulated on each", table(["case", "plan", *CASE_METRICS.values()], rows)))
+                    "re-simulated on each, worst first",
+                    table(["rank", "case", "plan", *CASE_METRICS.values()], rows)))
     if r.inconsistency:
         out.append(("Why it is inconsistent", f"<p>{_e(r.inconsistency)}</p>"))
     if r.diagnosis is not None:

@@ -142,3 +142,24 @@ def test_the_tanks_are_one_figure_of_small_multiples_on_shared_scales(tmp_path):
     assert all(any(abs(line.get_xdata()[0] - 30.0) < 1e-9 for line in a.lines
                    if len(line.get_xdata()) == 2) for a in fig.axes)
 
+
+def test_a_robust_plan_s_cases_are_ranked_worst_first_and_read_at_25():
+    """The ranking of every single valve failure of the boat (24 cases and the nominal): a
+    row per case, the worst (largest RMS roll under the robust plan) at the top, both plans
+    and the pitch limit drawn."""
+    from types import SimpleNamespace
+    from subopt.ocp.robust import RobustOutcome
+    cases = [SimpleNamespace(name=f"case {i}", robust_metrics=SimpleNamespace(
+        rms_roll_after_5s_window_deg=(i * 7) % 25 / 10.0)) for i in range(25)]
+    ranked = RobustOutcome("worst", cases, None).ranked()
+    rms = [c.robust_metrics.rms_roll_after_5s_window_deg for c in ranked]
+    assert rms == sorted(rms, reverse=True)
+    rows = [(c.name, c.robust_metrics.rms_roll_after_5s_window_deg, 2.0, 24.0, 26.0)
+            for c in ranked]
+    fig = plots.robust_ranking_figure(rows, "rise", "converged", 25.0)
+    left = fig.axes[0]
+    ticks = sorted(zip(left.get_yticks(), (t.get_text() for t in left.get_yticklabels())),
+                   reverse=True)
+    assert [name for _, name in ticks] == [c.name for c in ranked]   # worst at the top
+    assert len(left.patches) == 50 and fig.get_size_inches()[1] >= 0.28 * 25
+

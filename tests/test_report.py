@@ -125,5 +125,5 @@ def test_a_robust_report_shows_every_case_beside_the_nominal_optimum(tmp_path):
     assert "MBT3.blow shut at 0 s" in page
     attrs, console, _ = rendered(out / "report.html", tmp_path)
     # the solve's nine figures and the cases overlaid
-    # the solve's four and the cases'
-    assert attrs.get("figures") == attrs.get("figures-expected") == "5" and console == []
+    # the solve's four, the cases ranked and (few of them) overlaid
+    assert attrs.get("figures") == attrs.get("figures-expected") == "6" and console == []

@@ -110,6 +110,11 @@ def test_the_shipped_robust_rise_lowers_the_worst_case_at_a_bounded_nominal_cost
     assert set(cases[0]["robust_plan"]) >= {"max_abs_roll_window_deg", rms, "max_pitch_deg",
                                              "time_to_stop_depth_s"}
     assert (folder / "robust_cases.csv").read_text().count("\n") == 1 + 2 * len(cases)
+    import csv
+    rows = [r for r in csv.DictReader((folder / "robust_cases.csv").open()) if r["plan"] == "robust"]
+    assert [int(r["rank"]) for r in rows] == list(range(1, len(cases) + 1))   # worst first
+    worst_first = [float(r[rms]) for r in rows]
+    assert worst_first == sorted(worst_first, reverse=True)
     assert len(list(folder.glob("case*/robust_plan.csv"))) == len(cases)
 
 

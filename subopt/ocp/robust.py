@@ -33,6 +33,10 @@ from .result import OptimalResult, ResimGap
 from .status import USABLE
 
 
+#: What a robust plan's cases are ranked by, worst first: the RMS roll the objective weighs.
+RANK_BY = "rms_roll_after_5s_window_deg"
+
+
 @dataclass
 class CaseOutcome:
     """One case of a robust plan: both plans re-simulated on its boat, and their metrics."""
@@ -64,6 +68,14 @@ class RobustOutcome:
         """The largest value of a ``Metrics`` field over the cases, under the robust plan or
         the nominal one."""
         return max(float(getattr(getattr(c, f"{plan}_metrics"), metric)) for c in self.cases)
+
+    def ranked(self, metric: str = RANK_BY) -> list[CaseOutcome]:
+        """The cases worst first: by ``metric`` under the robust plan, largest first (a case
+        without it last), then by name."""
+        def key(c: CaseOutcome):
+            v = getattr(c.robust_metrics, metric)
+            return (v is None, -(v or 0.0), c.name)
+        return sorted(self.cases, key=key)
 
 
 class RobustNlp(Nlp):
