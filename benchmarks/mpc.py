@@ -24,6 +24,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("bottle_failure", "mismatch")
 SCHEMES = ("full", "rti")
+#: The computation's delay (``mpc.delay``): the default, and none beside it, so that its cost
+#: is read off one run.
+DELAYS = ("interval", "none")
 
 
 def run(name: str, N: int) -> list[dict]:
@@ -35,12 +38,14 @@ def run(name: str, N: int) -> list[dict]:
                              mpc=dataclasses.replace(sc.mpc, interval=h if N != 30 else 1.0))
     plan = solve(sc, quiet=True)
     rows = []
-    for scheme in SCHEMES:
-        c = run_closed_loop(sc, scheme, plan=plan)
+    for scheme, delay in ((s_, d) for s_ in SCHEMES for d in DELAYS):
+        run_sc = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, delay=delay))
+        c = run_closed_loop(run_sc, scheme, plan=plan)
         lat = c.latency()
         m = c.metrics
         rows.append({
-            "scenario": name, "N": N, "scheme": scheme, "status": c.status,
+            "scenario": name, "N": N, "scheme": scheme, "delay": delay, "late": c.late,
+            "status": c.status,
             "interval_s": c.interval_s, "replans": len(c.steps), "fallbacks": c.fallbacks,
             "latency_median_s": lat["median"], "latency_p95_s": lat["p95"],
             "latency_max_s": lat["max"], "p95_of_interval": lat["p95"] / c.interval_s,
@@ -51,15 +56,16 @@ def run(name: str, N: int) -> list[dict]:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| scenario | N | scheme | status | latency median / p95 / max [ms] | p95 / interval "
-            "| RMS roll closed / open [deg] | loop wall / manoeuvre [s] |")
-    out = [head, "|" + "---|" * 8]
-    by = {(r["scenario"], r["N"], r["scheme"]): r for r in rows}
+    head = ("| scenario | N | scheme | delay (late) | status | latency median / p95 / max [ms] "
+            "| p95 / interval | RMS roll closed / open [deg] | loop wall / manoeuvre [s] |")
+    out = [head, "|" + "---|" * 9]
+    by = {(r["scenario"], r["N"], r["scheme"]): r for r in rows if r["delay"] == DELAYS[0]}
     for r in rows:
         ok = r["fallbacks"] == 0
         lat = (f"{1e3 * r['latency_median_s']:.0f} / {1e3 * r['latency_p95_s']:.0f} / "
                f"{1e3 * r['latency_max_s']:.0f}" if ok else f"not counted ({r['fallbacks']} fallbacks)")
-        out.append(f"| {r['scenario']} | {r['N']} | {r['scheme']} | {r['status']} | {lat} | "
+        out.append(f"| {r['scenario']} | {r['N']} | {r['scheme']} | {r['delay']} ({r['late']}) | "
+                   f"{r['status']} | {lat} | "
                    f"{r['p95_of_interval']:.3f} | {r['rms_roll_closed_deg']:.3f} / "
                    f"{r['rms_roll_open_deg']:.3f} | {r['loop_wall_s']:.1f} / {r['manoeuvre_s']:.1f} |")
     ratios = []

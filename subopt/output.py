@@ -226,7 +226,7 @@ def closed_loop_summary(c: ClosedLoopResult) -> dict:
         "scenario": sc.name, "source": sc.source, "command": "mpc",
         "status": c.status, "message": c.message, "exit_code": c.exit_code,
         "scheme": c.scheme, "interval_s": c.interval_s, "horizon": sc.mpc.horizon,
-        "knows_faults": sc.mpc.knows_faults,
+        "knows_faults": sc.mpc.knows_faults, "delay": sc.mpc.delay, "late": c.late,
         "runs": {name: _asdict(m) for name, m in c.metrics.items()},
         "latency_s": c.latency(), "fallbacks": c.fallbacks, "replans": len(c.steps),
         "wall_s": c.wall_s,
@@ -248,11 +248,11 @@ def steps_csv(c: ClosedLoopResult) -> str:
     soft = [pl for pl in path_table(c.scenario.optimisation)
             if any(pl.name in st.violations for st in c.steps)]
     w.writerow(["t_s", "status", "iterations", "wall_s", "fallback", "prepare_s", "reanchored",
-                "objective", *[f"{pl.name}_violation_{pl.unit}" for pl in soft]])
+                "objective", "late", *[f"{pl.name}_violation_{pl.unit}" for pl in soft]])
     for st in c.steps:
         w.writerow([f"{st.t_s:.10g}", st.status, st.iterations, f"{st.wall_s:.6g}",
                     str(st.fallback).lower(), f"{st.prepare_s:.6g}", str(st.reanchored).lower(),
-                    "" if st.objective is None else f"{st.objective:.10g}",
+                    "" if st.objective is None else f"{st.objective:.10g}", str(st.late).lower(),
                     *["" if pl.name not in st.violations else f"{st.violations[pl.name]:.6g}"
                       for pl in soft]])
     return buf.getvalue()
@@ -503,4 +503,9 @@ def closed_loop_lines(c: ClosedLoopResult) -> list[str]:
     out.append(f"  latency: median {lat['median'] * 1e3:.0f} ms, p95 {lat['p95'] * 1e3:.0f} ms, "
                f"max {lat['max'] * 1e3:.0f} ms for an interval of {c.interval_s:g} s; "
                f"{c.fallbacks} fallbacks; {c.wall_s:.1f} s in all")
+    if c.scenario.mpc.delay == "interval":
+        out.append("  delay: each re-plan applied from the end of the interval it was computed "
+                   f"in; {c.late} of {len(c.steps)} took longer than the interval (late)")
+    else:
+        out.append("  delay: none (each re-plan applied at once, as if it took no time)")
     return out

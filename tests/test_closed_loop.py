@@ -281,8 +281,42 @@ def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp
     p.write_text(text)
     c = run_closed_loop(load_scenario(p), "full")
     assert c.status == "converged" and c.fallbacks == 0
-    late = [s.violations["pitch"] for s in c.steps if s.t_s >= 25.0]
+    # (with the delay the last re-plan, at 29 s, has no interval of its own left to plan)
+    late = [s.violations["pitch"] for s in c.steps if 25.0 <= s.t_s <= 28.0]
     assert all(v > 0.5 for v in late) and late == sorted(late)
     assert all(s.violations["pitch"] < 1e-3 for s in c.steps if s.t_s < 20.0)
     rows = steps_csv(c).splitlines()
-    assert rows[0].endswith(",pitch_violation_deg") and float(rows[-1].split(",")[-1]) > 0.5
+    assert rows[0].endswith(",pitch_violation_deg") and float(rows[-2].split(",")[-1]) > 0.5
+
+
+@pytest.mark.slow
+def test_with_the_delay_a_re_plan_governs_from_the_end_of_its_interval(monkeypatch):
+    """With the delay (the default), the interval a re-plan is computed in runs the plan in
+    force: a re-plan never changes its own interval's commands (but for a valve failing then,
+    whose command is what it delivers), the first interval runs the open-loop plan, and without
+    delay the re-plans do change them. Either way the closed loop beats the open-loop plan."""
+    from subopt.closedloop import controller as ctl
+    sc = load_scenario(SCENARIOS / "mpc" / "bottle_failure.yaml")
+    plan = solve(sc, quiet=True)
+    i = plan.control_names.index("MBT3.blow")
+    changed = {}
+    real = ctl.Controller.step
+
+    def step(self, t, x, faults, held):
+        k = int(round(t / self.h))
+        before = self.Z[k].copy()
+        out = real(self, t, x, faults, held)
+        keep = np.arange(len(before)) != i
+        changed.setdefault(self.held_intervals, []).append(
+            float(np.max(np.abs(self.Z[k] - before)[keep])))
+        return out
+    monkeypatch.setattr(ctl.Controller, "step", step)
+    runs = {d: run_closed_loop(dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, delay=d)),
+                               "full", plan=plan) for d in ("none", "interval")}
+    assert all(c.status == "converged" and c.late == 0 for c in runs.values())
+    assert max(changed[1]) == 0.0 and max(changed[0]) > 1e-3
+    np.testing.assert_array_equal(runs["interval"].applied[0], plan.Z[0])
+    for c in runs.values():
+        m = c.metrics
+        assert m["closed_loop"].rms_roll_after_5s_window_deg < \
+            m["open_loop"].rms_roll_after_5s_window_deg

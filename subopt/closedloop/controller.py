@@ -62,6 +62,9 @@ class Step:
     not part of the latency."""
     reanchored: bool = False
     """RTI: after a failed step, the preparation re-solved the window to tolerance first."""
+    late: bool = False
+    """With the delay (``mpc.delay: interval``): the re-plan took longer than the interval, so
+    on board it would not have been ready when it was applied."""
     violations: dict = field(default_factory=dict)
     """The plan's largest violation of each soft path constraint, in its unit (name ->
     amount): what the re-plan could not hold."""
@@ -98,6 +101,9 @@ class Controller:
         self.m = int(round((sc.mpc.interval or self.h) / self.h))
         """Control intervals per re-plan."""
         self.receding = sc.mpc.horizon == "receding"
+        self.held_intervals = self.m if sc.mpc.delay == "interval" else 0
+        """Control intervals held at the plan in force while a re-plan is computed (the
+        delay, ``mpc.delay``)."""
         self.opt = controller_settings(sc, soft)
         self.nlp = nlp = WindowNlp(sc, self.opt, plan.standard, report=report, warm=True,
                                    near=True, near_options=REPLAN_IPOPT)
@@ -137,14 +143,18 @@ class Controller:
         h[beyond] = 0.0
         uf, w, on = nlp.scheduled_stages(times)
         lo, hi = nlp.lo_free.copy(), nlp.hi_free.copy()
-        lo[:, :k] = hi[:, :k] = self.Z[:k].T   # the past, as applied
-        for f in faults:
+        # the past, as applied; with the delay, the interval computed over too: the plan in
+        # force runs it while this one is computed, so this plan governs from its end
+        fixed = min(k + self.held_intervals, N)
+        lo[:, :fixed] = hi[:, :fixed] = self.Z[:fixed].T
+        for f in faults:   # a failed valve delivers its fault, whatever was commanded
             after = np.flatnonzero((times >= f.at - 1e-9) & (np.arange(N) >= k))
             if after.size:
                 nlp.hold(f, f.aperture(0.0, held.get(f.control, 0.0)), after, uf, lo, hi)
         now = 0.0 if self.receding else t   # the window's own clock
         end = self.scenario.optimisation.horizon - (t if self.receding else 0.0)
-        nlp.set_stages(h, uf, w, on, nlp.relaxation(now, end))
+        free_from = now + self.held_intervals * self.h   # before it, no plan can change a thing
+        nlp.set_stages(h, uf, w, on, nlp.relaxation(free_from, end))
         nlp.set_bounds(lo, hi)
 
     def shift(self, t: float) -> None:

@@ -72,6 +72,11 @@ class ClosedLoopResult(writers.Saveable):
     def fallbacks(self) -> int:
         return sum(s.fallback for s in self.steps)
 
+    @property
+    def late(self) -> int:
+        """Re-plans slower than the interval (``Step.late``)."""
+        return sum(s.late for s in self.steps)
+
     def latency(self) -> dict[str, float]:
         """Median, 95th percentile and largest latency of the re-plans [s]."""
         w = np.array([s.wall_s for s in self.steps]) if self.steps else np.zeros(1)
@@ -131,6 +136,7 @@ def _loop(sc, scheme, interval, plan, out: ClosedLoopResult, report: Reporter) -
             break
         known = [f for f in sc.plant.faults if sc.mpc.knows_faults and f.at <= t + 1e-9]
         step = ctl.step(t, plant.measure(ctl.names), known, plant.held)
+        step.late = bool(ctl.held_intervals) and step.wall_s > interval
         out.steps.append(step)
         j = int(round(t / h))
         applied[j:j + ctl.m] = ctl.applied(t)

@@ -423,6 +423,7 @@ class Robust:
 
 MPC_SCHEMES = ("full", "rti")
 MPC_HORIZONS = ("shrinking", "receding")
+MPC_DELAYS = ("interval", "none")
 
 
 @dataclass(frozen=True)
@@ -445,6 +446,12 @@ class MpcSettings:
                                    "intervals")
     knows_faults: bool = setting(True, key="knows_faults", kind="bool",
                                  doc="the controller's model learns of a fault when it happens")
+    delay: str = setting("interval", key="delay", kind="text", choices=MPC_DELAYS,
+                         doc="`interval`: a re-plan computed from the state measured at the "
+                         "start of an interval applies from its end, the plant running on "
+                         "under the plan in force meanwhile (a re-plan slower than the "
+                         "interval is flagged late); `none`: it applies at once, as if it took "
+                         "no time")
 
 
 @dataclass(frozen=True)
