@@ -1,7 +1,7 @@
 """The layer contract (pyproject.toml, ``[tool.importlinter]``): no module imports from a layer
-above its own, the optimal-control problem reaches the physics only through the model, the
-physics knows nothing of files, settings or solvers; and importing subopt changes no
-environment variable."""
+above its own, inside ocp/ too (the core below the NLP, its compositions above it), the
+optimal-control problem reaches the physics only through the model, the physics knows nothing
+of files, settings or solvers; and importing subopt changes no environment variable."""
 import os
 import shutil
 import subprocess
@@ -19,7 +19,9 @@ def test_the_import_contracts_hold():
         pytest.fail("lint-imports is not installed (pip install -e '.[test]')")
     r = subprocess.run([exe, "--no-cache"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
-    assert "BROKEN" not in r.stdout and "Contracts: 3 kept, 0 broken." in r.stdout
+    declared = (ROOT / "pyproject.toml").read_text().count("[[tool.importlinter.contracts]]")
+    assert declared == 4   # the layers, ocp's own layers, and the two forbidden imports
+    assert "BROKEN" not in r.stdout and f"Contracts: {declared} kept, 0 broken." in r.stdout
 
 
 def test_importing_subopt_changes_no_environment_variable():
