@@ -163,10 +163,9 @@ def test_cases_are_named_by_what_they_change(tmp_path):
 
 
 def _with_cases(tmp_path, cases: str, extra: str = ""):
-    text = (SCENARIOS / "robust_rise.yaml").read_text()
-    text = text[:text.index("  robust:")] + f"  robust:\n    cases: {cases}\n    combine: worst\n"
-    p = tmp_path / "faults.yaml"
-    p.write_text(text.replace("optimisation:\n", f"optimisation:\n{extra}"))
+    """robust_rise with these ``cases`` by their worst, ``extra`` optimisation keys first."""
+    p = scenario_with(tmp_path, f"  robust:\n    cases: {cases}\n    combine: worst\n")
+    p.write_text(p.read_text().replace("optimisation:\n", f"optimisation:\n{extra}"))
     return p
 
 
