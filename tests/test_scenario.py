@@ -342,7 +342,7 @@ def test_a_partial_nlp_smoothing_keeps_the_nlps_other_widths(tmp_path):
     ("{model: table, pressure_ratio: [0.2, 0.1], mu: [0.5, 0.6]}",
      "tanks[0].vent.discharge.pressure_ratio", "strictly increasing"),
     ("{model: isentropic, coefficient: 1.5}", "tanks[0].vent.discharge.coefficient",
-     "got 1.5"),
+     "expected a positive number in (0.0, 1.0], got 1.5"),
 ])
 def test_a_vent_discharge_law_is_checked_by_its_declared_keys(tmp_path, discharge, key, expected):
     text = BASE.replace("discharge: {model: isentropic, coefficient: 0.6}",

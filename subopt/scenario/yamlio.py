@@ -293,6 +293,11 @@ def check_number(doc: Document, path: Path_, value: Any, *, positive: bool = Fal
     if (positive and x <= 0) or (nonnegative and x < 0):
         raise doc.error(path, f"expected a {adjective}number, got {value!r}")
     if (lo is not None and x < lo) or (hi is not None and x > hi):
-        rng = f"in [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-        raise doc.error(path, f"expected a number {rng}, got {value!r}")
+        # the range as the key has it: a positive key's lower end is 0 (excluded), not -inf
+        low = lo if lo is not None else 0.0 if (positive or nonnegative) else None
+        if low is not None and hi is not None:
+            rng = f"in ({low}, {hi}]" if positive and lo is None else f"in [{low}, {hi}]"
+        else:
+            rng = f"at least {low}" if low is not None else f"at most {hi}"
+        raise doc.error(path, f"expected a {adjective}number {rng}, got {value!r}")
     return x
