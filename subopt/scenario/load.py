@@ -16,7 +16,7 @@ from ..physics import hydrodynamics, propulsion
 from ..physics.actuators import ActuatorLimits
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
-from . import consistency
+from . import casualties, consistency
 from .declare import SectionReader, read_declared
 from .settings import (FAILURES, INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault,
                        FreeMotion,
@@ -143,13 +143,16 @@ def scenario_of(doc: Document, path: str | Path) -> Scenario:
                              free)
         optimisation = dataclasses.replace(optimisation, robust=robust)
     mpc = read_mpc(top.section("mpc", None), optimisation)
+    casualty_list = read_casualties(top, vessel, actuators, optimisation)
+    if casualty_list:
+        actuators = casualties.applied(actuators, casualty_list, vessel.limits)
     top.finish()
 
     scenario = Scenario(name=name, description=description, source=doc.file,
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
                         simulation=simulation, smoothing=smoothing, vessel=vessel,
                         actuators=actuators, stop=stop, optimisation=optimisation,
-                        plant=plant, mpc=mpc)
+                        plant=plant, mpc=mpc, casualties=casualty_list)
     # the tanks' errors at their own file's lines (the vessel file's, when they come from it)
     found = consistency.check(scenario, doc, tanks_source.doc, tanks_source.path)
     for w in found:
@@ -387,6 +390,49 @@ def read_actuators(sec: Section | None) -> Actuators:
         rpm.times, tuple(units.rpm_to_rev_per_s(v) for v in rpm.values), rpm.interpolation))
     sec.finish()
     return out
+
+
+def read_casualties(top: Section, vessel, actuators: Actuators, opt) -> tuple:
+    """``casualty:``, a list of mappings of one kind each (``casualties.KINDS``): each read by
+    its declared keys and refused where it cannot be: a jam beyond the planes' travel, a jam
+    of planes the optimisation frees (a plan for a jammed plane is not posed yet), a shaft
+    speed beyond the shaft's, a stepped schedule before the casualty's time."""
+    out = []
+    for path, entry in top.items("casualty", []):
+        sec = top.sub(path, entry, "a mapping of one casualty (plane_jam: {...} or "
+                                   "propulsion_loss: {...})")
+        keys = list(entry)
+        if len(keys) != 1 or keys[0] not in casualties.KINDS:
+            bad = next((k for k in keys if k not in casualties.KINDS), keys[-1] if keys else None)
+            raise sec.error(bad, "expected one casualty of the kinds "
+                                 f"{', '.join(casualties.KINDS)}{suggest(str(bad), casualties.KINDS)}")
+        if vessel is None:
+            raise sec.error(keys[0], "a casualty acts on a hull: expected a vessel (free motion)")
+        kind = keys[0]
+        inner = sec.section(kind)
+        c = read_declared(casualties.KINDS[kind], inner, keys_of(casualties.KINDS[kind]))
+        _check_casualty(c, inner, vessel, actuators, opt)
+        out.append(c)
+    return tuple(out)
+
+
+def _check_casualty(c, sec: Section, vessel, actuators: Actuators, opt) -> None:
+    lo, hi, _ = vessel.limits.of(c.actuator)
+    value = casualties.target(c)
+    key = "angle_deg" if isinstance(c, casualties.PlaneJam) else "rpm"
+    if not lo - 1e-12 <= value <= hi + 1e-12:
+        unit = "deg" if key == "angle_deg" else "rpm"
+        raise sec.error(key, f"expected a value within the vessel's {c.actuator.replace('_', ' ')}"
+                             f" limits ({units.from_si(lo, unit):g} to {units.from_si(hi, unit):g}"
+                             f" {unit}), got {units.from_si(value, unit):g}")
+    if c.actuator in opt.actuators:
+        raise sec.error(None, f"the {c.actuator.replace('_', ' ')} are free in the optimisation "
+                              "(optimisation.actuators): a plan for them once they fail is not "
+                              "posed yet; expected them on their schedule")
+    s = getattr(actuators, c.actuator)
+    if s.interpolation == "hold" and any(0.0 < t < c.at for t in s.times):
+        raise sec.error("at_s", f"the {c.actuator.replace('_', ' ')}' schedule steps before "
+                                "the casualty: expected a constant or a linear table")
 
 
 def read_stop(sec: Section | None, motion) -> StopConditions:

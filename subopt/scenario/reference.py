@@ -14,6 +14,7 @@ import re
 import sys
 from pathlib import Path
 
+from .casualties import PlaneJam, PropulsionLoss
 from .declare import Key, field_default
 from .settings import (ActuatorLimits, CrossflowParams, Disturbance, Environment, Fault, FreeMotion, HydroParams,
                        MpcSettings, Noise, ObjectiveWeights, Robust,
@@ -92,6 +93,8 @@ TABLES = {
     "plant.disturbance[i]": [Disturbance],
     "plant.noise": [Noise],
     "mpc": [MpcSettings],
+    "casualty[i].plane_jam": [PlaneJam],
+    "casualty[i].propulsion_loss": [PropulsionLoss],
 }
 
 _BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w.\[\]]+) -->\n)(.*?)(<!-- END generated -->)",

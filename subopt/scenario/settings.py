@@ -478,6 +478,9 @@ class Scenario:
     plant: Plant = field(default_factory=Plant)
     """How the real boat differs from the model, for the closed loop (``subopt mpc``)."""
     mpc: MpcSettings = field(default_factory=MpcSettings)
+    casualties: tuple = ()
+    """The casualties (``casualties.PlaneJam``, ``PropulsionLoss``), already applied to
+    ``actuators``: kept to say what the run flew."""
     model_parameters: tuple[str, ...] = ()
     """Hydrodynamic force coefficients (``K_vw``) the model takes as constant inputs at the
     vessel's values instead of as numbers: cases that differ only in them share one model,
