@@ -128,7 +128,7 @@ def test_a_soft_bound_is_exact_where_the_hard_one_holds_and_reports_its_violatio
         U = [core.variable() for _ in range(4)]
         X = _phase(core, x0, [0.25] * 4, U)
         for k, x in enumerate(X):
-            core.soft_bound("x", 0.25 * k, x, x, -np.inf, 0.4, unit=0.1, scale=0.1)
+            core.soft_bound("x", 0.25 * k, x, x, -np.inf, 0.4, unit=0.1)
         core.minimize(sum((x - 1.0) ** 2 for x in X) + sum(u ** 2 for u in U) * 1e-3,
                       soft_weight=10.0)
         it = _solve(core)

@@ -186,11 +186,12 @@ class Controller:
         if usable:
             self.w, self.lam = nlp.answer(it)
             self.Z = nlp.controls(it)
+        wall_s = time.perf_counter() - t0   # the latency: the controls are ready; what follows
+        # is what the step reports of itself
         violations = ({name: v.amount for name, v in nlp.soft_violations(it).items()}
                       if usable else {})
-        return Step(t_s=t, status=it.status, iterations=it.iterations,
-                    wall_s=time.perf_counter() - t0, fallback=not usable,
-                    objective=float(it.value(nlp.J)) if usable else None,
+        return Step(t_s=t, status=it.status, iterations=it.iterations, wall_s=wall_s,
+                    fallback=not usable, objective=float(it.value(nlp.J)) if usable else None,
                     violations=violations)
 
     def command(self) -> ControlSchedule:

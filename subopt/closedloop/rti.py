@@ -73,14 +73,14 @@ class RtiController(Controller):
         (``qp_solver``)."""
         # hard path constraints: the QP's rows (the soft ones' slacks are not in its partition)
         super().__init__(sc, plan, report, soft=False)
-        nlp = self.nlp.core.symbols()
-        X, P = nlp.x, nlp.p
-        sx, sg = nlp.x_scale, nlp.g_scale
+        sym = self.nlp.core.symbols()
+        X, P = sym.x, sym.p
+        sx, sg = sym.x_scale, sym.g_scale
         self.sx = np.array(sx).ravel()
         Sx, Sg = ca.diag(sx), ca.diag(1.0 / sg)
-        H = ca.hessian(nlp.f, X)[0]
-        grad = ca.gradient(nlp.f, X)
-        J = ca.jacobian(nlp.g, X)
+        H = ca.hessian(sym.f, X)[0]
+        grad = ca.gradient(sym.f, X)
+        J = ca.jacobian(sym.g, X)
         # rows of one entry (the simple bounds of states and controls, and the path
         # constraints on a state) are bounds of the step, not rows of the QP's A: half the rows
         Js = Sg @ J @ Sx
@@ -94,7 +94,7 @@ class RtiController(Controller):
             Sx @ H @ Sx, sx * grad, Js[self._rows.tolist(), :],
             ca.sum2(Js[self._single.tolist(), :])])
         self._residual = ca.Function("rti_residual", [X, P],
-                                     [nlp.g / sg, nlp.lbg / sg, nlp.ubg / sg])
+                                     [sym.g / sg, sym.lbg / sg, sym.ubg / sg])
         self._controls = ca.Function("rti_controls", [X], [ca.horzcat(*self.nlp.phase.Z).T])
         self.qp = None
         """The sparse QP, built where the condensed one cannot serve."""

@@ -186,24 +186,25 @@ class Core:
         self._opti.subject_to(self._opti.bounded(lower, expr, upper))
 
     def soft_bound(self, name: str, time_s: float, up, down, lower: float, upper: float,
-                   unit: float, scale: float) -> None:
+                   unit: float) -> None:
         """``up <= upper`` and ``down >= lower`` (the same value, or a relaxed one each side;
         an infinite limit is no constraint), softened by one non-negative slack in SI whose
-        penalty enters the objective at ``minimize``."""
+        penalty enters the objective at ``minimize``; ``unit`` (one unit of the constraint in
+        SI) scales its rows and its slack."""
         s = self.variable()
         self.bound(0.0, s, np.inf)
         if np.isfinite(upper):
-            self.constrain(up - s <= upper, scale)
+            self.constrain(up - s <= upper, unit)
         if np.isfinite(lower):
-            self.constrain(down + s >= lower, scale)
-        self._opti.set_linear_scale(s, unit)
+            self.constrain(down + s >= lower, unit)
+        self.scale(s, unit)
         self.soft.append(SoftRow(name, float(time_s), s, unit))
 
     def minimize(self, objective, soft_weight: float = 0.0) -> None:
         """The objective; the soft constraints' L1 penalty (``soft_weight`` per unit of
         violation at each point) is added to it."""
         self.objective = objective
-        penalty = sum(r.slack / r.unit for r in self.soft) if self.soft else 0
+        penalty = sum(r.slack / r.unit for r in self.soft)
         self._opti.minimize(objective + soft_weight * penalty if self.soft else objective)
 
     def scale(self, variable, scale) -> None:
@@ -287,19 +288,17 @@ class Core:
             amount = max(float(v), 0.0) / r.unit if np.isfinite(v) else np.inf
             was = out[r.name]
             first = was.first_s if was.first_s is not None or amount <= tolerance else r.time_s
-            if amount > was.amount:
-                out[r.name] = SoftViolation(amount, r.time_s, first)
-            else:
-                out[r.name] = SoftViolation(was.amount, was.time_s, first)
+            largest = (amount, r.time_s) if amount > was.amount else (was.amount, was.time_s)
+            out[r.name] = SoftViolation(*largest, first)
         return out
 
     # -- solving --------------------------------------------------------------------------
     def use_solver(self, options: tuple, callback: bool) -> None:
         """nlpsol's plugin and options (``("ipopt", common, ipopt)``), with IPOPT's iteration
         callback if asked (live progress, the history, ``build``)."""
-        if callback and self._callback is None:
-            self._callback = _IterationCallback(self._opti)
-        if self._callback is not None and callback:
+        if callback:
+            if self._callback is None:
+                self._callback = _IterationCallback(self._opti)
             options[1].update(self._callback.options)
         self._opti.solver(*options)
 

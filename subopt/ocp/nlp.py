@@ -174,8 +174,7 @@ class Nlp:
             up = vals[i] if relax is None else vals[i] - relax
             down = vals[i] if relax is None else vals[i] + relax
             if pc.soft:
-                self.core.soft_bound(pc.name + p.label, tp, up, down, lower, upper,
-                                     pc.limit.scale, pc.scale)
+                self.core.soft_bound(pc.name + p.label, tp, up, down, lower, upper, pc.scale)
                 continue
             if np.isfinite(pc.upper):
                 self.core.constrain(up <= upper, pc.scale)

@@ -14,6 +14,7 @@ Both are applied to the scenario's actuator schedules when it is read, so that e
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from .declare import setting
@@ -81,7 +82,6 @@ def ramped(s: Schedule, at: float, value: float, rate: float) -> Schedule:
 def applied(actuators: Actuators, casualties: tuple, limits) -> Actuators:
     """The actuator schedules with each casualty from its time (``limits``: the vessel's
     ``ActuatorLimits``, whose rates the run-away and the slowing take)."""
-    import dataclasses
     changes = {}
     for c in casualties:
         _, _, rate = limits.of(c.actuator)
