@@ -24,8 +24,9 @@ import numpy as np
 SOLVES = ("emergency_rise", "emergency_rise_whole", "roll_instability", "robust_rise")
 LOOPS = ("mpc/bottle_failure", "mpc/mismatch")
 SWEEPS = ("sweeps/depth_speed", "sweeps/uncertainty")
-#: columns of a sweep's cases.csv that are timings or places, not results
-TIMING = ("wall_s", "worker", "setup_s", "build_s", "solve_s", "finished_s")
+#: columns of a sweep's cases.csv that are not results: timings, places, and the case's key (a
+#: hash of the base scenario file's bytes, which an edit of a comment changes)
+TIMING = ("wall_s", "worker", "setup_s", "build_s", "solve_s", "finished_s", "key")
 
 
 def _solve_print(r) -> dict:
@@ -84,7 +85,7 @@ def sweeps() -> dict:
             with open(folder / "cases.csv", newline="") as f:
                 rows = [{k: v for k, v in row.items() if k not in TIMING}
                         for row in csv.DictReader(f)]
-        out[name] = sorted(rows, key=lambda r: (r["case"], r["job"]))
+        out[name] = sorted(rows, key=lambda r: (int(r["case"]), r["job"]))
     return out
 
 
