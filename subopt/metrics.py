@@ -122,6 +122,35 @@ def tank_totals(result) -> dict[str, TankTotals]:
 
 
 @dataclass(frozen=True)
+class FloodingTotals:
+    """What one breach let in over a run."""
+
+    water_m3: float
+    """Flood water in the compartment at the end [m^3]."""
+    water_t: float
+    """Its mass [t]."""
+    filled_fraction: float
+    """Of the compartment's volume [-]."""
+    peak_inflow_m3_s: float
+    """The largest inflow [m^3/s]."""
+    air_pressure_bar: float
+    """The compartment's air at the end [bar]."""
+
+
+def flooding_totals(result) -> dict[str, FloodingTotals]:
+    """Final values per flooded compartment, by its name."""
+    rho = result.scenario.environment.sea_density
+    out = {}
+    for c in result.scenario.floodings:
+        water = float(result[f"{c.name}.flood_water_m3"][-1])
+        out[c.name] = FloodingTotals(
+            water_m3=water, water_t=rho * water / 1000.0, filled_fraction=water / c.volume,
+            peak_inflow_m3_s=float(np.max(result[f"{c.name}.inflow_m3_s"])),
+            air_pressure_bar=units.pa_to_bar(float(result[f"{c.name}.air_pressure_pa"][-1])))
+    return out
+
+
+@dataclass(frozen=True)
 class SolveMetrics:
     """A solve's re-simulated optimum beside the standard manoeuvre, and the pitch limit."""
 

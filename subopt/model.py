@@ -17,7 +17,8 @@ import casadi as ca
 import numpy as np
 
 from . import units
-from .physics import hydrodynamics
+from .physics import flooding as fl
+from .physics import hydrodynamics, kinematics
 from .physics import tanks as tk
 from .physics import vessel
 from .scenario.settings import Scenario, Schedule
@@ -175,6 +176,43 @@ def tank_initial_states(sc: Scenario, port_depths, vertical: float = 1.0) -> tup
     return x0, scale, acc
 
 
+#: Per-compartment output columns (besides its state), with the FloodingFlows field of each.
+FLOODING_OUTPUTS = {"air_pressure_pa": "air_pressure", "breach_dp_pa": "breach_dp",
+                    "inflow_m3_s": "inflow"}
+
+
+def flooding_names(sc: Scenario) -> tuple[list, list]:
+    """(state names, input names) of the flooded compartments, in ``sc.floodings``' order."""
+    return ([f"{c.name}.{fl.STATE_NAME}" for c in sc.floodings],
+            [f"{c.name}.{fl.OPEN_INPUT}" for c in sc.floodings])
+
+
+def flooding_schedules(sc: Scenario) -> list[Schedule]:
+    """Each breach's opening: 0 before its time, 1 from it (a step the integrator stops at)."""
+    return [Schedule((0.0, c.at), (0.0, 1.0), "hold") if c.at > 0 else Schedule.constant(1.0)
+            for c in sc.floodings]
+
+
+def add_floodings(sc: Scenario, water: list, opened: list, breach_depths: list,
+                  sm: tk.Smoothing, vertical=1.0) -> tuple[list, dict]:
+    """The compartments' equations (``physics.flooding``): (derivatives, outputs)."""
+    ders, outputs = [], {}
+    for c, vw, o, d in zip(sc.floodings, water, opened, breach_depths):
+        f = fl.flooding_flows(c, sc.environment, sm, vw, d, o, vertical)
+        ders.append(f.derivative)
+        for col, name in FLOODING_OUTPUTS.items():
+            outputs[f"{c.name}.{col}"] = getattr(f, name)
+        outputs[f"{c.name}.breach_depth_m"] = d
+    return ders, outputs
+
+
+def flooding_bounds(sc: Scenario) -> tuple[list, list, list]:
+    """(lower, upper, scale) of the flood water [m^3]: the compartment's volume bounds it (its
+    trapped air keeps it below), a little below zero where the smooth flow starts."""
+    return ([-1e-3 * c.volume for c in sc.floodings],
+            [(1.0 - 1e-6) * c.volume for c in sc.floodings], [c.volume for c in sc.floodings])
+
+
 def _check_quasi_static(sc: Scenario, quasi_static) -> tuple[str, ...]:
     names = [t.name for t in sc.tanks]
     unknown = [q for q in quasi_static if q not in names]
@@ -192,24 +230,31 @@ def build_captive_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     sm = smoothing if smoothing is not None else sc.smoothing
     qs = _check_quasi_static(sc, quasi_static)
     states, acc_names, controls = tank_names(sc, qs)
-    n = len(sc.tanks)
-    x = ca.SX.sym("x", len(states) + len(acc_names))
+    flood_states, flood_inputs = flooding_names(sc)
+    n, nt, nf = len(sc.tanks), len(states), len(flood_states)
+    x = ca.SX.sym("x", nt + nf + len(acc_names))
     u = ca.SX.sym("u", 2 * n)
-    w = ca.SX.sym("w", 1)
+    w = ca.SX.sym("w", 1 + nf)
     depth = w[0]
     ports = [depth + t.port_position[2] for t in sc.tanks]
     vents = [depth + t.vent_outlet_position[2] for t in sc.tanks]
     d0 = sc.motion.depth(0.0)
     x0, scale, acc_scale = tank_initial_states(sc, [d0 + t.port_position[2] for t in sc.tanks])
-    xt = tank_state_expressions(sc, x[:len(states)], qs, x0, ports)
+    xt = tank_state_expressions(sc, x[:nt], qs, x0, ports)
     ders, accounts, outputs, _ = add_tanks(sc, xt, u, ports, vents, sm)
+    f_ders, f_out = add_floodings(sc, [x[nt + i] for i in range(nf)],
+                                  [w[1 + i] for i in range(nf)],
+                                  [depth + c.breach_position[2] for c in sc.floodings], sm)
+    outputs.update(f_out)
     outputs["depth_m"] = depth
+    _, _, f_scale = flooding_bounds(sc)
     return Model(
-        x=x, u=u, w=w, ode=ca.vertcat(*_dynamic(sc, qs, ders), *accounts),
-        x0=np.array(_dynamic(sc, qs, _per_tank(x0, 3)) + [0.0] * len(acc_names)),
-        x_scale=np.array(_dynamic(sc, qs, _per_tank(scale, 3)) + acc_scale),
-        state_names=states + acc_names, control_names=controls, input_names=["depth_m"],
-        inputs=[sc.motion.depth], outputs=outputs, n_dynamic=len(states), quasi_static=qs)
+        x=x, u=u, w=w, ode=ca.vertcat(*_dynamic(sc, qs, ders), *f_ders, *accounts),
+        x0=np.array(_dynamic(sc, qs, _per_tank(x0, 3)) + [0.0] * (nf + len(acc_names))),
+        x_scale=np.array(_dynamic(sc, qs, _per_tank(scale, 3)) + f_scale + acc_scale),
+        state_names=states + flood_states + acc_names, control_names=controls,
+        input_names=["depth_m"] + flood_inputs, inputs=[sc.motion.depth] + flooding_schedules(sc),
+        outputs=outputs, n_dynamic=nt + nf, quasi_static=qs)
 
 
 #: Vessel columns of trajectory.csv, ahead of the tank columns (a published format).
@@ -294,16 +339,19 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     qs = _check_quasi_static(sc, quasi_static)
     v, tanks = sc.vessel, sc.tanks
     states, acc_names, controls = tank_names(sc, qs)
+    flood_states, flood_inputs = flooding_names(sc)
+    nf = len(flood_states)
     n_hull = len(vessel.ETA_NAMES) + len(vessel.NU_NAMES)
-    x = ca.SX.sym("x", n_hull + len(states) + len(acc_names))
+    x = ca.SX.sym("x", n_hull + len(states) + nf + len(acc_names))
     u = ca.SX.sym("u", 2 * len(tanks))
     n_dist = len(DISTURBANCE_INPUTS) if disturbances else 0
     n_act = len(vessel.ACTUATOR_NAMES)
     coefficients, air_in = _parameter_inputs(sc, qs)
-    w = ca.SX.sym("w", n_act + n_dist + len(coefficients) + len(air_in))
+    w = ca.SX.sym("w", n_act + n_dist + len(coefficients) + len(air_in) + nf)
     v = with_symbolic_coefficients(v, coefficients, w[n_act + n_dist:n_act + n_dist
                                                       + len(coefficients)])
     air = [w[n_act + n_dist + len(coefficients) + i] for i in range(len(air_in))]
+    opened = [w[w.numel() - nf + i] for i in range(nf)]
     eta, nu = x[0:6], x[6:12]
     external = None
     if n_dist:
@@ -318,8 +366,15 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     xt = tank_state_expressions(sc, x[n_hull:n_hull + len(states)], qs, x0, ports,
                                 air if air_in else None, vertical)
     ders, accounts, outputs, flows = add_tanks(sc, xt, u, ports, vents, sm, vertical)
-    water = [t.volume - fl.air_volume for t, fl in zip(tanks, flows)]
-    eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment, tanks, eta, nu, w,
+    flood = [x[n_hull + len(states) + i] for i in range(nf)]
+    breaches = [kinematics.point_depth(eta[2], eta[3], eta[4], c.breach_position)
+                for c in sc.floodings]
+    f_ders, f_out = add_floodings(sc, flood, opened, breaches, sm, vertical)
+    outputs.update(f_out)
+    water = [t.volume - f.air_volume for t, f in zip(tanks, flows)] + flood
+    # the flood water weighs and moves the centre of gravity as a tank's does (physics.mass)
+    eta_dot, nu_dot, m, r_g = vessel.equations_of_motion(v, sc.environment,
+                                                         tanks + sc.floodings, eta, nu, w,
                                                          water, external=external)
 
     deg = units.rad_to_deg
@@ -335,21 +390,23 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     if sc.stop.depth is not None:
         events["depth_reached"] = eta[2] - sc.stop.depth
     lo, hi = tank_bounds(sc, x0, scale)
+    f_lo, f_hi, f_scale = flooding_bounds(sc)
     return Model(
-        x_lower=np.array([*ETA_BOUNDS[0], *NU_BOUNDS[0], *_dynamic(sc, qs, lo)]),
-        x_upper=np.array([*ETA_BOUNDS[1], *NU_BOUNDS[1], *_dynamic(sc, qs, hi)]),
-        x=x, u=u, w=w, ode=ca.vertcat(*eta_dot, nu_dot, *_dynamic(sc, qs, ders), *accounts),
-        x0=_initial_vector(sc, qs, eta0, nu0, x0, len(acc_names)),
+        x_lower=np.array([*ETA_BOUNDS[0], *NU_BOUNDS[0], *_dynamic(sc, qs, lo), *f_lo]),
+        x_upper=np.array([*ETA_BOUNDS[1], *NU_BOUNDS[1], *_dynamic(sc, qs, hi), *f_hi]),
+        x=x, u=u, w=w,
+        ode=ca.vertcat(*eta_dot, nu_dot, *_dynamic(sc, qs, ders), *f_ders, *accounts),
+        x0=_initial_vector(sc, qs, eta0, nu0, x0, nf + len(acc_names)),
         x_scale=np.array([*ETA_SCALE, *NU_SCALE, *_dynamic(sc, qs, _per_tank(scale, 3)),
-                          *acc_scale]),
+                          *f_scale, *acc_scale]),
         state_names=[f"eta.{s}" for s in vessel.ETA_NAMES] + [f"nu.{s}" for s in vessel.NU_NAMES]
-        + states + acc_names,
+        + states + flood_states + acc_names,
         control_names=controls,
         input_names=list(vessel.ACTUATOR_NAMES) + (list(DISTURBANCE_INPUTS) if n_dist else [])
         + [f"{COEFFICIENT_INPUT}{c}" for c in coefficients]
-        + [f"{name}.tank_air_kg" for name in air_in],
+        + [f"{name}.tank_air_kg" for name in air_in] + flood_inputs,
         inputs=_input_schedules(sc, disturbances, coefficients, air_in, x0),
-        outputs=outputs, n_dynamic=n_hull + len(states),
+        outputs=outputs, n_dynamic=n_hull + len(states) + nf,
         events=events, vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
 
 
@@ -381,7 +438,7 @@ def _input_schedules(sc: Scenario, disturbances, coefficients, air_in, x0_tanks)
             + [Schedule.constant(float(sc.vessel.hydro.coefficients.get(c, 0.0)))
                for c in coefficients]
             + [Schedule.constant(float(x0_tanks[3 * i + 1])) for i, t in enumerate(sc.tanks)
-               if t.name in air_in])
+               if t.name in air_in] + flooding_schedules(sc))
 
 
 def renumbered(model: Model, sc: Scenario, disturbances: tuple = ()) -> Model:
@@ -391,9 +448,9 @@ def renumbered(model: Model, sc: Scenario, disturbances: tuple = ()) -> Model:
     qs = model.quasi_static
     coefficients, air_in = _parameter_inputs(sc, qs)
     eta0, nu0, (x0, _, _) = _initial(sc)
-    n_acc = model.x.numel() - model.n_dynamic
-    return dataclasses.replace(
-        model, x0=_initial_vector(sc, qs, eta0, nu0, x0, n_acc),
+    n_zero = model.x.numel() - len(_initial_vector(sc, qs, eta0, nu0, x0, 0))
+    return dataclasses.replace(   # the zeros: the flood water and the accounting states
+        model, x0=_initial_vector(sc, qs, eta0, nu0, x0, n_zero),
         inputs=_input_schedules(sc, disturbances, coefficients, air_in, x0))
 
 

@@ -24,7 +24,7 @@ from .closedloop import ClosedLoopResult
 from .compare import Comparison
 from .files import (actuators_csv, check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
                     write_json)
-from .metrics import CASE_METRICS, manoeuvre, tank_totals
+from .metrics import CASE_METRICS, flooding_totals, manoeuvre, tank_totals
 from .ocp.diagnose import summary_lines
 from .ocp.result import OptimalResult
 from .ocp.threads import solver_threads
@@ -34,6 +34,9 @@ from .simulate import SimulationResult
 #: Per-tank columns of trajectory.csv (a published format: keep these names and this order).
 TANK_COLUMNS = ("blow", "vent", "bottle_pressure_pa", "bottle_air_kg", "tank_pressure_pa",
                 "tank_air_kg", "water_expelled_kg", "vented_air_kg", "blowthrough_air_kg")
+
+#: Per-compartment columns of a flooded run's trajectory.csv, after the tanks'.
+FLOODING_COLUMNS = ("flood_water_m3", "inflow_m3_s", "air_pressure_pa", "breach_depth_m")
 
 FORMATS = ("png", "pdf")
 
@@ -45,6 +48,8 @@ def trajectory_columns(result: SimulationResult) -> list[tuple[str, np.ndarray]]
     cols += [(name, result[name]) for name in result.model.vessel_columns]
     for t in result.scenario.tanks:
         cols += [(f"{t.name}.{c}", result[f"{t.name}.{c}"]) for c in TANK_COLUMNS]
+    for c in result.scenario.floodings:
+        cols += [(f"{c.name}.{k}", result[f"{c.name}.{k}"]) for k in FLOODING_COLUMNS]
     return cols
 
 
@@ -111,7 +116,21 @@ def simulation_summary(result: SimulationResult) -> dict:
         "duration_s": float(result.t[-1]),
         "motion": _asdict(manoeuvre(result)) if sc.is_free else None,
         "tanks": {name: dataclasses.asdict(t) for name, t in tank_totals(result).items()},
+        "flooding": flooding_summary(result),
         "integrator": result.stats, **_provenance(sc)})
+
+
+def flooding_summary(result: SimulationResult) -> dict | None:
+    """Each flooded compartment's water and air at the end; None without a breach."""
+    totals = flooding_totals(result)
+    return {name: dataclasses.asdict(t) for name, t in totals.items()} or None
+
+
+def flooding_lines(result: SimulationResult) -> list[str]:
+    """One line per flooded compartment: what the breach let in."""
+    return [f"  {name} flooded: {t.water_m3:.1f} m3 ({t.water_t:.1f} t, {100 * t.filled_fraction:.0f} "
+            f"% of it), inflow up to {t.peak_inflow_m3_s:.3g} m3/s, its air at "
+            f"{t.air_pressure_bar:.2f} bar" for name, t in flooding_totals(result).items()]
 
 
 def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
@@ -137,6 +156,7 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
         "after_horizon_phase": r.phase2 or None,
         "resimulation": {"status": r.resim.status, "message": r.resim.message,
                          "gap": _asdict(r.gap), "integrator": r.resim.stats},
+        "flooding": flooding_summary(r.resim),
         "convergence_history": r.history,
         "robust": robust_summary(r.robust) if r.robust is not None else None,
         **_provenance(r.scenario)})
@@ -391,7 +411,7 @@ def simulation_lines(res: SimulationResult) -> list[str]:
         for name, t in tank_totals(res).items():
             line += (f"; {name}: {t.water_expelled_kg / 1000:.2f} t water expelled, "
                      f"{t.air_used_kg:.1f} kg air used")
-    return [line] + ([res.message] if res.message else [])
+    return [line] + flooding_lines(res) + ([res.message] if res.message else [])
 
 
 def _rounded(v: float | None) -> float | None:
@@ -418,6 +438,7 @@ def solve_lines(r: OptimalResult) -> list[str]:
         f"  re-simulation gap: {g.max_scaled:.3g} (scaled, {g.state} at t = {g.time_s:.1f} s; "
         f"{g.max_abs_depth_m:.3g} m of depth, {g.max_abs_roll_deg:.3g} deg of roll)",
         *soft_lines(r),
+        *flooding_lines(r.resim),
         *actuator_lines(r),
         *(robust_lines(r.robust) if r.robust is not None else []),
     ]

@@ -1,4 +1,4 @@
-"""Casualties that act through the actuators: a jammed pair of planes, a lost shaft.
+"""Casualties: a jammed pair of planes, a lost shaft, a flooded compartment.
 
 A casualty changes what the boat does from a time on, whatever the schedules ask:
 
@@ -9,8 +9,9 @@ A casualty changes what the boat does from a time on, whatever the schedules ask
 
 Both are applied to the scenario's actuator schedules when it is read, so that every command
 (``simulate``, ``solve``, ``mpc``, ``sweep``) flies them; the schedules keep their values before
-``at_s``. A flooding breach is a casualty of the tanks' kind and is not modelled yet
-(docs/casualties.md).
+``at_s``. A flooding breach (``physics.flooding.Flooding``) is of the tanks' kind: the model
+holds its compartment's water as a state (``model.py``); its keys are declared beside the other
+physics dataclasses' (``settings.DECLARED``). docs/casualties.md.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from .declare import setting
+from ..physics.flooding import Flooding
 from .settings import Actuators, Schedule
 
 #: Which planes can jam, and the actuator each names.
@@ -54,7 +56,9 @@ class PropulsionLoss:
 
 
 #: Each kind of casualty by its key in ``casualty:``.
-KINDS = {"plane_jam": PlaneJam, "propulsion_loss": PropulsionLoss}
+KINDS = {"plane_jam": PlaneJam, "propulsion_loss": PropulsionLoss, "flooding": Flooding}
+#: The kinds that act through an actuator's schedule (``applied``).
+ACTUATOR_KINDS = (PlaneJam, PropulsionLoss)
 
 
 def target(c) -> float:
@@ -83,7 +87,7 @@ def applied(actuators: Actuators, casualties: tuple, limits) -> Actuators:
     """The actuator schedules with each casualty from its time (``limits``: the vessel's
     ``ActuatorLimits``, whose rates the run-away and the slowing take)."""
     changes = {}
-    for c in casualties:
+    for c in (c for c in casualties if isinstance(c, ACTUATOR_KINDS)):
         _, _, rate = limits.of(c.actuator)
         s = changes.get(c.actuator, getattr(actuators, c.actuator))
         changes[c.actuator] = ramped(s, c.at, target(c), rate)

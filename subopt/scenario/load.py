@@ -12,8 +12,9 @@ from pathlib import Path
 
 from .. import units
 from ..errors import ScenarioWarning
-from ..physics import hydrodynamics, propulsion
+from ..physics import hydrodynamics, kinematics, propulsion
 from ..physics.actuators import ActuatorLimits
+from ..physics.flooding import Flooding
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
 from . import casualties, consistency
@@ -143,8 +144,9 @@ def scenario_of(doc: Document, path: str | Path) -> Scenario:
                              free)
         optimisation = dataclasses.replace(optimisation, robust=robust)
     mpc = read_mpc(top.section("mpc", None), optimisation)
-    casualty_list = read_casualties(top, vessel, actuators, optimisation)
-    if casualty_list:
+    casualty_list = read_casualties(top, vessel, actuators, optimisation, tanks, motion,
+                                    environment)
+    if vessel is not None:
         actuators = casualties.applied(actuators, casualty_list, vessel.limits)
     top.finish()
 
@@ -392,28 +394,78 @@ def read_actuators(sec: Section | None) -> Actuators:
     return out
 
 
-def read_casualties(top: Section, vessel, actuators: Actuators, opt) -> tuple:
+def read_casualties(top: Section, vessel, actuators: Actuators, opt, tanks, motion,
+                    environment) -> tuple:
     """``casualty:``, a list of mappings of one kind each (``casualties.KINDS``): each read by
     its declared keys and refused where it cannot be: a jam beyond the planes' travel, a jam
     of planes the optimisation frees (a plan for a jammed plane is not posed yet), a shaft
-    speed beyond the shaft's, a stepped schedule before the casualty's time."""
+    speed beyond the shaft's, a stepped schedule before the casualty's time; a breach out of
+    the water, outside its compartment's height or the hull, a compartment named as a tank."""
     out = []
     for path, entry in top.items("casualty", []):
-        sec = top.sub(path, entry, "a mapping of one casualty (plane_jam: {...} or "
-                                   "propulsion_loss: {...})")
+        sec = top.sub(path, entry, "a mapping of one casualty (plane_jam: {...}, "
+                                   "propulsion_loss: {...} or flooding: {...})")
         keys = list(entry)
         if len(keys) != 1 or keys[0] not in casualties.KINDS:
             bad = next((k for k in keys if k not in casualties.KINDS), keys[-1] if keys else None)
             raise sec.error(bad, "expected one casualty of the kinds "
                                  f"{', '.join(casualties.KINDS)}{suggest(str(bad), casualties.KINDS)}")
-        if vessel is None:
-            raise sec.error(keys[0], "a casualty acts on a hull: expected a vessel (free motion)")
         kind = keys[0]
         inner = sec.section(kind)
-        c = read_declared(casualties.KINDS[kind], inner, keys_of(casualties.KINDS[kind]))
-        _check_casualty(c, inner, vessel, actuators, opt)
+        if kind == "flooding":
+            c = read_flooding(inner, vessel, tanks, motion, environment,
+                              [o.name for o in out if isinstance(o, Flooding)])
+        else:
+            if vessel is None:
+                raise sec.error(kind, "a casualty of the planes or the shaft acts on a hull: "
+                                      "expected a vessel (free motion)")
+            c = read_declared(casualties.KINDS[kind], inner, keys_of(casualties.KINDS[kind]))
+            _check_casualty(c, inner, vessel, actuators, opt)
         out.append(c)
     return tuple(out)
+
+
+def read_flooding(sec: Section, vessel, tanks, motion, environment, taken: list) -> Flooding:
+    """One breach: its declared keys (``settings.DECLARED[Flooding]``), the compartment's name,
+    and the checks that need the hull, the tanks and the start."""
+    reader = SectionReader(sec)
+    values = reader.read(Flooding, keys_of(Flooding))
+    comp = reader.require("compartment")
+    name = name_like(comp, "name", TANK_NAME, "a compartment name of letters, digits, _ and -")
+    reader.finish()
+    if name in [t.name for t in tanks] or name in taken:
+        raise comp.error("name", f"expected a name no tank or other compartment has, got {name!r}")
+    c = Flooding(name=name, **values)
+    z0, z1 = c.centroid[2] - 0.5 * c.height, c.centroid[2] + 0.5 * c.height
+    if not z0 - 1e-9 <= c.breach_position[2] <= z1 + 1e-9:
+        raise sec.error("breach.position_m", f"expected the breach within the compartment's "
+                        f"height (body z {z0:g} to {z1:g} m), got z = {c.breach_position[2]:g}")
+    if vessel is not None:
+        env = vessel.envelope
+        if not env.holds(c.centroid, 0.5 * c.height) or c.volume >= env.volume:
+            raise sec.error("compartment.centroid_m", f"expected a compartment inside the hull "
+                            f"(x {env.x_aft:g} to {env.x_fwd:g} m, within {env.radius:g} m of "
+                            f"the axis, height included, smaller than the hull)")
+        if not env.holds(c.breach_position):
+            raise sec.error("breach.position_m", "expected the breach on the hull (within its "
+                            "length and diameter)")
+    depth = _breach_depth(c, motion)
+    if depth <= 0.0:
+        raise sec.error("breach.position_m", f"expected a breach under water: at the start it "
+                        f"is {-depth:.2f} m above the surface")
+    if c.air_pressure is not None and c.air_pressure >= environment.sea_pressure(depth):
+        raise sec.error("compartment.air_pressure_bar", "expected less than the sea's pressure "
+                        f"at the breach ({units.from_si(environment.sea_pressure(depth), 'bar'):.2f}"
+                        " bar): no water would enter")
+    return c
+
+
+def _breach_depth(c: Flooding, motion) -> float:
+    """The breach's depth [m] at the start (the hull's depth, pitch and roll)."""
+    if isinstance(motion, FreeMotion):
+        return float(kinematics.point_depth(motion.depth, motion.roll, motion.pitch,
+                                            c.breach_position))
+    return float(motion.depth(0.0) + c.breach_position[2])
 
 
 def _check_casualty(c, sec: Section, vessel, actuators: Actuators, opt) -> None:

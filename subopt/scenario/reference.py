@@ -14,6 +14,7 @@ import re
 import sys
 from pathlib import Path
 
+from ..physics.flooding import Flooding
 from .casualties import PlaneJam, PropulsionLoss
 from .declare import Key, field_default
 from .settings import (ActuatorLimits, CrossflowParams, Disturbance, Environment, Fault, FreeMotion, HydroParams,
@@ -95,6 +96,7 @@ TABLES = {
     "mpc": [MpcSettings],
     "casualty[i].plane_jam": [PlaneJam],
     "casualty[i].propulsion_loss": [PropulsionLoss],
+    "casualty[i].flooding": [Flooding],
 }
 
 _BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w.\[\]]+) -->\n)(.*?)(<!-- END generated -->)",

@@ -18,6 +18,7 @@ from ..errors import ScenarioError
 from ..physics.actuators import ActuatorLimits
 from ..physics.hydrodynamics import CrossflowParams, HydroParams
 from ..physics.propulsion import HANDEDNESS, PropellerParams
+from ..physics.flooding import Flooding
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
 from .declare import Key, declarations, setting
@@ -479,8 +480,8 @@ class Scenario:
     """How the real boat differs from the model, for the closed loop (``subopt mpc``)."""
     mpc: MpcSettings = field(default_factory=MpcSettings)
     casualties: tuple = ()
-    """The casualties (``casualties.PlaneJam``, ``PropulsionLoss``), already applied to
-    ``actuators``: kept to say what the run flew."""
+    """The casualties (``casualties.PlaneJam``, ``PropulsionLoss``, applied to ``actuators``;
+    ``physics.flooding.Flooding``, a breach the model holds as a compartment)."""
     model_parameters: tuple[str, ...] = ()
     """Hydrodynamic force coefficients (``K_vw``) the model takes as constant inputs at the
     vessel's values instead of as numbers: cases that differ only in them share one model,
@@ -516,6 +517,11 @@ class Scenario:
 
     def tank(self, name: str) -> TankParams:
         return next(t for t in self.tanks if t.name == name)
+
+    @property
+    def floodings(self) -> tuple[Flooding, ...]:
+        """The flooded compartments, in the order of ``casualty:``."""
+        return tuple(c for c in self.casualties if isinstance(c, Flooding))
 
 
 #: The keys of the physics layer's parameter sets that a scenario sets directly.
@@ -641,6 +647,27 @@ DECLARED = {
                                 unit="m²", positive=True),
         "blow_discharge_coefficient": Key("blow_valve.discharge_coefficient", "discharge "
                                           "coefficient of the blow valve", positive=True, hi=1.0),
+    },
+    Flooding: {
+        "centroid": Key("compartment.centroid_m", "centroid of the flooded compartment, body "
+                        "axes; inside the hull", kind="vector", unit="m"),
+        "volume": Key("compartment.volume_m3", "its floodable volume", unit="m³",
+                      positive=True),
+        "height": Key("compartment.height_m", "its height (a prismatic compartment: the water "
+                      "stands height × water / volume deep)", unit="m", positive=True),
+        "air_pressure": Key("compartment.air_pressure_bar", "its air at the start, trapped "
+                            "and compressed as the water rises", unit="bar", positive=True,
+                            hi=10.0, optional=True, default=None,
+                            default_text="atmospheric_pressure_bar"),
+        "breach_position": Key("breach.position_m", "where the breach opens, body axes: on "
+                               "the hull, within the compartment's height", kind="vector",
+                               unit="m"),
+        "breach_area": Key("breach.area_m2", "the hole's area (0: no breach)", unit="m²",
+                           nonnegative=True, hi=10.0),
+        "discharge_coefficient": Key("breach.discharge_coefficient", "C_d of the hole as an "
+                                     "orifice (sharp-edged: about 0.6)", positive=True, hi=1.0,
+                                     default=0.6),
+        "at": Key("at_s", "when the breach opens", unit="s", nonnegative=True, default=0.0),
     },
     Environment: {
         "sea_density": Key("sea_density_kg_m3", "sea water density ρ", unit="kg/m³",
