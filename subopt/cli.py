@@ -12,7 +12,8 @@ from pathlib import Path
 
 from . import interrupt
 from .version import __version__
-from .errors import (EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, ScenarioError,
+from .errors import (EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_NOT_RECOVERED, EXIT_OK,
+                     ScenarioError,
                      ScenarioWarning, SuboptError)
 from .scenario.declare import cli_option
 from .scenario.settings import OPTIONS_ON_THE_COMMAND_LINE, MpcSettings, Optimisation, keys_of
@@ -302,12 +303,35 @@ def _simulate(sc, args) -> int:
     from .progress import Reporter
     from .simulate import simulate
     out = _target(sc, args)
+    if sc.recovery is not None and sc.recovery.procedure == "optimal":
+        return _simulate_optimal(sc, args, out)
     res = simulate(sc, report=Reporter.of(args.quiet, args.verbose))
-    if sc.stop.depth is not None and res.status == "completed":
+    if sc.stop.depth is not None and res.status == "completed" and sc.recovery is None:
         warnings.warn(str(sc.error("stop.depth_m", f"the run does not reach {sc.stop.depth:g} m in "
                                    f"{res.t[-1]:g} s (simulation.duration_s)")), ScenarioWarning)
     print("\n".join(simulation_lines(res)))
-    return _saved(res, out, args, res.exit_code)
+    return _saved(res, out, args, recovered_code(res, res.exit_code))
+
+
+def _simulate_optimal(sc, args, out) -> int:
+    """``recovery.procedure: optimal``: the plan from the detection on, solved, then flown
+    (its re-simulation is the run); a plan that is not optimal says so and exits as a solve."""
+    from .ocp.solve import solve
+    from .output import simulation_lines
+    r = solve(sc, quiet=args.quiet, verbose=args.verbose)
+    word = "optimal" if r.ok else f"NOT OPTIMAL ({r.status})"
+    print(f"{sc.name}: the optimal procedure's plan: {word} after {r.iterations} iterations, "
+          f"{r.solve_time:.1f} s")
+    print("\n".join(simulation_lines(r.resim)))
+    code = r.exit_code if r.exit_code != EXIT_OK else r.resim.exit_code
+    return _saved(r.resim, out, args, recovered_code(r.resim, code))
+
+
+def recovered_code(res, code: int) -> int:
+    """``code``, or EXIT_NOT_RECOVERED for a run that went well and did not recover the boat."""
+    from .metrics import recovery_verdict
+    v = recovery_verdict(res) if code == EXIT_OK else None
+    return EXIT_NOT_RECOVERED if v is not None and not v.recovered else code
 
 
 def _solve(sc, args) -> int:
@@ -322,7 +346,7 @@ def _solve(sc, args) -> int:
     warm = WarmStart.from_folder(args.warm_start, sc) if args.warm_start else None
     r = solve(sc, quiet=args.quiet, verbose=args.verbose, warm_start=warm)
     print("\n".join(solve_lines(r)))
-    return _saved(r, out, args, r.exit_code,
+    return _saved(r, out, args, recovered_code(r.resim, r.exit_code),
                   " (interrupted: the last iterate)" if r.status == "interrupted" else "")
 
 

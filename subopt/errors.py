@@ -6,6 +6,7 @@ EXIT_OK = 0
 EXIT_FAILED = 1          # a simulation that failed (integrator error), or an internal error
 EXIT_INPUT = 2           # bad scenario file or command line
 EXIT_INTERRUPTED = 130   # SIGINT / SIGTERM
+EXIT_NOT_RECOVERED = 10  # a recovery (recovery:) that ran well and did not recover the boat
 # solver statuses have their own (ocp/status.py): 3-8
 
 

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import units
-from .scenario.limits import limit_of
+from .scenario.limits import MARGIN, limit_of
+from .scenario.recovery import detection_time
 
 #: The RMS roll is taken from this time on [s]: the first seconds are the propeller's heel,
 #: which no valve can counter before the tanks have moved water (the paper's Figure 1).
@@ -119,6 +120,55 @@ def tank_totals(result) -> dict[str, TankTotals]:
             vented_air_kg=last("vented_air_kg"), blowthrough_air_kg=last("blowthrough_air_kg"),
             air_used_kg=air_used_kg(result, t), air_mass_balance_error_kg=total - m0)
     return out
+
+
+@dataclass(frozen=True)
+class Recovered:
+    """The verdict on a recovery (``recovery:``): whether the run reached the stop depth
+    within the collapse depth and the pitch limit, and if not, which limit ended it."""
+
+    recovered: bool
+    limit: str | None
+    """The limit first passed: ``depth`` (below depth_max_m), ``pitch`` (beyond pitch_max_deg
+    either way) or ``stop_depth`` (the run ended without reaching it); None if recovered."""
+    time_s: float | None
+    """When it was first passed [s] (``stop_depth``: when the run ended)."""
+    by: float | None
+    """How far: the deepest point below the collapse depth [m], the largest |pitch| beyond the
+    limit [deg], or how far below the stop depth the run ended [m]."""
+    unit: str | None
+    deepest_m: float
+    """The run's deepest point [m]."""
+    max_abs_pitch_deg: float
+    detection_s: float
+    """When the crew acted [s]."""
+
+
+def recovery_verdict(result) -> Recovered | None:
+    """The recovery's verdict on a free run, or None for a scenario without ``recovery:``.
+    A limit counts as passed beyond ``limits.MARGIN`` of its unit, as the solve's do."""
+    sc = result.scenario
+    rec = sc.recovery
+    if rec is None:
+        return None
+    t, depth, pitch = result.t, result["depth_m"], np.abs(result["pitch_deg"])
+    passed = []   # (time, limit, by, unit)
+    deep = np.flatnonzero(depth > rec.depth_max + MARGIN["m"])
+    if deep.size:
+        passed.append((float(t[deep[0]]), "depth", float(depth.max() - rec.depth_max), "m"))
+    if rec.pitch_max is not None:
+        limit = units.from_si(rec.pitch_max, "deg")
+        over = np.flatnonzero(pitch > limit + MARGIN["deg"])
+        if over.size:
+            passed.append((float(t[over[0]]), "pitch", float(pitch.max() - limit), "deg"))
+    reached = result.status == "stopped" and sc.stop.depth is not None
+    if not reached:
+        passed.append((float(t[-1]), "stop_depth", float(depth[-1] - sc.stop.depth), "m"))
+    first = min(passed) if passed else (None, None, None, None)
+    return Recovered(recovered=not passed, limit=first[1], time_s=first[0], by=first[2],
+                     unit=first[3], deepest_m=float(depth.max()),
+                     max_abs_pitch_deg=float(pitch.max()),
+                     detection_s=detection_time(rec, sc.casualties))
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from .closedloop import ClosedLoopResult
 from .compare import Comparison
 from .files import (actuators_csv, check_target, controls_csv, csv_text, jsonable, results_dir, write_atomic,
                     write_json)
-from .metrics import CASE_METRICS, flooding_totals, manoeuvre, tank_totals
+from .metrics import CASE_METRICS, flooding_totals, manoeuvre, recovery_verdict, tank_totals
 from .ocp.diagnose import summary_lines
 from .ocp.result import OptimalResult
 from .ocp.threads import solver_threads
@@ -117,6 +117,7 @@ def simulation_summary(result: SimulationResult) -> dict:
         "motion": _asdict(manoeuvre(result)) if sc.is_free else None,
         "tanks": {name: dataclasses.asdict(t) for name, t in tank_totals(result).items()},
         "flooding": flooding_summary(result),
+        "recovery": _asdict(recovery_verdict(result)),
         "integrator": result.stats, **_provenance(sc)})
 
 
@@ -124,6 +125,24 @@ def flooding_summary(result: SimulationResult) -> dict | None:
     """Each flooded compartment's water and air at the end; None without a breach."""
     totals = flooding_totals(result)
     return {name: dataclasses.asdict(t) for name, t in totals.items()} or None
+
+
+def recovery_line(result: SimulationResult, label: str = "") -> list[str]:
+    """The recovery's verdict in one line (none without ``recovery:``)."""
+    v = recovery_verdict(result)
+    if v is None:
+        return []
+    rec, sc = result.scenario.recovery, result.scenario
+    pitch = "" if rec.pitch_max is None else f" (limit {units.from_si(rec.pitch_max, 'deg'):g})"
+    seen = (f"deepest {v.deepest_m:.1f} m (limit {rec.depth_max:g}), largest |pitch| "
+            f"{v.max_abs_pitch_deg:.1f} deg{pitch}; acting from {v.detection_s:g} s")
+    if v.recovered:
+        return [f"  {label}RECOVERED: reached {sc.stop.depth:g} m at {result.t[-1]:.1f} s; {seen}"]
+    what = {"depth": f"passed the collapse depth at {v.time_s:.1f} s, by {v.by:.1f} m",
+            "pitch": f"passed the pitch limit at {v.time_s:.1f} s, by {v.by:.1f} deg",
+            "stop_depth": f"did not reach {sc.stop.depth:g} m by {v.time_s:.1f} s "
+                          f"({v.by:.1f} m short)"}[v.limit]
+    return [f"  {label}NOT RECOVERED: {what}; {seen}"]
 
 
 def flooding_lines(result: SimulationResult) -> list[str]:
@@ -157,6 +176,9 @@ def solve_summary(r: OptimalResult, command: str = "solve") -> dict:
         "resimulation": {"status": r.resim.status, "message": r.resim.message,
                          "gap": _asdict(r.gap), "integrator": r.resim.stats},
         "flooding": flooding_summary(r.resim),
+        "recovery": None if r.scenario.recovery is None else {
+            "optimal": _asdict(recovery_verdict(r.resim)),
+            "standard": _asdict(recovery_verdict(r.standard))},
         "convergence_history": r.history,
         "robust": robust_summary(r.robust) if r.robust is not None else None,
         **_provenance(r.scenario)})
@@ -411,7 +433,8 @@ def simulation_lines(res: SimulationResult) -> list[str]:
         for name, t in tank_totals(res).items():
             line += (f"; {name}: {t.water_expelled_kg / 1000:.2f} t water expelled, "
                      f"{t.air_used_kg:.1f} kg air used")
-    return [line] + flooding_lines(res) + ([res.message] if res.message else [])
+    return ([line] + flooding_lines(res) + recovery_line(res)
+            + ([res.message] if res.message else []))
 
 
 def _rounded(v: float | None) -> float | None:
@@ -439,6 +462,8 @@ def solve_lines(r: OptimalResult) -> list[str]:
         f"{g.max_abs_depth_m:.3g} m of depth, {g.max_abs_roll_deg:.3g} deg of roll)",
         *soft_lines(r),
         *flooding_lines(r.resim),
+        *recovery_line(r.resim, "optimal procedure: "),
+        *recovery_line(r.standard, "standard procedure: "),
         *actuator_lines(r),
         *(robust_lines(r.robust) if r.robust is not None else []),
     ]

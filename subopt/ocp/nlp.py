@@ -225,6 +225,9 @@ class Nlp:
         self.hi_free = np.repeat(hi_z[:, None], N, axis=1)
         self.z_sched = np.array([prob.scheduled_z(t)
                                  for t in self.t_grid[:-1]]).T.reshape(prob.nz, N)
+        # before free_from the plan does not act: each free control held at its schedule
+        held = self.t_grid[:-1] < self.opt.free_from - 1e-9
+        self.lo_free[:, held] = self.hi_free[:, held] = self.z_sched[:, held]
         self.core.parameters["x0"] = prob.x0
         self.set_case_initial_states()
         self.free_controls(True)

@@ -398,7 +398,8 @@ def same_problem(a: Scenario, b: Scenario) -> bool:
     (only which valves are free and which limits are set count)."""
     def structure(opt: Optimisation) -> Optimisation:
         free = {t: {k: b is not None for k, b in kinds.items()} for t, kinds in opt.valves.items()}
-        limits = {k: getattr(opt, k) is not None for k in ("pitch_max", "roll_max", "depth_min")}
+        limits = {k: getattr(opt, k) is not None
+                  for k in ("pitch_max", "roll_max", "depth_min", "depth_max")}
         return dataclasses.replace(opt, valves=free, **limits)
     return (same_equations(a, b) and a.valves == b.valves
             and structure(a.optimisation) == structure(b.optimisation))

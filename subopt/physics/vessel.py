@@ -135,3 +135,25 @@ def port_and_vent_depths(tanks: tuple[TankParams, ...], eta) -> tuple[list, list
     ports = [kinematics.point_depth(depth, phi, theta, t.port_position) for t in tanks]
     vents = [kinematics.point_depth(depth, phi, theta, t.vent_outlet_position) for t in tanks]
     return ports, vents
+
+
+def holding_shaft_speed(v: VesselParams, env: Environment, speed: float) -> float:
+    """The shaft speed [rev/s] whose thrust holds the boat at ``speed`` [m/s] straight and
+    level (planes and rudder at 0): the surge force X_h(u) + (1 - t) T(u, n) = 0 solved for n
+    by bisection on [0, the shaft's largest speed] (thrust grows with n); the largest where even
+    that cannot hold it."""
+    rho = env.sea_density
+    motion = hydrodynamics.Motion(speed, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    drag = float(hydrodynamics.forces(v.hydro, rho, motion)[0])
+
+    def surge(n: float) -> float:
+        return drag + float(propulsion.hull_forces(v.propeller, rho, speed, n)[0])
+    lo, hi = 0.0, v.limits.shaft_speed
+    if speed <= 0.0 or surge(lo) >= 0.0:
+        return 0.0
+    if surge(hi) <= 0.0:
+        return hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if surge(mid) < 0.0 else (lo, mid)
+    return 0.5 * (lo + hi)

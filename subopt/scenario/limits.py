@@ -89,7 +89,7 @@ class PathLimit:
 
 def path_table(opt) -> tuple[PathLimit, ...]:
     """The path constraints the settings (``Optimisation``) ask for, in the order the NLP holds
-    them: pitch <= pitch_max, |roll| <= roll_max, depth >= depth_min."""
+    them: pitch <= pitch_max, |roll| <= roll_max, depth_min <= depth <= depth_max."""
     out, b = [], opt.back_off
     soft = set(getattr(opt, "soft", ()) or ())
     key = "optimisation.constraints."
@@ -99,8 +99,12 @@ def path_table(opt) -> tuple[PathLimit, ...]:
     if opt.roll_max is not None:
         out.append(PathLimit("roll", ROLL, "deg", -opt.roll_max, opt.roll_max,
                              key + "roll_max_deg", b, "roll" in soft))
-    if opt.depth_min is not None:
-        out.append(PathLimit("depth", DEPTH, "m", opt.depth_min, np.inf, key + "depth_min_m",
+    depth_max = getattr(opt, "depth_max", None)
+    if opt.depth_min is not None or depth_max is not None:
+        out.append(PathLimit("depth", DEPTH, "m",
+                             -np.inf if opt.depth_min is None else opt.depth_min,
+                             np.inf if depth_max is None else depth_max,
+                             key + ("depth_min_m" if opt.depth_min is not None else "depth_max_m"),
                              0.0, "depth" in soft))
     return tuple(out)
 

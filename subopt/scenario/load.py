@@ -18,13 +18,12 @@ from ..physics.flooding import Flooding
 from ..physics.tanks import Environment, Smoothing, TankParams, VentDischarge
 from ..physics.vessel import VesselParams
 from . import casualties, consistency
+from . import recovery as recovery_plan
 from .declare import SectionReader, read_declared
 from .settings import (FAILURES, INTERPOLATIONS, Actuators, CaptiveMotion, Disturbance, Fault,
-                       FreeMotion,
-                       MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant, Robust,
-                       RobustCase, Scenario,
-                       Schedule, SimulationSettings, StopConditions, VENT_MODEL_KEYS,
-                       ValveSchedule, keys_of)
+                       FreeMotion, MpcSettings, Noise, ObjectiveWeights, Optimisation, Plant,
+                       Recovery, Robust, RobustCase, Scenario, Schedule, SimulationSettings,
+                       StopConditions, VENT_MODEL_KEYS, ValveSchedule, keys_of)
 from .yamlio import REQUIRED, Document, Section, format_path, load_document, suggest
 
 MOTIONS = ("captive", "free")
@@ -146,6 +145,17 @@ def scenario_of(doc: Document, path: str | Path) -> Scenario:
     mpc = read_mpc(top.section("mpc", None), optimisation)
     casualty_list = read_casualties(top, vessel, actuators, optimisation, tanks, motion,
                                     environment)
+    recovery = read_recovery(top, motion, casualty_list, stop, optimisation)
+    if recovery is not None:
+        at = recovery_plan.detection_time(recovery, casualty_list)
+        valves, actuators = recovery_plan.before_detection(valves, actuators, at, vessel,
+                                                           environment, motion.speed)
+        stop = StopConditions(depth=recovery.stop_depth if recovery.stop_depth is not None
+                              else stop.depth)
+        optimisation = dataclasses.replace(
+            optimisation, free_from=at, depth_max=recovery.depth_max,
+            pitch_max=recovery.pitch_max,
+            soft=tuple(dict.fromkeys((*optimisation.soft, "pitch", "depth"))))
     if vessel is not None:
         actuators = casualties.applied(actuators, casualty_list, vessel.limits)
     top.finish()
@@ -154,7 +164,7 @@ def scenario_of(doc: Document, path: str | Path) -> Scenario:
                         environment=environment, tanks=tanks, motion=motion, valves=valves,
                         simulation=simulation, smoothing=smoothing, vessel=vessel,
                         actuators=actuators, stop=stop, optimisation=optimisation,
-                        plant=plant, mpc=mpc, casualties=casualty_list)
+                        plant=plant, mpc=mpc, casualties=casualty_list, recovery=recovery)
     # the tanks' errors at their own file's lines (the vessel file's, when they come from it)
     found = consistency.check(scenario, doc, tanks_source.doc, tanks_source.path)
     for w in found:
@@ -425,6 +435,35 @@ def read_casualties(top: Section, vessel, actuators: Actuators, opt, tanks, moti
     return tuple(out)
 
 
+def read_recovery(top: Section, motion, casualty_list: tuple, stop, opt) -> Recovery | None:
+    """``recovery:``: its declared keys, refused without a casualty or a hull, with a collapse
+    depth above the start, without a depth to reach, or (optimal) detected after the horizon."""
+    sec = top.section("recovery", None)
+    if sec is None:
+        return None
+    rec = read_declared(Recovery, sec)
+    if not isinstance(motion, FreeMotion):
+        raise top.error("recovery", "a recovery is a rise: expected free motion with a vessel")
+    if not casualty_list:
+        raise top.error("recovery", "expected a casualty to recover from (casualty: [...])")
+    if rec.depth_max <= motion.depth:
+        raise sec.error("depth_max_m", f"expected a depth below the start ({motion.depth:g} m), "
+                                       f"got {rec.depth_max:g}")
+    target = rec.stop_depth if rec.stop_depth is not None else stop.depth
+    if target is None:
+        raise sec.error("stop_depth_m", "expected the depth a recovered run reaches "
+                                        "(recovery.stop_depth_m or stop.depth_m)")
+    if target >= motion.depth:
+        raise sec.error("stop_depth_m", f"expected a depth above the start ({motion.depth:g} m) "
+                                        f"for a rise, got {target:g}")
+    at = recovery_plan.detection_time(rec, casualty_list)
+    if rec.procedure == "optimal" and at >= opt.horizon:
+        raise sec.error("detection_delay_s", f"the detection at {at:g} s leaves the optimal "
+                        f"procedure nothing to plan: expected it before optimisation.horizon_s "
+                        f"({opt.horizon:g} s)")
+    return rec
+
+
 def read_flooding(sec: Section, vessel, tanks, motion, environment, taken: list) -> Flooding:
     """One breach: its declared keys (``settings.DECLARED[Flooding]``), the compartment's name,
     and the checks that need the hull, the tanks and the start."""
@@ -643,6 +682,9 @@ def read_optimisation(sec: Section | None, names: list[str]) -> Optimisation:
     sec.has("actuators")   # read with the vessel's limits (read_free_actuators)
     if values["coarse_intervals"] == 1:
         raise sec.error("coarse_intervals", "expected 0 (off) or a whole number >= 2, got 1")
+    if values["free_from"] >= values["horizon"]:
+        raise sec.error("free_from_s", f"expected a time within the horizon "
+                                       f"({values['horizon']:g} s), got {values['free_from']:g}")
     reader.finish()
     out = Optimisation(**values, valves=valves, weights=weights, smoothing=nlp_smoothing,
                        solver_options=extra)

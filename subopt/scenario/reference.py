@@ -18,7 +18,7 @@ from ..physics.flooding import Flooding
 from .casualties import PlaneJam, PropulsionLoss
 from .declare import Key, field_default
 from .settings import (ActuatorLimits, CrossflowParams, Disturbance, Environment, Fault, FreeMotion, HydroParams,
-                       MpcSettings, Noise, ObjectiveWeights, Robust,
+                       MpcSettings, Noise, ObjectiveWeights, Recovery, Robust,
                        Optimisation, PropellerParams, VesselParams,
                        SimulationSettings, Smoothing, StopConditions, TankParams, VentDischarge,
                        keys_of)
@@ -97,6 +97,7 @@ TABLES = {
     "casualty[i].plane_jam": [PlaneJam],
     "casualty[i].propulsion_loss": [PropulsionLoss],
     "casualty[i].flooding": [Flooding],
+    "recovery": [Recovery],
 }
 
 _BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w.\[\]]+) -->\n)(.*?)(<!-- END generated -->)",

@@ -228,6 +228,10 @@ class Optimisation:
                                       optional=True, plausible=(1.0, None),
                                       implausible="a depth in metres below the surface, not "
                                       "a height?", doc="path constraint depth ≥ limit")
+    depth_max: float | None = setting(None, key="constraints.depth_max_m", unit="m",
+                                      optional=True, positive=True,
+                                      doc="path constraint depth ≤ limit (a collapse or test "
+                                      "depth)")
     soft: tuple = setting((), key="constraints.soft", kind="names", choices=NAMES,
                           doc="path constraints held soft: an exact L1 penalty on a "
                           "non-negative slack at each point instead of a hard limit, so the "
@@ -237,6 +241,11 @@ class Optimisation:
                                  positive=True, doc="the penalty of a soft constraint per unit "
                                  "of violation (deg or m) at each point: above the constraint's "
                                  "multiplier, the hard answer wherever one exists")
+    free_from: float = setting(0.0, key="free_from_s", unit="s", nonnegative=True,
+                               doc="the plan acts from the first control node at or after this "
+                               "time: before it the free valves follow their schedules and the "
+                               "free actuators hold their start (a crew that has not yet "
+                               "detected a casualty); within the horizon")
     final_depth_max: float | None = setting(None, key="constraints.final_depth_max_m", unit="m",
                                             optional=True, doc="terminal constraint: depth at "
                                             "the end of the horizon ≤ limit")
@@ -422,6 +431,39 @@ class Robust:
                                        "25 %), a constraint of the NLP")
 
 
+#: How a casualty is met after its detection (``Recovery.procedure``).
+PROCEDURES = ("standard", "optimal")
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """How a casualty is met and when the boat counts as recovered (``recovery:``)."""
+
+    detection_delay: float = setting(0.0, key="detection_delay_s", unit="s", nonnegative=True,
+                                     plausible=(None, 120.0), implausible="seconds, not "
+                                     "milliseconds?", doc="from the first casualty to the "
+                                     "crew's first action; until then the valves stay shut and "
+                                     "the boat holds its course (planes and rudder at 0, the "
+                                     "shaft at the speed that holds the initial speed)")
+    procedure: str = setting("standard", key="procedure", kind="text", choices=PROCEDURES,
+                             doc="what `subopt simulate` flies from the detection on: "
+                             "`standard`, the file's valve and actuator schedules, started "
+                             "then; `optimal`, the plan `subopt solve` finds from then on "
+                             "(the free valves and actuators, knowing the casualty, held soft "
+                             "within the limits below)")
+    depth_max: float = setting(0.0, key="depth_max_m", unit="m", positive=True, required=True,
+                               doc="the collapse (or test) depth: a run that passes it is lost; "
+                               "below the start")
+    pitch_max: float | None = setting(units.to_si(30.0, "deg"), key="pitch_max_deg", unit="deg",
+                                      positive=True, hi=89.0, optional=True,
+                                      plausible=(2.0, None), implausible="degrees, not "
+                                      "radians?", doc="the largest pitch either way, bow up or "
+                                      "down, of a recovered run")
+    stop_depth: float | None = setting(None, key="stop_depth_m", unit="m", nonnegative=True,
+                                       optional=True, default_text="stop.depth_m",
+                                       doc="the depth a recovered run reaches (it ends the run)")
+
+
 MPC_SCHEMES = ("full", "rti")
 MPC_HORIZONS = ("shrinking", "receding")
 MPC_DELAYS = ("interval", "none")
@@ -479,6 +521,8 @@ class Scenario:
     plant: Plant = field(default_factory=Plant)
     """How the real boat differs from the model, for the closed loop (``subopt mpc``)."""
     mpc: MpcSettings = field(default_factory=MpcSettings)
+    recovery: Recovery | None = None
+    """How the casualties are met and judged (``recovery:``); None: no verdict."""
     casualties: tuple = ()
     """The casualties (``casualties.PlaneJam``, ``PropulsionLoss``, applied to ``actuators``;
     ``physics.flooding.Flooding``, a breach the model holds as a compartment)."""
