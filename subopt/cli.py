@@ -10,7 +10,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from . import interrupt
+from . import interrupt, units
 from .version import __version__
 from .errors import (EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_NOT_RECOVERED, EXIT_OK,
                      ScenarioError,
@@ -64,6 +64,10 @@ COMMANDS = {
     "sweep": ("one job (simulate, solve, evaluate a plan, compare, mpc) on every case of a "
               "family of scenarios, on a local Dask cluster or a scheduler's workers",
               "subopt sweep scenarios/sweeps/uncertainty.yaml --workers 2"),
+    "envelope": ("the safe operating envelope of a casualty: at every point of two axes the "
+                 "largest casualty each recovery procedure still recovers from, on a local "
+                 "Dask cluster or a scheduler's workers",
+                 "subopt envelope scenarios/envelopes/flooding.yaml --workers 2"),
     "export-valves": ("a solve's plan as a scenario's valves: block (time tables), to "
                       "re-simulate or edit it", "subopt export-valves results/emergency_rise/"
                       "solve -o plan.yaml"),
@@ -100,22 +104,14 @@ def _parser() -> argparse.ArgumentParser:
     w = command("sweep")
     w.add_argument("sweep", help="the sweep file (YAML: a base scenario, a job and what "
                    "varies; docs/sweeps.md), or a shipped one: sweeps/uncertainty")
-    w.add_argument("-o", "--output", metavar="DIR",
-                   help="results folder [default: results/<sweep name>/sweep]")
-    w.add_argument("--workers", type=_positive_int, metavar="N",
-                   help="local worker processes [default: one per core]")
-    w.add_argument("--scheduler", metavar="ADDRESS",
-                   help="a running Dask scheduler (tcp://HOST:PORT): its workers run the cases "
-                   "instead of a local cluster")
-    w.add_argument("--resume", action="store_true",
-                   help="run only the cases not yet in the results folder")
-    w.add_argument("--replace", action="store_true",
-                   help="start again in a folder that holds earlier results")
+    _engine_options(w, "sweep", "cases")
     w.add_argument("--keep-trajectories", action="store_true",
                    help="write each case's roll, pitch and depth (trajectories/) and their fan")
-    w.add_argument("--quiet", action="store_true", help="no progress: only the final lines")
-    w.add_argument("--check", action="store_true",
-                   help="validate the sweep file and count its cases; run nothing, write nothing")
+    v = command("envelope")
+    v.add_argument("envelope", help="the envelope file (YAML: a scenario with a casualty and "
+                   "its recovery, the size left free, two axes; docs/envelopes.md), or a "
+                   "shipped one: envelopes/flooding")
+    _engine_options(v, "envelope", "tasks")
     for name in ("solve", "compare"):
         o = command(name)
         o.add_argument("scenario", help=SCENARIO_HELP)
@@ -128,6 +124,25 @@ def _parser() -> argparse.ArgumentParser:
         if name == "solve":
             o.add_argument("--warm-start", metavar="DIR", help="start from an earlier solve's results")
     return p
+
+
+def _engine_options(w, name: str, what: str) -> None:
+    """The options of the commands that run on Dask (sweep, envelope)."""
+    w.add_argument("-o", "--output", metavar="DIR",
+                   help=f"results folder [default: results/<{name} name>/{name}]")
+    w.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="local worker processes [default: one per core]")
+    w.add_argument("--scheduler", metavar="ADDRESS",
+                   help=f"a running Dask scheduler (tcp://HOST:PORT): its workers run the {what} "
+                   "instead of a local cluster")
+    w.add_argument("--resume", action="store_true",
+                   help=f"run only the {what} not yet in the results folder")
+    w.add_argument("--replace", action="store_true",
+                   help="start again in a folder that holds earlier results")
+    w.add_argument("--quiet", action="store_true", help="no progress: only the final lines")
+    w.add_argument("--check", action="store_true",
+                   help=f"validate the {name} file and count its {what}; run nothing, write "
+                   "nothing")
 
 
 def _positive_int(text: str) -> int:
@@ -184,9 +199,15 @@ def _run(args) -> int:
         return _export(args)
     if args.command == "sweep":
         return _sweep(args)
-    if args.command == "check" and _is_sweep_file(args.scenario):
+    if args.command == "envelope":
+        return _envelope(args)
+    if args.command == "check" and _file_kind(args.scenario) == "sweep":
         from .sweep.spec import describe_sweep, load_sweep
         print(f"{args.scenario}: ok: a sweep: {describe_sweep(load_sweep(args.scenario))}")
+        return EXIT_OK
+    if args.command == "check" and _file_kind(args.scenario) == "envelope":
+        from .envelope.spec import describe_envelope, load_envelope
+        print(f"{args.scenario}: ok: {describe_envelope(load_envelope(args.scenario))}")
         return EXIT_OK
     try:
         sc = load_scenario(args.scenario)
@@ -212,27 +233,34 @@ def _run(args) -> int:
     return _solve(sc, args) if args.command == "solve" else _compare(sc, args)
 
 
-def _is_sweep_file(path: str) -> bool:
-    """Whether ``path`` (a file, or a shipped sweep's name: ``sweeps/depth_speed``) is a sweep
-    file: a mapping with a ``job`` and a ``scenario``. ``check`` takes every kind of file
-    subopt reads."""
+def _file_kind(path: str) -> str | None:
+    """``sweep`` or ``envelope`` where ``path`` (a file, or a shipped one's name:
+    ``sweeps/depth_speed``, ``envelopes/flooding``) is one: a mapping with a ``scenario`` and a
+    ``job`` (a sweep) or ``axes`` (an envelope). ``check`` takes every kind of file subopt
+    reads."""
+    from .envelope.spec import find_envelope
     from .scenario.yamlio import load_document
     from .sweep.spec import find_sweep
-    found = find_sweep(path)
-    if not Path(found).is_file():
-        return False
-    try:
-        data = load_document(found).data
-    except ScenarioError:
-        return False
-    return isinstance(data, dict) and "job" in data and "scenario" in data
+    for kind, found, key in (("sweep", find_sweep(path), "job"),
+                             ("envelope", find_envelope(path), "axes")):
+        if not Path(found).is_file():
+            continue
+        try:
+            data = load_document(found).data
+        except ScenarioError:
+            continue
+        if isinstance(data, dict) and key in data and "scenario" in data:
+            return kind
+    return None
 
 
 def _refuse_a_sweep_file(path: str, command: str) -> None:
-    """A sweep file given where a scenario is expected: say so, not its first missing key."""
-    if _is_sweep_file(path):
-        raise ScenarioError(f"a sweep file, not a scenario: expected subopt sweep {path}",
-                            path)
+    """A sweep or envelope file given where a scenario is expected: say so, not its first
+    missing key."""
+    kind = _file_kind(path)
+    if kind is not None:
+        raise ScenarioError(f"{'an' if kind == 'envelope' else 'a'} {kind} file, not a "
+                            f"scenario: expected subopt {kind} {path}", path)
 
 
 def _export(args) -> int:
@@ -260,9 +288,17 @@ def _check(sc, args) -> int:
     if sc.is_free and sc.optimisation.valves:
         from .closedloop.plant import describe
         loop = f"; {describe(sc)}"
+    from .scenario.casualties import describe as casualty
+    cas = "".join(f"; casualty: {casualty(c)}" for c in sc.casualties)
+    rec = sc.recovery
+    if rec is not None:
+        pitch = "" if rec.pitch_max is None else \
+            f" and {units.from_si(rec.pitch_max, 'deg'):g} deg"
+        cas += (f"; recovery: {rec.procedure} from {sc.optimisation.free_from:g} s, to "
+                f"{sc.stop.depth:g} m within {rec.depth_max:g} m{pitch}")
     print(f"{args.scenario}: ok: scenario '{sc.name}', {len(sc.tanks)} tank(s) "
           f"({', '.join(t.name for t in sc.tanks)}), "
-          f"{'free' if sc.is_free else 'captive'} motion{hull}; {what_solves(sc)}{loop}")
+          f"{'free' if sc.is_free else 'captive'} motion{hull}; {what_solves(sc)}{loop}{cas}")
     return EXIT_OK
 
 
@@ -361,6 +397,27 @@ def _compare(sc, args) -> int:
     c = compare(sc, quiet=args.quiet, verbose=args.verbose)
     print(c.markdown())
     return _saved(c, out, args, c.exit_code)
+
+
+def _envelope(args) -> int:
+    from .envelope.engine import run_envelope
+    from .envelope.spec import describe_envelope, load_envelope
+    from .envelope.tables import terminal_lines
+    from .progress import Reporter
+    if args.workers and args.scheduler:
+        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
+                            "--scheduler")
+    env = load_envelope(args.envelope)
+    if args.check:
+        print(f"{args.envelope}: ok: {describe_envelope(env)}")
+        return EXIT_OK
+    out = Path(args.output) if args.output else Path("results") / env.name / "envelope"
+    run = run_envelope(env, out, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, replace=args.replace,
+                       report=Reporter.of(args.quiet, False))
+    print("\n".join(terminal_lines(run)))
+    print(f"results in {run.folder}/")
+    return run.exit_code
 
 
 def _sweep(args) -> int:

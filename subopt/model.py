@@ -188,17 +188,18 @@ def flooding_names(sc: Scenario) -> tuple[list, list]:
 
 
 def flooding_schedules(sc: Scenario) -> list[Schedule]:
-    """Each breach's opening: 0 before its time, 1 from it (a step the integrator stops at)."""
-    return [Schedule((0.0, c.at), (0.0, 1.0), "hold") if c.at > 0 else Schedule.constant(1.0)
-            for c in sc.floodings]
+    """Each breach's open area: 0 before its time, its area from it (a step the integrator
+    stops at)."""
+    return [Schedule((0.0, c.at), (0.0, c.breach_area), "hold") if c.at > 0
+            else Schedule.constant(c.breach_area) for c in sc.floodings]
 
 
-def add_floodings(sc: Scenario, water: list, opened: list, breach_depths: list,
+def add_floodings(sc: Scenario, water: list, areas: list, breach_depths: list,
                   sm: tk.Smoothing, vertical=1.0) -> tuple[list, dict]:
     """The compartments' equations (``physics.flooding``): (derivatives, outputs)."""
     ders, outputs = [], {}
-    for c, vw, o, d in zip(sc.floodings, water, opened, breach_depths):
-        f = fl.flooding_flows(c, sc.environment, sm, vw, d, o, vertical)
+    for c, vw, a, d in zip(sc.floodings, water, areas, breach_depths):
+        f = fl.flooding_flows(c, sc.environment, sm, vw, d, a, vertical)
         ders.append(f.derivative)
         for col, name in FLOODING_OUTPUTS.items():
             outputs[f"{c.name}.{col}"] = getattr(f, name)
@@ -351,7 +352,7 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     v = with_symbolic_coefficients(v, coefficients, w[n_act + n_dist:n_act + n_dist
                                                       + len(coefficients)])
     air = [w[n_act + n_dist + len(coefficients) + i] for i in range(len(air_in))]
-    opened = [w[w.numel() - nf + i] for i in range(nf)]
+    areas = [w[w.numel() - nf + i] for i in range(nf)]
     eta, nu = x[0:6], x[6:12]
     external = None
     if n_dist:
@@ -369,7 +370,7 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     flood = [x[n_hull + len(states) + i] for i in range(nf)]
     breaches = [kinematics.point_depth(eta[2], eta[3], eta[4], c.breach_position)
                 for c in sc.floodings]
-    f_ders, f_out = add_floodings(sc, flood, opened, breaches, sm, vertical)
+    f_ders, f_out = add_floodings(sc, flood, areas, breaches, sm, vertical)
     outputs.update(f_out)
     water = [t.volume - f.air_volume for t, f in zip(tanks, flows)] + flood
     # the flood water weighs and moves the centre of gravity as a tank's does (physics.mass)
@@ -389,6 +390,8 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     events = {}
     if sc.stop.depth is not None:
         events["depth_reached"] = eta[2] - sc.stop.depth
+    if sc.recovery is not None:   # a lost boat: nothing after it means anything
+        events.update(lost_events(sc.recovery.depth_max, eta))
     lo, hi = tank_bounds(sc, x0, scale)
     f_lo, f_hi, f_scale = flooding_bounds(sc)
     return Model(
@@ -408,6 +411,21 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
         inputs=_input_schedules(sc, disturbances, coefficients, air_in, x0),
         outputs=outputs, n_dynamic=n_hull + len(states) + nf,
         events=events, vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
+
+
+#: A recovery's run ends as lost this far past its collapse depth (beyond it the hull has
+#: collapsed; below it a breach floods the compartment full and the integrator crawls) ...
+LOST_DEPTH_FACTOR = 1.1
+#: ... or at this pitch either way [rad] (80 deg: where the Euler angles' equations are meant to
+#: be used, ETA_BOUNDS).
+LOST_PITCH = 1.4
+
+
+def lost_events(depth_max: float, eta) -> dict:
+    """The stop events of a boat lost in a recovery: far past its collapse depth, or standing
+    on its end."""
+    return {"lost_below_collapse_depth": LOST_DEPTH_FACTOR * depth_max - eta[2],
+            "lost_standing_on_end": LOST_PITCH - ca.fabs(eta[4])}
 
 
 def _parameter_inputs(sc: Scenario, qs: tuple[str, ...]) -> tuple[tuple[str, ...], list[str]]:
@@ -470,7 +488,11 @@ def same_equations(a: Scenario, b: Scenario) -> bool:
         for c in sc.model_parameters:
             coeffs.pop(c, None)
         hydro = dataclasses.replace(sc.vessel.hydro, coefficients=coeffs)
+        # a breach's area and time are its input's schedule, not numbers in the equations; a
+        # casualty of the actuators acts through their schedules
+        casualties = tuple(dataclasses.replace(c, breach_area=0.0, at=0.0) for c in sc.floodings)
         return dataclasses.replace(sc, vessel=dataclasses.replace(sc.vessel, hydro=hydro),
+                                   casualties=casualties, recovery=None,
                                    motion=None, actuators=None, valves=None, optimisation=None,
                                    plant=None, mpc=None, simulation=None, name="",
                                    description="", source="")

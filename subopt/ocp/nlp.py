@@ -139,7 +139,8 @@ class Nlp:
         if self.opt.after_horizon == "constrain":
             self.phases.append(after_horizon(
                 self.core, self.transcription, prob, horizon, self.opt.horizon,
-                self.opt.after_intervals, self.standard.t[-1] - self.opt.horizon,
+                self.opt.after_intervals,   # the standard's own rise (a lost one's: 1 s)
+                max(self.standard.t[-1] - self.opt.horizon, 1.0),
                 self.scenario.stop.depth, prob.index(DEPTH)))
         self.every_phase = self.case_phases + self.phases[1:]
         self.T2 = self.phases[-1].duration if len(self.phases) > 1 else None

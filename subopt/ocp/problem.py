@@ -209,8 +209,9 @@ def check_against_standard(sc: Scenario, standard, opt: Optimisation | None = No
     model does not hold, and IPOPT wanders: 4110 iterations on a 60 s horizon against a 40.5 s
     rise); a stop depth the run never reaches is a warning (no time to the stop depth)."""
     opt = opt or sc.optimisation
-    if (standard.status == "stopped" and opt.after_horizon == "simulate"
-            and standard.t[-1] < opt.horizon):
+    reached = (standard.status == "stopped" and sc.stop.depth is not None
+               and float(standard["depth_m"][-1]) <= sc.stop.depth + 1e-6)   # not a lost boat
+    if reached and opt.after_horizon == "simulate" and standard.t[-1] < opt.horizon:
         raise sc.error("optimisation.horizon_s",
                        f"the scenario's own run reaches the stop depth at {standard.t[-1]:.1f} s, "
                        f"before the end of the horizon: expected a horizon within the rise, got "

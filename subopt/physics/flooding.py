@@ -30,8 +30,10 @@ from .tanks import Environment, Smoothing, head
 
 #: Name of the compartment's state (its flood water), after the compartment's name.
 STATE_NAME = "flood_water_m3"
-#: Name of the input that opens the breach (0 before ``at``, 1 from it).
-OPEN_INPUT = "breach_open"
+#: Name of the input that opens the breach: its open area [m^2], 0 before ``at``, the breach's
+#: area from it. As an input, not a number, the area leaves the equations alone: breaches of
+#: every size share one model, one compiled library and one built NLP.
+OPEN_INPUT = "breach_area_m2"
 
 
 @dataclass(frozen=True)
@@ -88,9 +90,9 @@ def air_pressure(c: Flooding, env: Environment, water_volume):
 
 
 def flooding_flows(c: Flooding, env: Environment, sm: Smoothing, water_volume, breach_depth,
-                   opened, vertical=1.0) -> FloodingFlows:
+                   area, vertical=1.0) -> FloodingFlows:
     """Flow through the breach and the state's derivative. ``breach_depth`` [m] positive down;
-    ``opened``: 0 before the breach opens, 1 from then; ``vertical``: the hull's
+    ``area``: the breach's open area [m^2] (0 before it opens); ``vertical``: the hull's
     cos(phi) cos(theta), which tilts the water column (``tanks.head``)."""
     rho, g = env.sea_density, env.gravity
     p_a = air_pressure(c, env, water_volume)
@@ -99,13 +101,13 @@ def flooding_flows(c: Flooding, env: Environment, sm: Smoothing, water_volume, b
     above = water_volume - footprint * c.breach_height
     h = head(smooth.pos(above, sm.tank_volume) / footprint, vertical)
     dp = env.sea_pressure(breach_depth) - (p_a + rho * g * h)
-    k = c.discharge_coefficient * c.breach_area * math.sqrt(2.0 / rho)
+    k = c.discharge_coefficient * math.sqrt(2.0 / rho)   # per m^2 of breach
     q = k * smooth.signed_sqrt(dp, sm.flood_port_dp)
     # water leaves only while it stands above the breach (air escaping is left out); the
     # split's width is 1 % of the flow at dp = the square root's width, as the tanks' dry port
     tiny = 0.01 * k * math.sqrt(sm.flood_port_dp)
-    q = opened * (smooth.smax(q, 0.0, tiny)
-                  + smooth.gate(above, sm.tank_volume) * smooth.smin(q, 0.0, tiny))
+    q = area * (smooth.smax(q, 0.0, tiny)
+                + smooth.gate(above, sm.tank_volume) * smooth.smin(q, 0.0, tiny))
     return FloodingFlows(air_pressure=p_a, breach_dp=dp, inflow=q, derivative=q)
 
 

@@ -19,6 +19,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from .declare import setting
+from .. import units
 from ..physics.flooding import Flooding
 from .settings import Actuators, Schedule
 
@@ -92,3 +93,12 @@ def applied(actuators: Actuators, casualties: tuple, limits) -> Actuators:
         s = changes.get(c.actuator, getattr(actuators, c.actuator))
         changes[c.actuator] = ramped(s, c.at, target(c), rate)
     return dataclasses.replace(actuators, **changes) if changes else actuators
+
+
+def describe(c) -> str:
+    """One casualty in a few words, in the keys' units."""
+    if isinstance(c, Flooding):
+        return (f"flooding of {c.name} through {c.breach_area:g} m2 from {c.at:g} s")
+    if isinstance(c, PlaneJam):
+        return f"{c.planes} planes jammed at {units.from_si(c.angle, 'deg'):g} deg from {c.at:g} s"
+    return f"shaft slowing to {units.from_si(c.speed, 'rpm'):g} rpm from {c.at:g} s"

@@ -55,7 +55,7 @@ SHIPPED = Path(__file__).resolve().parents[1] / "shipped"
 
 
 #: Folders of shipped scenarios reachable as ``FOLDER/NAME`` (``mpc/bottle_failure``).
-SHIPPED_FOLDERS = ("mpc",)
+SHIPPED_FOLDERS = ("mpc", "casualty")
 
 
 def shipped(name: str, folder: Path = SHIPPED) -> Path | None:

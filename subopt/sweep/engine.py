@@ -71,13 +71,13 @@ class SweepRun:
         return EXIT_FAILED if self.failed else 0
 
 
-def _dask():
+def dask_modules():
     try:
         import dask
         from dask import distributed
     except ImportError:
-        raise EngineError("subopt sweep needs Dask: pip install 'subopt[sweep]' (or "
-                          "'dask[distributed]')") from None
+        raise EngineError("subopt sweep and subopt envelope need Dask: pip install "
+                          "'subopt[sweep]' (or 'dask[distributed]')") from None
     return dask, distributed
 
 
@@ -88,7 +88,7 @@ def _plan(sweep: Sweep) -> Plan | None:
     return Plan(t_grid, Z, names)
 
 
-def _client(distributed, workers: int | None, scheduler: str | None):
+def client_of(distributed, workers: int | None, scheduler: str | None):
     """A client of the given scheduler, or of a new local cluster: one single-threaded worker
     process per core (or ``workers``), on 127.0.0.1 only, without a dashboard."""
     if scheduler:
@@ -111,7 +111,7 @@ def run_sweep(sweep: Sweep, folder: Path, *, workers: int | None = None,
               runner=run_case) -> SweepRun:
     """Run every case not yet in ``folder``; write the table, the summary and the figures.
     ``runner``: what runs a case on a worker (``jobs.run_case``; a benchmark's other way)."""
-    dask, distributed = _dask()
+    dask, distributed = dask_modules()
     t0 = time.perf_counter()
     cases = sweep.cases()
     store = Store(folder, sweep, cases, resume=resume, replace=replace)
@@ -140,7 +140,7 @@ def run_sweep(sweep: Sweep, folder: Path, *, workers: int | None = None,
 def _run(distributed, sweep, todo, plan, store, workers, scheduler, keep, report, run,
          runner) -> bool:
     """The cases on the cluster, each row stored as it comes; True if interrupted."""
-    client, cluster = _client(distributed, workers, scheduler)
+    client, cluster = client_of(distributed, workers, scheduler)
     futures = {}
     try:
         run.workers = len(client.scheduler_info(n_workers=-1)["workers"])
@@ -219,7 +219,7 @@ class Progress:
         running = min(self.workers, self.total - self.done)
         text = (f"{self.done}/{self.total} done, {self.failed} failed, {running} running"
                 + (f", {rate:.1f} cases/min" if rate else "")
-                + (f", about {_duration(left)} left" if left is not None else "")
+                + (f", about {duration_text(left)} left" if left is not None else "")
                 + (f" ({self.skipped} already in the folder)" if self.skipped else ""))
         self.report.update(text, force=self.done == self.total)
         # not on a terminal (a log file, a batch job): a line at every tenth of the cases
@@ -230,7 +230,7 @@ class Progress:
 
     def end(self) -> None:
         self.report.end(f"{self.done} cases, {self.failed} failed, in "
-                        f"{_duration(time.perf_counter() - self.t0)}")
+                        f"{duration_text(time.perf_counter() - self.t0)}")
 
     def stopped(self, why: str) -> None:
         self.report.end(f"{why} after {self.done} of {self.total} cases: they are kept; "
@@ -241,7 +241,7 @@ def _on_terminal(report: Reporter) -> bool:
     return bool(getattr(report.stream, "isatty", lambda: False)())
 
 
-def _duration(s: float) -> str:
+def duration_text(s: float) -> str:
     return f"{s:.0f} s" if s < 120 else f"{s / 60:.1f} min"
 
 

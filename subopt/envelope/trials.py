@@ -1,0 +1,144 @@
+"""One task on a worker: one procedure along one row of the envelope (the first axis at one
+value, the second axis in order), each point's boundary found by ``search``, started from the
+previous point's.
+
+A run (a *trial*) is the scenario at the point with the casualty at one size: the standard
+procedure simulated, or the optimal one solved and its plan re-simulated. Its verdict is the
+re-simulation's (``metrics.recovery_verdict``): a plan that recovers the boat recovers it,
+whatever the solver said of its optimality (its status is in the row); a solver that gives no
+plan at all is not a recovery. An optimal trial starts from the previous trial's answer of the
+same task when it had one (the same order on any worker, so the same rows), else cold; its
+solver stops at ``OPTIMAL_ITERATIONS`` per pass, its plan then judged as it stands (a doomed
+boat's soft limits make the hardest NLPs, and their answer is a verdict already).
+
+The optimal procedure's search at a point starts from the standard procedure's boundary there
+(``run_task(guesses=...)``): the optimal plan can fly the standard schedules, so its boundary
+lies at or above that one, and the search then climbs from a size it recovers instead of
+starting at the range's largest breach, the hardest problem of all.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import time
+import warnings
+
+from ..errors import EXIT_FAILED, SuboptError
+from ..metrics import recovery_verdict
+from ..ocp.solve import solve
+from ..ocp.warmstart import WarmStart
+from ..simulate import simulate
+from .search import largest_recoverable
+from .spec import Envelope
+
+#: The optimal procedure's solver stops at this many iterations, or this wall time [s], per
+#: pass (``subopt solve``'s budget is 1000 and 600 s): where it stops, its plan is judged as it
+#: stands.
+OPTIMAL_ITERATIONS = 200
+OPTIMAL_WALL_S = 20.0
+
+
+def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float,
+          warm=None) -> tuple[dict, object]:
+    """One run's row, and the solve to start the next from (None for the standard procedure,
+    or when it gave no plan)."""
+    t0 = time.perf_counter()
+    a, b = env.axes
+    row = {"procedure": procedure, a.name: point[0], b.name: point[1], env.size_name: size,
+           "recovered": False, "limit": None, "by": None, "unit": None, "time_s": None,
+           "deepest_m": None, "max_abs_pitch_deg": None, "status": "error",
+           "iterations": None, "message": ""}
+    res = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # the scenario's warnings: the base's, once
+            sc = env.scenario(procedure, point, size)
+            if procedure == "optimal":
+                opt = sc.optimisation
+                sc = dataclasses.replace(sc, optimisation=dataclasses.replace(
+                    opt, max_iterations=min(opt.max_iterations, OPTIMAL_ITERATIONS),
+                    max_wall_time=min(opt.max_wall_time, OPTIMAL_WALL_S)))
+            if procedure == "standard":
+                run = simulate(sc)
+                row["status"] = run.status
+            else:
+                res = _solved(sc, warm)
+                run = res.resim
+                row.update(status=res.status, iterations=res.iterations)
+                if res.status in NO_PLAN:
+                    res = None   # not the next run's start
+        v = recovery_verdict(run) if run.status in ("completed", "stopped") else None
+        if v is not None:
+            row.update(recovered=v.recovered, limit=v.limit, by=v.by, unit=v.unit,
+                       time_s=v.time_s, deepest_m=v.deepest_m,
+                       max_abs_pitch_deg=v.max_abs_pitch_deg)
+        else:
+            row.update(limit="run", message=run.message)
+    except SuboptError as exc:
+        row.update(status="error", limit="run", message=str(exc))
+    except Exception as exc:   # noqa: BLE001 - a run's failure is its row, never the task's
+        row.update(status="error", limit="run", message=f"{type(exc).__name__}: {exc}")
+    row["wall_s"] = time.perf_counter() - t0
+    return row, res
+
+
+#: Statuses whose last iterate is no plan to judge (a NaN or a solver failure).
+NO_PLAN = ("invalid_number", "error")
+
+
+def _solved(sc, warm):
+    """The optimal procedure's plan: from the previous answer if there is one, else as
+    ``subopt solve`` solves it; a warm start that gives no plan at all, again cold."""
+    if warm is not None:
+        res = solve(sc, quiet=True, warm_start=WarmStart.from_result(warm))
+        if res.status not in NO_PLAN:
+            return res
+    return solve(sc, quiet=True)
+
+
+def _guess(here: float | None, previous, lo: float) -> float:
+    """Where a point's search starts when another procedure's boundary is given (``here``):
+    there, or higher where this procedure's boundary at the previous point, scaled as the given
+    one changed from there, says so (the optimal boundary follows the standard one's trend
+    along the row and lies above it)."""
+    here = lo if here is None else here
+    if previous is None or previous[0] is None or not previous[1]:
+        return here
+    return max(here, previous[0] * here / previous[1])
+
+
+def run_task(env: Envelope, procedure: str, row: int, guesses: dict | None = None) -> dict:
+    """Every point of one row for one procedure: its trials and its boundaries (plain data,
+    for the client). ``guesses``: another task of the same row (the standard procedure's),
+    whose boundary starts each point's search; else each starts from the previous point's.
+    Never raises: a point whose runs fail is a boundary below the range."""
+    t0 = time.perf_counter()
+    a, b = env.axes
+    lo, hi = env.size_range
+    trials, boundaries = [], []
+    guess, warm = None, None
+    given = {bd[b.name]: bd[env.size_name] for bd in (guesses or {}).get("boundaries", [])}
+    previous = None   # (the previous point's boundary, the given one there)
+    for value in b.values:
+        point = (a.values[row], value)
+        if value in given:
+            guess = _guess(given[value], previous, lo)
+
+        def recovers(size: float) -> bool:
+            nonlocal warm
+            r, res = trial(env, procedure, point, size, warm)
+            trials.append(r)
+            warm = res if res is not None else warm
+            return r["recovered"]
+        found = largest_recoverable(recovers, lo, hi, env.tolerance, guess)
+        boundaries.append({"procedure": procedure, a.name: point[0], b.name: point[1],
+                           env.size_name: found.largest, "lost_from": found.smallest_lost,
+                           "where": found.where, "runs": len(found.tried)})
+        guess = found.largest if found.largest is not None else lo
+        if value in given:
+            previous = (found.largest, given[value])
+    return {"procedure": procedure, "row": row, "key": env.task_key(procedure, row),
+            "trials": trials, "boundaries": boundaries, "wall_s": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}", "status": "done",
+            "exit_code": 0 if all(t["status"] != "error" for t in trials) else EXIT_FAILED}

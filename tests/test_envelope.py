@@ -1,0 +1,260 @@
+"""The safe operating envelope (``subopt envelope``): the search brackets the boundary, the file
+is checked before any work, the boundary's two sides re-simulate as found, a boat that cannot
+use its speed stays within the hand limit of docs/model.md, and the engine keeps its tasks
+through a resume and a killed worker."""
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from subopt.envelope.engine import run_envelope
+from subopt.envelope.search import largest_recoverable
+from subopt.envelope.spec import load_envelope, parse_path
+from subopt.envelope.tables import checks
+from subopt.metrics import recovery_verdict
+from subopt.physics import gas
+from subopt.simulate import simulate
+
+from .conftest import SCENARIOS, assert_refused_in_one_line
+from .test_sweep import BIN, _cluster, _free_port, _stop
+
+FLOODING = SCENARIOS / "casualty" / "flooding.yaml"
+
+
+def envelope_file(tmp_path, body: str, name="env.yaml"):
+    p = tmp_path / name
+    p.write_text(f"name: small\nscenario: {FLOODING}\n" + body)
+    return p
+
+
+SMALL = """size: {key: "casualty[0].flooding.breach.area_m2", range: [0.0, 0.4], tolerance: 0.02}
+axes:
+  motion.initial.depth_m: [100.0, 200.0]
+  motion.initial.speed_mps: [2.0, 4.0]
+procedures: [standard]
+"""
+
+
+@pytest.mark.parametrize("boundary", [0.0, 0.013, 0.2, 0.3999, 0.4, 0.41])
+@pytest.mark.parametrize("guess", [None, 0.0, 0.19, 0.35])
+def test_the_search_brackets_the_boundary_between_two_runs(boundary, guess):
+    """A recovery that holds up to ``boundary``: the bracket holds it, at most the tolerance
+    wide, its ends run and judged as they are; beyond the range's ends it says so."""
+    runs = []
+
+    def recovers(x):
+        runs.append(x)
+        return x <= boundary
+    f = largest_recoverable(recovers, 0.0, 0.4, 0.01, guess)
+    assert list(f.tried) == runs and len(set(runs)) == len(runs)   # no size run twice
+    if boundary >= 0.4:
+        assert f.where == "above" and f.largest == 0.4
+    else:
+        assert f.where == "within" and f.largest <= boundary < f.smallest_lost
+        assert f.smallest_lost - f.largest <= 0.01 + 1e-12
+        assert f.tried[f.largest] and not f.tried[f.smallest_lost]
+
+
+def test_a_close_neighbour_costs_two_or_three_runs():
+    f = largest_recoverable(lambda x: x <= 0.2034, 0.0, 0.4, 0.01, guess=0.2)
+    assert len(f.tried) <= 3
+    cold = largest_recoverable(lambda x: x <= 0.2034, 0.0, 0.4, 0.01)
+    assert len(cold.tried) == 2 + math.ceil(math.log2(0.4 / 0.01))
+
+
+def test_a_boundary_below_the_range_is_said():
+    f = largest_recoverable(lambda x: False, 0.0, 0.4, 0.01, guess=0.1)
+    assert f.where == "below" and f.largest is None and f.smallest_lost == 0.0
+
+
+def test_a_size_path_goes_through_lists():
+    assert parse_path("casualty[0].flooding.breach.area_m2") == (
+        "casualty", 0, "flooding", "breach", "area_m2")
+
+
+@pytest.mark.parametrize("body, key, message", [
+    (SMALL.replace("breach.area_m2", "breach.aera_m2"), "size.key", "not a key of"),
+    (SMALL.replace("tolerance: 0.02", "tolerance: 0.5"), "size.tolerance",
+     "less than the range's width"),
+    (SMALL.replace("range: [0.0, 0.4]", "range: [0.4, 0.0]"), "size.range", "low < high"),
+    (SMALL.replace("  motion.initial.speed_mps: [2.0, 4.0]\n", ""), "axes", "two axes"),
+    (SMALL.replace("[100.0, 200.0]", "[100.0, 400.0]"), "axes.motion.initial.depth_m",
+     "recovery.depth_max_m: expected a depth below the start"),
+    (SMALL.replace("[100.0, 200.0]", "[200.0, 100.0]"), "axes.motion.initial.depth_m",
+     "increasing"),
+    (SMALL.replace("[standard]", "[best]"), "procedures[0]", "'standard', 'optimal'"),
+    (SMALL.replace("range: [0.0, 0.4]", "range: [0.0, 20.0]"), "size.key",
+     "breach.area_m2: expected a non-negative number in [0.0, 10.0]"),
+])
+def test_a_bad_envelope_is_refused_in_one_line(tmp_path, body, key, message):
+    assert_refused_in_one_line(envelope_file(tmp_path, body), key, message, load=load_envelope)
+
+
+def test_a_scenario_without_a_recovery_is_refused(tmp_path):
+    p = tmp_path / "env.yaml"
+    p.write_text(f"scenario: {SCENARIOS / 'emergency_rise.yaml'}\n" + SMALL)
+    assert_refused_in_one_line(p, "scenario", "has no recovery", load=load_envelope)
+
+
+def test_check_takes_the_shipped_envelope_by_name_and_simulate_names_it():
+    r = subprocess.run([str(BIN / "subopt"), "check", "envelopes/flooding"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "the largest recoverable area_m2 in [0, 0.5] to 0.01, at 6 x 5 points" in r.stdout
+    r = subprocess.run([str(BIN / "subopt"), "simulate", str(SCENARIOS / "envelopes" /
+                                                              "flooding.yaml")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "an envelope file, not a scenario" in r.stderr
+
+
+def test_the_checks_name_the_points_where_they_fail():
+    """Synthetic tasks: the optimal boundary below the standard one at one point, and a
+    boundary growing with depth at another: each check names its point."""
+    env = load_envelope(SCENARIOS / "envelopes" / "flooding.yaml")
+    a, b = env.axes
+
+    def task(p, grid):
+        return {"procedure": p, "boundaries": [
+            {"procedure": p, a.name: a.values[i], b.name: b.values[j], env.size_name: v}
+            for i, row in enumerate(grid) for j, v in enumerate(row)]}
+    n, m = len(a.values), len(b.values)
+    std = [[0.3 - 0.05 * i] * m for i in range(n)]
+    opt = [[0.35 - 0.05 * i] * m for i in range(n)]
+    assert all(c["holds"] for c in checks(env, [task("standard", std),
+                                                task("optimal", opt)]).values())
+    opt[2][1] = 0.1     # worse than the standard there
+    std[4][3] = 0.3     # more at 250 m than at 200 m, for the standard procedure alone
+    c = checks(env, [task("standard", std), task("optimal", opt)])
+    assert c["optimal_contains_standard"]["points_where_not"] == [
+        {"depth_m": a.values[2], "speed_mps": b.values[1]},
+        {"depth_m": a.values[4], "speed_mps": b.values[3]}]
+    assert c["standard_not_growing_along_depth_m"]["points_where_not"] == [
+        {"depth_m": a.values[4], "speed_mps": b.values[3]}]
+    assert c["optimal_not_growing_along_depth_m"]["points_where_not"] == [   # after the dip
+        {"depth_m": a.values[3], "speed_mps": b.values[1]}]
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """The standard procedure on 2 x 2 points, one local worker."""
+    d = tmp_path_factory.mktemp("env")
+    env = load_envelope(envelope_file(d, SMALL))
+    return env, run_envelope(env, d / "out", workers=1)
+
+
+@pytest.mark.slow
+def test_each_boundary_recovers_just_inside_and_not_just_outside(small_run):
+    """At every boundary within the range, the size a tolerance inside recovers and the size
+    a tolerance outside does not, re-simulated; both files hold every run and every point."""
+    env, run = small_run
+    assert run.exit_code == 0 and len(run.tasks) == 2
+    rows = list(np.genfromtxt(run.folder / "boundary.csv", delimiter=",", names=True,
+                              dtype=None, encoding="utf-8"))
+    assert len(rows) == 4
+    tried = (run.folder / "envelope.csv").read_text().splitlines()
+    assert len(tried) - 1 == sum(int(r["runs"]) for r in rows)
+    within = [r for r in rows if r["where"] == "within"]
+    assert within   # the shallower points have a boundary inside the range
+    for r in within:
+        point = (float(r["depth_m"]), float(r["speed_mps"]))
+        inside = recovery_verdict(simulate(env.scenario("standard", point,
+                                                        r["area_m2"] - env.tolerance)))
+        outside = recovery_verdict(simulate(env.scenario("standard", point,
+                                                         r["area_m2"] + env.tolerance)))
+        assert inside.recovered and not outside.recovered, point
+    for f in ("summary.json", "envelope.png", "report.html", "tasks.jsonl", "envelope.json"):
+        assert (run.folder / f).is_file(), f
+    s = json.loads((run.folder / "summary.json").read_text())
+    assert s["status"] == "completed" and s["tasks"]["finished"] == 2
+    page = (run.folder / "report.html").read_text()
+    assert "Envelope small" in page and "COMPLETED" in page and "envelope.png" in page
+
+
+@pytest.mark.slow
+def test_resume_runs_nothing_that_is_already_there(small_run):
+    env, run = small_run
+    again = run_envelope(env, run.folder, workers=1, resume=True)
+    assert again.skipped == 2 and len(again.tasks) == 2
+    assert (run.folder / "tasks.jsonl").read_text().count("\n") == 2
+
+
+def zero_speed_bound(sc, depth: float) -> float:
+    """docs/model.md, *Flooding: a hand limit*: the largest breach a boat without way can
+    survive at most. Until it is lighter than the water around it, it cannot rise; the blow
+    expels at most E (each blown tank's bottle's air at the sea pressure of its tank, and no
+    more than the tank holds) at most at the rate R of its blow valves choked from full; the
+    breach lets in at least q_E A while the flood water is below E (the trapped air then
+    pushes back hardest). The flood water, from the casualty on, outruns the blow's when
+    q_E A t >= min(E, R (t - t_d)) for every t: for A >= E / (q_E (t_d + E / R))."""
+    env, c = sc.environment, sc.floodings[0]
+    rho, g = env.sea_density, env.gravity
+    E = R = 0.0
+    for t in (t for t in sc.tanks if max(sc.valves[t.name].blow.values) > 0):   # the blown
+        p_tank = env.sea_pressure(depth + t.port_position[2])
+        rho_air = p_tank / (gas.R_AIR * env.water_temperature)
+        E += min(t.bottle_initial_mass / rho_air, t.max_water_expelled_volume)
+        m_dot = t.blow_throat_area * t.bottle_pressure * math.sqrt(
+            gas.GAMMA / (gas.R_AIR * t.bottle_temperature)) * (2 / (gas.GAMMA + 1)) ** (
+            (gas.GAMMA + 1) / (2 * (gas.GAMMA - 1)))
+        R += m_dot / rho_air
+    p_in = (env.atmospheric_pressure * c.volume / (c.volume - E)
+            + rho * g * E * c.height / c.volume)
+    dp = env.sea_pressure(depth + c.breach_position[2]) - p_in
+    if dp <= 0:   # the flood stops short of E: the blow could always outdo it, no bound
+        return math.inf
+    q_E = c.discharge_coefficient * math.sqrt(2 * dp / rho)
+    t_d = sc.recovery.detection_delay
+    return E / (q_E * (t_d + E / R))
+
+
+@pytest.mark.slow
+def test_a_boat_without_way_stays_within_the_hand_limit(tmp_path):
+    """At zero speed with the shaft stopped, the standard blow's largest recoverable breach is
+    below the hand limit (the flood outruns the best blow) and within a factor of four of it
+    (the bottles empty and the tanks' air expands as the boat rises, which the limit ignores)."""
+    base = FLOODING.read_text().replace("propeller_rpm: 150.0", "propeller_rpm: 0.0")
+    scen = tmp_path / "still.yaml"
+    scen.write_text(base)
+    p = tmp_path / "env.yaml"
+    p.write_text(f"name: still\nscenario: {scen}\n" + SMALL.replace(
+        "[2.0, 4.0]", "[0.0, 0.5]").replace("[100.0, 200.0]", "[100.0, 150.0]")
+        .replace("range: [0.0, 0.4]", "range: [0.0, 1.0]"))
+    env = load_envelope(p)
+    run = run_envelope(env, tmp_path / "out", workers=1)
+    for bd in [b for t in run.tasks for b in t["boundaries"] if b["speed_mps"] == 0.0]:
+        bound = zero_speed_bound(env.scenario("standard", (bd["depth_m"], 0.0), 0.1),
+                                 bd["depth_m"])
+        assert bd["where"] == "within"
+        assert bd["area_m2"] < bound < 4 * bd["lost_from"], (bd, bound)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_in_the_middle_loses_no_task(tmp_path):
+    """Two workers of an external scheduler; one is killed once it has finished a task: every
+    task is still in the folder, each once, the killed worker's unfinished one run again by
+    the other."""
+    from .test_sweep import _wait_for_rows
+    p = envelope_file(tmp_path, SMALL.replace("[100.0, 200.0]", "[60.0, 90.0, 120.0, 150.0, "
+                                                                "180.0]"))
+    port = _free_port()
+    procs = _cluster(port, workers=2, tmp=tmp_path)
+    out = tmp_path / "out"
+    try:
+        cmd = subprocess.Popen([str(BIN / "subopt"), "envelope", str(p), "-o", str(out),
+                                "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        victim = f":{procs[1].pid}"
+        _wait_for_rows(out / "tasks.jsonl", 1, cmd, worker=victim)
+        procs[1].kill()
+        killed_after = len((out / "tasks.jsonl").read_text().splitlines())
+        stdout, stderr = cmd.communicate(timeout=600)
+    finally:
+        _stop(procs)
+    tasks = [json.loads(line) for line in (out / "tasks.jsonl").read_text().splitlines()]
+    assert sorted(t["row"] for t in tasks) == list(range(5)), stderr
+    assert {t["status"] for t in tasks} == {"done"}
+    assert killed_after < 5
+    assert all(not t["worker"].endswith(victim) for t in tasks[killed_after + 1:])
+    assert cmd.returncode == 0, stderr
