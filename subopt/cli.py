@@ -403,40 +403,32 @@ def _envelope(args) -> int:
     from .envelope.engine import run_envelope
     from .envelope.spec import describe_envelope, load_envelope
     from .envelope.tables import terminal_lines
-    from .progress import Reporter
-    if args.workers and args.scheduler:
-        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
-                            "--scheduler")
-    env = load_envelope(args.envelope)
-    if args.check:
-        print(f"{args.envelope}: ok: {describe_envelope(env)}")
-        return EXIT_OK
-    out = Path(args.output) if args.output else Path("results") / env.name / "envelope"
-    run = run_envelope(env, out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, replace=args.replace,
-                       report=Reporter.of(args.quiet, False))
-    print("\n".join(terminal_lines(run)))
-    print(f"results in {run.folder}/")
-    return run.exit_code
+    return _on_dask(args, args.envelope, load_envelope, describe_envelope, run_envelope,
+                    terminal_lines)
 
 
 def _sweep(args) -> int:
-    from .progress import Reporter
     from .sweep.engine import run_sweep, terminal_lines
     from .sweep.spec import describe_sweep, load_sweep
+    return _on_dask(args, args.sweep, load_sweep, describe_sweep, run_sweep, terminal_lines,
+                    keep_trajectories=args.keep_trajectories)
+
+
+def _on_dask(args, path: str, load, describe, run_on, lines, **extra) -> int:
+    """A command whose work runs on Dask (sweep, envelope): its file checked (``--check``:
+    nothing more), then run into its folder, ``results/<name>/<command>`` by default."""
+    from .progress import Reporter
     if args.workers and args.scheduler:
         raise ScenarioError("--workers is for the local cluster: expected either --workers or "
                             "--scheduler")
-    sweep = load_sweep(args.sweep)
+    spec = load(path)
     if args.check:
-        print(f"{args.sweep}: ok: {describe_sweep(sweep)}")
+        print(f"{path}: ok: {describe(spec)}")
         return EXIT_OK
-    out = Path(args.output) if args.output else Path("results") / sweep.name / "sweep"
-    run = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
-                    resume=args.resume, replace=args.replace,
-                    keep_trajectories=args.keep_trajectories,
-                    report=Reporter.of(args.quiet, False))
-    print("\n".join(terminal_lines(run)))
+    out = Path(args.output) if args.output else Path("results") / spec.name / args.command
+    run = run_on(spec, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                 replace=args.replace, report=Reporter.of(args.quiet, False), **extra)
+    print("\n".join(lines(run)))
     print(f"results in {run.folder}/")
     return run.exit_code
 

@@ -17,13 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import interrupt
-from ..errors import EXIT_FAILED, EXIT_INTERRUPTED, OutputError
-from ..files import check_target, jsonable, write_atomic, write_json
+from ..errors import EXIT_FAILED, EXIT_INTERRUPTED
+from ..files import jsonable, write_atomic, write_json
 from ..progress import QUIET, Reporter
 from ..sweep.engine import (RETRIES_IF_WORKER_DIES, EngineError, client_of, dask_modules,
                             duration_text)
 from ..sweep.jobs import DIED, ERROR
-from ..sweep.store import versions
+from ..sweep.store import check, versions
 from . import tables
 from .spec import Envelope
 from .trials import run_task
@@ -60,7 +60,7 @@ class Store:
     def __init__(self, folder: Path, env: Envelope, *, resume: bool, replace: bool):
         self.folder, self.env = Path(folder), env
         self.keys = {env.task_key(p, r): (p, r) for p, r in env.tasks()}
-        _check(self.folder, resume, replace)
+        check(self.folder, resume, replace, "envelope", "tasks")
         self.folder.mkdir(parents=True, exist_ok=True)
         self.done: dict[str, dict] = self._read() if resume else {}
         self.started = time.time()
@@ -107,24 +107,6 @@ class Store:
                 "finished_tasks": len(self.done),
                 "complete": finished and len(self.done) == len(self.keys),
                 "started": self.started, "versions": versions()}
-
-
-def _check(f: Path, resume: bool, replace: bool) -> None:
-    """The sweep's folder rules, for an envelope's folder (``envelope.json`` marks it)."""
-    if f.is_dir() and (f / "envelope.json").is_file():
-        if resume or replace:
-            if replace and not resume:
-                shutil.rmtree(f)
-            return
-        raise OutputError(f"{f}: holds an earlier envelope's results: expected --resume to "
-                          "run only the tasks not yet in it, --replace to start again, or "
-                          "another folder (-o); nothing was written")
-    if resume:
-        raise OutputError(f"{f}: no envelope's results to resume (no envelope.json): expected "
-                          "the folder of an interrupted envelope")
-    check_target(f, "envelope", replace)
-    if replace and f.is_dir() and any(f.iterdir()):
-        shutil.rmtree(f)
 
 
 def run_envelope(env: Envelope, folder: Path, *, workers: int | None = None,

@@ -49,10 +49,12 @@ def envelope_figure(env: Envelope, tasks: list[dict]) -> Figure:
     if a.name.startswith("depth"):
         axes[0].invert_yaxis()
     if filled is not None:
-        cb = fig.colorbar(filled, ax=list(axes), shrink=0.9)
+        cb = fig.colorbar(filled, cax=fig.add_axes([0.88, 0.11, 0.015, 0.72]))
         cb.set_label(f"largest recoverable {env.size_name}")
     fig.suptitle(f"Envelope {env.name}: the largest recoverable {env.size_name} (to "
                  f"{env.tolerance:g})", fontsize=10)
+    fig.subplots_adjust(left=0.07, right=0.86 if filled is not None else 0.98, top=0.83,
+                        bottom=0.11, wspace=0.12)
     return fig
 
 

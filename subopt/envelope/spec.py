@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ScenarioError
-from ..scenario.load import SHIPPED, resolve, scenario_of, shipped
+from ..scenario.load import SHIPPED, scenario_of, shipped
 from ..scenario.settings import PROCEDURES, Scenario
-from ..scenario.yamlio import Document, Section, format_path, load_document
+from ..scenario.yamlio import Document, Section, format_path
+from ..sweep.spec import read_head, set_key
 
 #: The shipped envelopes' folder (``subopt envelope envelopes/flooding``).
 SHIPPED_ENVELOPES = SHIPPED / "envelopes"
@@ -75,8 +76,8 @@ class Envelope:
         ``procedure``."""
         data = copy.deepcopy(self.doc.data)
         for axis, value in zip(self.axes, point):
-            _set(data, parse_path(axis.key), float(value))
-        _set(data, parse_path(self.size_key), float(size))
+            set_key(data, parse_path(axis.key), float(value))
+        set_key(data, parse_path(self.size_key), float(size))
         data["recovery"] = dict(data["recovery"], procedure=procedure)
         return scenario_of(Document(self.doc.file, data, self.doc.lines), self.scenario_path)
 
@@ -127,29 +128,6 @@ def _get(data, path: tuple):
     return node
 
 
-def _set(data: dict, path: tuple, value) -> None:
-    """Set a key in the scenario's data, through lists by index; a vessel given by its file
-    name becomes ``{file: NAME, ...}``, as a sweep's."""
-    node = data
-    for i, key in enumerate(path[:-1]):
-        if isinstance(key, int):
-            if not isinstance(node, list) or key >= len(node):
-                raise KeyError(format_path(path[:i + 1]))
-            node = node[key]
-            continue
-        child = node.get(key) if isinstance(node, dict) else None
-        if i == 0 and key == "vessel" and isinstance(child, str):
-            child = node[key] = {"file": child}
-        if child is None:
-            child = node[key] = {}
-        if not isinstance(child, (dict, list)):
-            raise KeyError(format_path(path[:i + 1]))
-        node = child
-    if isinstance(path[-1], int) or not isinstance(node, dict):
-        raise KeyError(format_path(path))
-    node[path[-1]] = value
-
-
 # -- reading the file -------------------------------------------------------------------------
 
 def find_envelope(path: str | Path) -> str | Path:
@@ -163,20 +141,8 @@ def find_envelope(path: str | Path) -> str | Path:
 def load_envelope(path: str | Path) -> Envelope:
     """Read and check an envelope file; every problem is one ``file:line: key`` ScenarioError."""
     path = find_envelope(path)
-    doc = load_document(path)
-    top = Section(doc, (), doc.data)
-    name = top.string("name", Path(path).stem)
-    top.string("description", "")
-    ref = top.string("scenario")
-    base_path = Path(ref) if Path(ref).is_absolute() else Path(path).parent / ref
-    if not base_path.exists():
-        base_path = Path(resolve(ref))
-    if not base_path.exists():
-        raise top.error("scenario", f"no such scenario file {base_path} (a path relative to "
-                                    "the envelope file, or a shipped scenario's name)")
-    base_path = base_path.resolve()
-    base_doc = load_document(base_path)
-    base = scenario_of(base_doc, base_path)
+    top, name, base_path, base_doc, base = read_head(path, "envelope")
+    doc = top.doc
     if base.recovery is None:
         raise top.error("scenario", f"{base.source} has no recovery: section: expected a "
                                     "scenario with a casualty and its recovery")

@@ -466,7 +466,10 @@ def solver_options(opt: Optimisation, verbose: bool, expand: bool, warm: bool = 
     """nlpsol options. ``verbose``: the solver prints its own log. ``warm``: for a start near
     the answer (a small barrier parameter; IPOPT: the options ``ipopt_warm``), with at most
     WARM_MAX_ITER iterations."""
-    common = {"expand": expand, "print_time": False, "detect_simple_bounds": True}
+    # a NaN the solver steps back from is the solver's business: its warning (one per
+    # evaluation, from CasADi's C++, past Python's filters) only with the solver's own log
+    common = {"expand": expand, "print_time": False, "detect_simple_bounds": True,
+              "show_eval_warnings": verbose}
     max_iter = min(opt.max_iterations, WARM_MAX_ITER) if warm else opt.max_iterations
     if opt.solver == "fatrop":
         # FATROP 1.1.8 has no warm_start_init_point: a warm start is a primal start with a

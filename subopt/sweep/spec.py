@@ -156,7 +156,7 @@ class Sweep:
         by the scenario loader; its errors as the loader raises them."""
         data = copy.deepcopy(self.doc.data)
         for name, value in values.items():
-            _set(data, tuple(name.split(".")), value)
+            set_key(data, tuple(name.split(".")), value)
         if fault is not None:
             plant = data.setdefault("plant", {})
             plant["faults"] = list(plant.get("faults") or []) + [_fault_data(fault)]
@@ -224,20 +224,28 @@ def _fault_data(f: Fault) -> dict:
     return {"tank": f.tank, "valve": f.valve, "fails": f.fails, "at_s": f.at}
 
 
-def _set(data: dict, path: tuple[str, ...], value) -> None:
+def set_key(data: dict, path: tuple, value) -> None:
     """Set a dotted key in the scenario's data (a list-valued key's value given as a tuple),
-    making the mappings on the way; a vessel given by its file name becomes
-    ``{file: NAME, ...}`` (the loader's form of a changed vessel)."""
+    making the mappings on the way, through a list by its index (an int in ``path``); a vessel
+    given by its file name becomes ``{file: NAME, ...}`` (the loader's form of a changed
+    vessel). A path through a value, or past a list's end, is a KeyError naming it."""
     node = data
     for i, key in enumerate(path[:-1]):
-        child = node.get(key)
+        if isinstance(key, int):
+            if not isinstance(node, list) or key >= len(node):
+                raise KeyError(format_path(path[:i + 1]))
+            node = node[key]
+            continue
+        child = node.get(key) if isinstance(node, dict) else None
         if i == 0 and key == "vessel" and isinstance(child, str):
             child = node[key] = {"file": child}
         if child is None:
             child = node[key] = {}
-        if not isinstance(child, dict):
+        if not isinstance(child, (dict, list)):
             raise KeyError(format_path(path[:i + 1]))
         node = child
+    if isinstance(path[-1], int) or not isinstance(node, dict):
+        raise KeyError(format_path(path))
     node[path[-1]] = list(value) if isinstance(value, tuple) else value
 
 
@@ -252,24 +260,31 @@ def find_sweep(path: str | Path) -> str | Path:
     return found if found is not None else path
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and check a sweep file; every problem is one ``file:line: key`` ScenarioError."""
-    path = find_sweep(path)
+def read_head(path: str | Path, what: str) -> tuple:
+    """A sweep's (or an envelope's: ``what``) file and its base scenario: (its top section,
+    its name, the base's resolved path, parsed file and scenario). The base is a path relative
+    to the file, or a shipped scenario's name."""
     doc = load_document(path)
     top = Section(doc, (), doc.data)
     name = top.string("name", Path(path).stem)
     top.string("description", "")
-    scenario_ref = top.string("scenario")
-    base_path = Path(scenario_ref) if Path(scenario_ref).is_absolute() \
-        else Path(path).parent / scenario_ref
+    ref = top.string("scenario")
+    base_path = Path(ref) if Path(ref).is_absolute() else Path(path).parent / ref
     if not base_path.exists():
-        base_path = Path(resolve(scenario_ref))
+        base_path = Path(resolve(ref))
     if not base_path.exists():
         raise top.error("scenario", f"no such scenario file {base_path} (a path relative to "
-                                    "the sweep file, or a shipped scenario's name)")
+                                    f"the {what} file, or a shipped scenario's name)")
     base_path = base_path.resolve()   # the workers' working folder may be another
     base_doc = load_document(base_path)
-    base = scenario_of(base_doc, base_path)
+    return top, name, base_path, base_doc, scenario_of(base_doc, base_path)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file; every problem is one ``file:line: key`` ScenarioError."""
+    path = find_sweep(path)
+    top, name, base_path, base_doc, base = read_head(path, "sweep")
+    doc = top.doc
     jobs = _read_jobs(top)
     plan = top.string("plan", "nominal")
     if top.value.get("plan") is not None and not {"evaluate", "mpc"} & set(jobs):

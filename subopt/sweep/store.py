@@ -142,22 +142,23 @@ class Store:
                 "started": self.started, "versions": versions()}
 
 
-def check(f: Path, resume: bool, replace: bool) -> None:
-    """Refuse a folder a sweep cannot write (``files.check_target``'s rules, and an earlier
-    sweep's results without --resume or --replace), before any work; with --replace, remove
-    what it replaces."""
-    if f.is_dir() and (f / "sweep.json").is_file():
+def check(f: Path, resume: bool, replace: bool, command: str = "sweep",
+          items: str = "cases") -> None:
+    """Refuse a folder a sweep (or an envelope: ``command``, whose ``<command>.json`` marks its
+    folder) cannot write (``files.check_target``'s rules, and its earlier results without
+    --resume or --replace), before any work; with --replace, remove what it replaces."""
+    if f.is_dir() and (f / f"{command}.json").is_file():
         if resume or replace:
             if replace and not resume:
                 shutil.rmtree(f)
             return
-        raise OutputError(f"{f}: holds an earlier sweep's results: expected --resume to "
-                          "run only the cases not yet in it, --replace to start again, or "
+        raise OutputError(f"{f}: holds an earlier {command}'s results: expected --resume to "
+                          f"run only the {items} not yet in it, --replace to start again, or "
                           "another folder (-o); nothing was written")
     if resume:
-        raise OutputError(f"{f}: no sweep's results to resume (no sweep.json): expected "
-                          "the folder of an interrupted sweep")
-    check_target(f, "sweep", replace)   # refuses what is not subopt's
+        raise OutputError(f"{f}: no {command}'s results to resume (no {command}.json): expected "
+                          f"the folder of an interrupted {command}")
+    check_target(f, command, replace)   # refuses what is not subopt's
     if replace and f.is_dir() and any(f.iterdir()):
         shutil.rmtree(f)   # another command's results, replaced as asked
 
