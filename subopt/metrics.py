@@ -61,8 +61,7 @@ def manoeuvre(result, horizon: float | None = None) -> Metrics:
     """The metrics of a free run; with ``horizon`` [s], also those on the window [0, horizon]."""
     sc = result.scenario
     t, roll, pitch = result.t, result["roll_deg"], result["pitch_deg"]
-    reached = (result.status == "stopped" and sc.stop.depth is not None
-               and float(result["depth_m"][-1]) <= sc.stop.depth + 1e-6)   # not another event
+    reached = result.reached_stop_depth
     window = {}
     if horizon is not None:
         w = t <= horizon + 1e-9
@@ -162,9 +161,7 @@ def recovery_verdict(result) -> Recovered | None:
         over = np.flatnonzero(pitch > limit + MARGIN["deg"])
         if over.size:
             passed.append((float(t[over[0]]), "pitch", float(pitch.max() - limit), "deg"))
-    reached = (result.status == "stopped" and sc.stop.depth is not None
-               and depth[-1] <= sc.stop.depth + 1e-6)   # not a lost boat's stop
-    if not reached:
+    if not result.reached_stop_depth:
         passed.append((float(t[-1]), "stop_depth", float(depth[-1] - sc.stop.depth), "m"))
     first = min(passed) if passed else (None, None, None, None)
     return Recovered(recovered=not passed, limit=first[1], time_s=first[0], by=first[2],

@@ -354,12 +354,7 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
     air = [w[n_act + n_dist + len(coefficients) + i] for i in range(len(air_in))]
     areas = [w[w.numel() - nf + i] for i in range(nf)]
     eta, nu = x[0:6], x[6:12]
-    external = None
-    if n_dist:
-        parts = [ca.SX(0)] * 6
-        for k, (_, j) in enumerate(DISTURBANCE_INPUTS.values()):
-            parts[j] = w[n_act + k]
-        external = ca.vertcat(*parts)
+    external = _external_forces(w, n_act) if n_dist else None
     ports, vents = vessel.port_and_vent_depths(tanks, eta)
     vertical = vessel.tank_verticality(eta)
 
@@ -378,20 +373,7 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
                                                          tanks + sc.floodings, eta, nu, w,
                                                          water, external=external)
 
-    deg = units.rad_to_deg
-    outputs.update({
-        "x_m": eta[0], "y_m": eta[1], "depth_m": eta[2], "roll_deg": deg(eta[3]),
-        "pitch_deg": deg(eta[4]), "yaw_deg": deg(eta[5]), "u_mps": nu[0], "v_mps": nu[1],
-        "w_mps": nu[2], "p_degps": deg(nu[3]), "q_degps": deg(nu[4]), "r_degps": deg(nu[5]),
-        "mass_kg": m, "cg_x_m": r_g[0], "cg_y_m": r_g[1], "cg_z_m": r_g[2],
-        "stern_planes_deg": deg(w[0]), "bow_planes_deg": deg(w[1]), "rudder_deg": deg(w[2]),
-        "propeller_rpm": units.rev_per_s_to_rpm(w[3]),
-    })
-    events = {}
-    if sc.stop.depth is not None:
-        events["depth_reached"] = eta[2] - sc.stop.depth
-    if sc.recovery is not None:   # a lost boat: nothing after it means anything
-        events.update(lost_events(sc.recovery.depth_max, eta))
+    outputs.update(_hull_outputs(eta, nu, m, r_g, w))
     lo, hi = tank_bounds(sc, x0, scale)
     f_lo, f_hi, f_scale = flooding_bounds(sc)
     return Model(
@@ -410,7 +392,38 @@ def build_free_model(sc: Scenario, smoothing: tk.Smoothing | None = None,
         + [f"{name}.tank_air_kg" for name in air_in] + flood_inputs,
         inputs=_input_schedules(sc, disturbances, coefficients, air_in, x0),
         outputs=outputs, n_dynamic=n_hull + len(states) + nf,
-        events=events, vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
+        events=_stop_events(sc, eta), vessel_columns=VESSEL_COLUMNS, quasi_static=qs)
+
+
+def _external_forces(w: ca.SX, first: int) -> ca.SX:
+    """tau_ext = (X, Y, Z, K, M, N) from the disturbance inputs, which start at ``first``."""
+    parts = [ca.SX(0)] * 6
+    for k, (_, j) in enumerate(DISTURBANCE_INPUTS.values()):
+        parts[j] = w[first + k]
+    return ca.vertcat(*parts)
+
+
+def _hull_outputs(eta, nu, m, r_g, w) -> dict:
+    """The hull's columns of trajectory.csv, in their units, and its mass properties."""
+    deg = units.rad_to_deg
+    return {
+        "x_m": eta[0], "y_m": eta[1], "depth_m": eta[2], "roll_deg": deg(eta[3]),
+        "pitch_deg": deg(eta[4]), "yaw_deg": deg(eta[5]), "u_mps": nu[0], "v_mps": nu[1],
+        "w_mps": nu[2], "p_degps": deg(nu[3]), "q_degps": deg(nu[4]), "r_degps": deg(nu[5]),
+        "mass_kg": m, "cg_x_m": r_g[0], "cg_y_m": r_g[1], "cg_z_m": r_g[2],
+        "stern_planes_deg": deg(w[0]), "bow_planes_deg": deg(w[1]), "rudder_deg": deg(w[2]),
+        "propeller_rpm": units.rev_per_s_to_rpm(w[3]),
+    }
+
+
+def _stop_events(sc: Scenario, eta) -> dict:
+    """The stop depth's event, and a recovery's lost boat's (nothing after it means anything)."""
+    events = {}
+    if sc.stop.depth is not None:
+        events["depth_reached"] = eta[2] - sc.stop.depth
+    if sc.recovery is not None:
+        events.update(lost_events(sc.recovery.depth_max, eta))
+    return events
 
 
 #: A recovery's run ends as lost this far past its collapse depth (beyond it the hull has

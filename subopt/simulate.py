@@ -49,6 +49,14 @@ class SimulationResult(writers.Saveable):
 
 
     @property
+    def reached_stop_depth(self) -> bool:
+        """Whether the run ended at its stop depth (``stop.depth_m``), not at another stop
+        event (a recovery's lost boat) or at its duration."""
+        depth = self.scenario.stop.depth
+        return (self.status == "stopped" and depth is not None
+                and float(self["depth_m"][-1]) <= depth + 1e-6)
+
+    @property
     def exit_code(self) -> int:
         """0 for a run that ended normally (its duration or a stop event), 1 for a failed one,
         130 for an interrupted one (``errors``)."""

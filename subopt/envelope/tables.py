@@ -3,6 +3,8 @@ point's boundary (``boundary.csv``), ``summary.json`` with the checks of the env
 physics, the figure and ``report.html``."""
 from __future__ import annotations
 
+import csv
+import io
 import math
 
 import numpy as np
@@ -20,14 +22,12 @@ BOUNDARY_COLUMNS = ("lost_from", "where", "runs")
 
 
 def _csv(header: list[str], rows: list[list]) -> str:
-    lines = [",".join(header)]
-    for r in rows:
-        lines.append(",".join(_quoted(cell(v)) for v in r))
-    return "\n".join(lines) + "\n"
-
-
-def _quoted(text: str) -> str:
-    return f'"{text.replace(chr(34), chr(34) * 2)}"' if any(c in text for c in ',"\n') else text
+    """A table's CSV, its cells as cases.csv's (``sweep.store.cell``)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows([cell(v) for v in r] for r in rows)
+    return buf.getvalue()
 
 
 def _head(env: Envelope) -> list[str]:

@@ -210,7 +210,7 @@ def check_against_standard(sc: Scenario, standard, opt: Optimisation | None = No
     rise); a stop depth the run never reaches is a warning (no time to the stop depth)."""
     opt = opt or sc.optimisation
     if (standard.status == "stopped" and opt.after_horizon == "simulate"
-            and standard.t[-1] < opt.horizon and _at_stop_depth(sc, standard)):
+            and standard.t[-1] < opt.horizon and standard.reached_stop_depth):
         raise sc.error("optimisation.horizon_s",
                        f"the scenario's own run reaches the stop depth at {standard.t[-1]:.1f} s, "
                        f"before the end of the horizon: expected a horizon within the rise, got "
@@ -220,11 +220,6 @@ def check_against_standard(sc: Scenario, standard, opt: Optimisation | None = No
                              f"{sc.stop.depth:g} m in {standard.t[-1]:g} s "
                              "(simulation.duration_s): no time to the stop depth to compare"))]
     return []
-
-
-def _at_stop_depth(sc: Scenario, run) -> bool:
-    """Whether a run that stopped did so at the stop depth (not a recovery's lost boat)."""
-    return sc.stop.depth is not None and float(run["depth_m"][-1]) <= sc.stop.depth + 1e-6
 
 
 def require_free_controls(sc: Scenario, opt: Optimisation,
