@@ -12,6 +12,7 @@ import pytest
 from subopt.envelope.search import largest_recoverable
 from subopt.envelope.spec import load_envelope, parse_path
 from subopt.envelope.tables import checks
+from subopt.envelope.trials import Starts, _guess
 from subopt.metrics import recovery_verdict
 from subopt.physics import gas
 from subopt.simulate import simulate
@@ -61,6 +62,41 @@ def test_a_close_neighbour_costs_two_or_three_runs():
     assert len(f.tried) <= 3
     cold = largest_recoverable(lambda x: x <= 0.2034, 0.0, 0.4, 0.01)
     assert len(cold.tried) == 2 + math.ceil(math.log2(0.4 / 0.01))
+
+
+@pytest.mark.parametrize("here, previous, expected", [
+    (0.10, None, 0.10),               # the first point: the standard boundary
+    (0.10, (0.30, 0.15), 0.20),       # raised by the previous point's ratio
+    (0.10, (0.05, 0.15), 0.10),       # never below the standard boundary
+    (None, (0.14, None), 0.14),       # the standard recovers nowhere: the previous boundary
+    (0.05, (0.14, 0.0), 0.14),        # ... nor did it there: no ratio to scale by
+    (None, (None, None), 0.0),        # nothing known: the range's low end
+])
+def test_the_optimal_search_starts_from_what_the_neighbours_say(here, previous, expected):
+    assert _guess(here, previous, 0.0) == pytest.approx(expected)
+
+
+def test_a_trial_starts_from_the_plan_that_recovered_the_largest_size():
+    """At a point: the largest recovered size's plan, not a later failure's; at the next
+    point, the previous point's before one recovers there; a solve with no plan changes
+    nothing."""
+    s = Starts()
+    assert s.start() is None
+    s.add(0.10, {"recovered": True}, "plan 0.10")
+    s.add(0.20, {"recovered": False}, "plan 0.20 (lost)")
+    assert s.start() == "plan 0.10"
+    s.add(0.15, {"recovered": True}, "plan 0.15")
+    s.add(0.12, {"recovered": True}, "plan 0.12")
+    assert s.start() == "plan 0.15"
+    s.next_point()
+    s.add(0.30, {"recovered": False}, "plan 0.30 (lost)")
+    s.add(0.25, {"recovered": False}, None)
+    assert s.start() == "plan 0.15"
+    s.add(0.22, {"recovered": True}, "plan 0.22")
+    assert s.start() == "plan 0.22"
+    s = Starts()
+    s.add(0.30, {"recovered": False}, "plan 0.30 (lost)")
+    assert s.start() == "plan 0.30 (lost)"   # no recovered plan anywhere yet: the last
 
 
 def test_a_boundary_below_the_range_is_said():

@@ -6,15 +6,23 @@ A run (a *trial*) is the scenario at the point with the casualty at one size: th
 procedure simulated, or the optimal one solved and its plan re-simulated. Its verdict is the
 re-simulation's (``metrics.recovery_verdict``): a plan that recovers the boat recovers it,
 whatever the solver said of its optimality (its status is in the row); a solver that gives no
-plan at all is not a recovery. An optimal trial starts from the previous trial's answer of the
-same task when it had one (the same order on any worker, so the same rows), else cold; its
-solver stops at ``OPTIMAL_ITERATIONS`` per pass, its plan then judged as it stands (a doomed
-boat's soft limits make the hardest NLPs, and their answer is a verdict already).
+plan at all is not a recovery. Its solver stops at ``OPTIMAL_ITERATIONS`` per pass, its plan
+then judged as it stands (a doomed boat's soft limits make the hardest NLPs, and their answer
+is a verdict already).
+
+An optimal trial starts from the plan that recovered the largest size so far at its point, or
+at the previous point before one has (``Starts``): a plan that recovers a slightly smaller
+breach is close to one that recovers this one, while a doomed boat's plan (the previous trial
+when it failed) is far from it. Only without such a plan does it start from the previous
+trial's, and only without any from cold. The order of trials is the row's on any worker, so the
+same rows give the same starts.
 
 The optimal procedure's search at a point starts from the standard procedure's boundary there
 (``run_task(guesses=...)``): the optimal plan can fly the standard schedules, so its boundary
 lies at or above that one, and the search then climbs from a size it recovers instead of
-starting at the range's largest breach, the hardest problem of all.
+starting at the range's largest breach, the hardest problem of all. Where the standard
+procedure recovers nowhere in the range, its boundary says nothing, and the search starts from
+the optimal boundary of the previous point, as the standard procedure's own does.
 """
 from __future__ import annotations
 
@@ -38,6 +46,13 @@ from .spec import Envelope
 OPTIMAL_ITERATIONS = 200
 OPTIMAL_WALL_S = 20.0
 
+#: A trial without a start is solved in one grid and one stage (a feasibility pass, then the
+#: optimisation), not by ``subopt solve``'s continuation (a coarse grid first, blow-only
+#: before blow+vent where blow+vent fails): those find a plan's optimum where a direct start
+#: stalls, but a trial asks only whether a plan recovers the boat, and on a doomed boat they
+#: run every stage to its limit (eleven passes).
+COLD = {"staged": "never", "coarse_intervals": 0}
+
 
 def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float,
           warm=None) -> tuple[dict, object]:
@@ -58,7 +73,7 @@ def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float
                 opt = sc.optimisation
                 sc = dataclasses.replace(sc, optimisation=dataclasses.replace(
                     opt, max_iterations=min(opt.max_iterations, OPTIMAL_ITERATIONS),
-                    max_wall_time=min(opt.max_wall_time, OPTIMAL_WALL_S)))
+                    max_wall_time=min(opt.max_wall_time, OPTIMAL_WALL_S), **COLD))
             if procedure == "standard":
                 run = simulate(sc)
                 row["status"] = run.status
@@ -88,8 +103,8 @@ NO_PLAN = ("invalid_number", "error")
 
 
 def _solved(sc, warm):
-    """The optimal procedure's plan: from the previous answer if there is one, else as
-    ``subopt solve`` solves it; a warm start that gives no plan at all, again cold."""
+    """The optimal procedure's plan: from the given start if there is one, else cold (in one
+    grid and one stage: ``COLD``); a warm start that gives no plan at all, again cold."""
     if warm is not None:
         res = solve(sc, quiet=True, warm_start=WarmStart.from_result(warm))
         if res.status not in NO_PLAN:
@@ -97,15 +112,41 @@ def _solved(sc, warm):
     return solve(sc, quiet=True)
 
 
-def _guess(here: float | None, previous, lo: float) -> float:
-    """Where a point's search starts when another procedure's boundary is given (``here``):
-    there, or higher where this procedure's boundary at the previous point, scaled as the given
-    one changed from there, says so (the optimal boundary follows the standard one's trend
-    along the row and lies above it)."""
-    here = lo if here is None else here
-    if previous is None or previous[0] is None or not previous[1]:
-        return here
-    return max(here, previous[0] * here / previous[1])
+def _guess(here: float | None, previous: tuple | None, lo: float) -> float:
+    """Where a point's search starts when another procedure's boundary is given (``here``;
+    None: it did not recover even at the range's low end). ``previous``: this procedure's
+    boundary at the previous point and the given one there. From the given boundary, or higher
+    where this procedure's previous boundary, scaled as the given one changed from there, says
+    so (the optimal boundary follows the standard one's trend along the row and lies above
+    it); where the given one says nothing (None here or there), from the previous boundary."""
+    own, given = previous if previous is not None else (None, None)
+    if here is None or not given:
+        return max(lo if here is None else here, lo if own is None else own)
+    return here if own is None else max(here, own * here / given)
+
+
+class Starts:
+    """The plan each optimal trial starts from (the module's docstring says which, and why)."""
+
+    def __init__(self):
+        self.last = None   # the previous trial's plan
+        self.best = None   # (size, plan): the largest size recovered at this point
+        self.before = None   # the plan of the previous point's largest recovered size
+
+    def next_point(self) -> None:
+        if self.best is not None:
+            self.before = self.best[1]
+        self.best = None
+
+    def start(self):
+        return self.best[1] if self.best is not None else self.before or self.last
+
+    def add(self, size: float, row: dict, plan) -> None:
+        if plan is None:
+            return
+        self.last = plan
+        if row["recovered"] and (self.best is None or size >= self.best[0]):
+            self.best = (size, plan)
 
 
 def run_task(env: Envelope, procedure: str, row: int, guesses: dict | None = None) -> dict:
@@ -117,19 +158,19 @@ def run_task(env: Envelope, procedure: str, row: int, guesses: dict | None = Non
     a, b = env.axes
     lo, hi = env.size_range
     trials, boundaries = [], []
-    guess, warm = None, None
+    guess, starts = None, Starts()
     given = {bd[b.name]: bd[env.size_name] for bd in (guesses or {}).get("boundaries", [])}
-    previous = None   # (the previous point's boundary, the given one there)
+    previous = None   # (this procedure's boundary at the previous point, the given one there)
     for value in b.values:
         point = (a.values[row], value)
         if value in given:
             guess = _guess(given[value], previous, lo)
+        starts.next_point()
 
         def recovers(size: float) -> bool:
-            nonlocal warm
-            r, res = trial(env, procedure, point, size, warm)
+            r, plan = trial(env, procedure, point, size, starts.start())
             trials.append(r)
-            warm = res if res is not None else warm
+            starts.add(size, r, plan)
             return r["recovered"]
         found = largest_recoverable(recovers, lo, hi, env.tolerance, guess)
         boundaries.append({"procedure": procedure, a.name: point[0], b.name: point[1],
