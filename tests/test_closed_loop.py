@@ -264,7 +264,8 @@ def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp
     re-plans of the last seconds have no answer (measured: 6 of 30 ended limit or
     infeasible); with the closed loop's soft ones every re-plan converges, each says how far
     its plan passes the limit (steps.csv's pitch_violation_deg), and the violation grows as the
-    moment lasts."""
+    moment lasts. The real-time iteration's QP, in elastic mode, has an answer at every step
+    too."""
     from subopt.output import steps_csv
     text = (SCENARIOS / "mpc" / "mismatch.yaml").read_text()
     old = text[text.index("plant:"):text.index("mpc:")]
@@ -279,7 +280,9 @@ def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp
 """)
     p = tmp_path / "pushed.yaml"
     p.write_text(text)
-    c = run_closed_loop(load_scenario(p), "full")
+    sc = load_scenario(p)
+    plan = solve(sc, quiet=True)
+    c = run_closed_loop(sc, "full", plan=plan)
     assert c.status == "converged" and c.fallbacks == 0
     # (with the delay the last re-plan, at 29 s, has no interval of its own left to plan)
     late = [s.violations["pitch"] for s in c.steps if 25.0 <= s.t_s <= 28.0]
@@ -287,6 +290,12 @@ def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp
     assert all(s.violations["pitch"] < 1e-3 for s in c.steps if s.t_s < 20.0)
     rows = steps_csv(c).splitlines()
     assert rows[0].endswith(",pitch_violation_deg") and float(rows[-2].split(",")[-1]) > 0.5
+    # the real-time iteration in elastic mode: every step has an answer, and says what its
+    # plan passes
+    r = run_closed_loop(sc, "rti", plan=plan)
+    assert r.status == "converged" and r.fallbacks == 0
+    assert all(s.violations["pitch"] < 1e-3 for s in r.steps if s.t_s < 20.0)
+    assert all(s.violations["pitch"] > 0.1 for s in r.steps if 24.0 <= s.t_s <= 26.0)
 
 
 @pytest.mark.slow

@@ -14,11 +14,15 @@ state enters that QP's gradient and bounds through matrices prepared for it, and
 solved; the step is applied in full. Everything is posed on the NLP's scaled variables and
 constraints (the scaling of ``Nlp``), where its entries are of order one.
 
-Where the linearised rows cannot all be met (the plant's state is not on the model's trajectory:
-its tanks follow the simulation's narrower gates), each row that the prediction with the
-previous controls already violates is held to no worse than that violation, which the free
-controls left unchanged meet: the QP then has an answer. A step whose QP fails all the same is
-a fallback (the previous plan goes on). Its linearisation point is then
+Where the linearised rows cannot all be met (the plant's state is not on the model's trajectory,
+its tanks following the simulation's narrower gates; a limit no plan holds from the measured
+state), the QP is solved again in elastic mode (Gill, Murray & Saunders 2005, "SNOPT: an SQP
+algorithm for large-scale constrained optimization", SIAM Review 47(1), section 1.1): each row
+that the prediction with the previous controls already violates gets a non-negative slack
+priced as the NLP's soft limits price a violation (``soft_weight`` per unit of the limit), an
+exact L1 penalty; the step is then the least violating one, and it always exists (the previous
+controls with those violations as slacks meet every row). Each step reports its plan's largest violation of each path limit, in the limit's unit.
+A step whose QP fails all the same is a fallback (the previous plan goes on). Its linearisation point is then
 stale and, shifted, no longer a trajectory of the model: the next preparation first re-solves the
 window to tolerance from the predicted state (IPOPT, as ``full`` does) and linearises there.
 """
@@ -60,6 +64,9 @@ DENSE_QP_OPTIONS = {"error_on_fail": False}
 #: after the solve, and any the step violates are added and the QP solved again.
 WORKING_MARGIN = 0.1
 MAX_ROUNDS = 20
+#: The curvature of an elastic slack in the QP (scaled units): DAQP's dual method needs a
+#: positive definite Hessian, and this is small beside every price.
+ELASTIC_CURVATURE = 1e-4
 
 
 class RtiController(Controller):
@@ -104,6 +111,7 @@ class RtiController(Controller):
         self._failed = False
         """The last step failed: the next preparation re-anchors on a solve to tolerance."""
         self._x0_rows = self.nlp.core.parameter_positions("x0")
+        self._limits_setup(X, P)
         self.condensed = condensed and self._condensing_setup()
         if not self.condensed:
             Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
@@ -112,6 +120,36 @@ class RtiController(Controller):
         # a first iteration from the plan itself, before the loop: it builds what every step
         # re-uses (the symbolic factorisation, the QP solvers; the sparse QP's active set)
         self.step(0.0, np.array(self.prob.x0), [], {})
+
+    def _limits_setup(self, X, P) -> None:
+        """The path limits' values at every point (``_path``), their points' relaxations, and
+        the price of a scaled unit of each variable's violation in elastic mode
+        (``_price``): ``soft_weight`` per unit of the limit that bounds it, or per scaled
+        unit where none does (a physical bound)."""
+        nlp = self.nlp
+        rows = nlp.path_rows
+        values = ca.vertcat(*[r.value for r in rows]) if rows else ca.DM(0, 1)
+        self._path = ca.Function("rti_path", [X, P], [values, nlp.core.parameters["relax"]])
+        self._path_rows = rows
+        self._path_per_point = len(self.prob.path)
+        price = np.ones(X.numel())
+        if rows:
+            cols = nlp.core.positions([r.value for r in rows])
+            price[cols] = self.sx[cols] / np.array([r.scale for r in rows])
+        self._price = self.opt.soft_weight * price
+
+    def violations(self) -> dict[str, float]:
+        """The current plan's largest violation of each path limit, in its unit (0 where it
+        holds): on the constrained points (the start and the past are not)."""
+        if not self._path_rows:
+            return {}
+        v, relax = (np.array(a).ravel() for a in self._path(self.w, self.nlp.core.parameter_vector()))
+        constrained = np.repeat(relax == 0.0, self._path_per_point)
+        out: dict[str, float] = {}
+        for r, x, on in zip(self._path_rows, v, constrained):
+            over = max(x - r.upper, r.lower - x, 0.0) / r.scale if on else 0.0
+            out[r.name] = max(out.get(r.name, 0.0), over)
+        return out
 
     def _condensing_setup(self) -> bool:
         """The partition of the scaled step: the controls U, the initial state X0 (fixed by the
@@ -202,6 +240,42 @@ class RtiController(Controller):
             return None, stats
         return x, stats
 
+    def _elastic_solve(self, g, lo, hi):
+        """The QP in elastic mode: each working row that the prediction (the step du = 0)
+        already violates gets a slack s >= 0, lo - s <= D du <= hi + s, priced at ``_price``
+        (its curvature ``ELASTIC_CURVATURE``: DAQP's dual method needs a positive definite
+        Hessian); the other rows stay hard. du = 0 with those violations as slacks meets every
+        row, so this QP always has an answer. (du or None, stats)."""
+        c = self._cond
+        rows, n = c["rows"], int(c["free"].sum())
+        tol = 1e-9
+        el = (lo > tol) | (hi < -tol)
+        m = int(el.sum())
+        key = ("elastic", n, len(rows) - m, m)
+        if key not in self._dense_qps:
+            self._dense_qps[key] = ca.conic("rti_elastic_qp", DENSE_QP,
+                                            {"h": ca.Sparsity.dense(n + m, n + m),
+                                             "a": ca.Sparsity.dense(len(rows) + m, n + m)},
+                                            DENSE_QP_OPTIONS)
+        H = np.zeros((n + m, n + m))
+        H[:n, :n] = np.array(c["H"])
+        H[n:, n:] = ELASTIC_CURVATURE * np.eye(m)
+        D = np.array(c["D_w"])
+        eye = np.eye(m)
+        A = np.block([[D[~el], np.zeros((len(rows) - m, m))], [D[el], -eye], [D[el], eye]])
+        inf = np.full(m, np.inf)
+        qp = self._dense_qps[key]
+        sol = qp(h=H, g=np.concatenate([g, self._price[self._S[rows[el]]]]), a=A,
+                 lba=np.concatenate([lo[~el], -inf, lo[el]]),
+                 uba=np.concatenate([hi[~el], hi[el], inf]),
+                 lbx=np.concatenate([c["lbU"], np.zeros(m)]),
+                 ubx=np.concatenate([c["ubU"], inf]))
+        stats = qp.stats()
+        x = np.array(sol["x"]).ravel()
+        if not (stats.get("success", False) and np.all(np.isfinite(x))):
+            return None, stats
+        return x[:n], stats
+
     def _feedback_condensed(self, x_measured: np.ndarray):
         """The QP in the controls for the measured state, on the working rows, again with the
         rows its answer violates until it violates none; returns the full scaled step (None if
@@ -210,21 +284,20 @@ class RtiController(Controller):
         d = (x_measured - self.w[X0]) / self.sx[X0]
         shift = c["M_X0"] @ d
         lo, hi, g = c["lbD"] + shift, c["ubD"] + shift, c["g0"] + c["G"] @ d
-        relaxed = False
+        elastic = False
         for _ in range(MAX_ROUNDS):
             rows = c["rows"]
-            du, stats = self._dense_solve(g, lo[rows], hi[rows])
-            if du is None and not relaxed:
-                # infeasible: a row that the prediction with the previous controls already
-                # violates is held to no worse than that (the free controls unchanged then
-                # meet every row, so the QP has an answer)
-                relaxed = True
-                lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
-                du, stats = self._dense_solve(g, lo[rows], hi[rows])
+            du, stats = (self._elastic_solve(g, lo[rows], hi[rows]) if elastic
+                         else self._dense_solve(g, lo[rows], hi[rows]))
+            if du is None and not elastic:   # no step meets every row: the least violating
+                elastic = True
+                du, stats = self._elastic_solve(g, lo[rows], hi[rows])
             if du is None:
                 return None, stats
             Ddu = c["D"] @ du
             tol = 1e-8 * (1.0 + np.abs(Ddu))
+            # a row outside the working set that the step violates joins it (in elastic mode,
+            # to be priced)
             out = np.setdiff1d(np.flatnonzero((Ddu < lo - tol) | (Ddu > hi + tol)), rows)
             if not out.size:
                 break
@@ -282,7 +355,7 @@ class RtiController(Controller):
         self._failed = not ok
         return Step(t_s=t, status=status, iterations=max(int(stats.get("iter_count", 0) or 0), 0),
                     wall_s=wall, fallback=not ok, objective=None, prepare_s=prepare_s,
-                    reanchored=anchor)
+                    reanchored=anchor, violations=self.violations() if ok else {})
 
     def _preparation(self, t: float, faults: list[Fault], held: dict[str, float]):
         """The window at t, linearised at the previous answer (or, where the NLP's functions
