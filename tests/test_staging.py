@@ -22,12 +22,13 @@ class _Calls(list):
 def calls(monkeypatch):
     """Each _solve_once call as (controls, warm-started?); the first one ends ``first``.
     ``grids``: each call's (intervals, warm-start options?); ``near``: each call's start is
-    the same problem's answer (``IPOPT_NEAR``)?"""
+    the same problem's answer (``IPOPT_NEAR``)? ``reused``: each call's NLP built already?"""
     seen = _Calls()
-    seen.grids, seen.tolerances, seen.near = [], [], []
+    seen.grids, seen.tolerances, seen.near, seen.reused = [], [], [], []
 
-    def fake(scenario, opt, warm_start, report, standard, warm=False):
+    def fake(scenario, opt, warm_start, report, standard, warm=False, built=None):
         seen.append((opt.controls, warm_start is not None))
+        seen.reused.append(built is not None)
         seen.grids.append((opt.intervals, warm))
         seen.near.append(warm_start is not None and warm_start.near)
         seen.tolerances.append(opt.tolerance)
@@ -154,6 +155,7 @@ def test_a_failed_warm_start_runs_again_with_the_usual_options(rise, calls):
     r = run(rise, "never", coarse=10)
     assert calls.grids == [(10, False), (30, True), (30, False)]
     assert calls[2] == ("blow+vent", True)   # from the coarse optimum again
+    assert calls.reused == [False, False, True]   # on the NLP the warm start built
     assert r.status == "converged" and r.iterations == 15 and r.build_time == 1.5
     assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", "warm start", None]
 

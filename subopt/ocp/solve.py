@@ -198,7 +198,9 @@ def _from_result(scenario, opt, start: WarmStart, report, standard) -> OptimalRe
     if res.status in (*USABLE, "interrupted"):
         return res
     report.step(f"== the warm start ended {res.status}: again, with the usual options")
-    again = _solve_once(scenario, opt, start, *args)
+    # the same NLP, its solver rebuilt for the usual options: building it again would pose
+    # the same problem
+    again = _solve_once(scenario, opt, start, *args, built=res.nlp)
     return _combined(again, [(res, "warm start"), (again, None)])
 
 
@@ -222,12 +224,17 @@ def _combined(answer: OptimalResult, runs: list) -> OptimalResult:
 
 
 def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
-                warm: bool = False) -> OptimalResult:
+                warm: bool = False, built: Nlp | None = None) -> OptimalResult:
     """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
     whole solve is re-simulated afterwards (``answer.resimulate``). ``warm``: with the warm-start
-    options (``Nlp.warm_solver``), for a start near the answer."""
+    options (``Nlp.warm_solver``), for a start near the answer. ``built``: this problem's NLP,
+    built already (its solver is switched to ``warm``'s options)."""
     near = warm_start is not None and warm_start.near
-    nlp = Nlp(scenario, opt, standard, report=report, warm=warm, near=near)
+    if built is None:
+        nlp = Nlp(scenario, opt, standard, report=report, warm=warm, near=near)
+    else:
+        nlp = built
+        nlp.build_s = nlp.warm_solver(warm, near=near)
     _stop_if_asked("while the NLP was being built")
     prob = nlp.prob
 
