@@ -303,3 +303,34 @@ def test_a_worker_killed_in_the_middle_loses_no_task(tmp_path):
     assert killed_after < 5
     assert all(not t["worker"].endswith(victim) for t in tasks[killed_after + 1:])
     assert cmd.returncode == 0, stderr
+
+
+def test_one_nlp_with_another_breach_set_as_its_input_is_that_breach_s_nlp():
+    """The runs of an envelope's point share one NLP (``envelope/trials.py``): with the
+    model's inputs as parameters, set to a 0.12 m^2 breach's, the NLP built for a 0.05 m^2
+    breach has the objective and constraints of the one built for 0.12 m^2 (the same standard
+    run for both, which places the nominal times after the horizon), at the same point."""
+    import casadi as ca
+
+    from subopt.model import renumbered
+    from subopt.ocp.nlp import Nlp
+
+    env = load_envelope(SCENARIOS / "envelopes" / "flooding.yaml")
+    a, b = (env.scenario("optimal", (150.0, 3.0), size) for size in (0.05, 0.12))
+    standard = simulate(a)
+    shared = Nlp(a, a.optimisation, standard, inputs_as_parameters=True)
+    own = Nlp(b, b.optimisation, standard)
+    shared.set_inputs(renumbered(shared.prob.model, b))
+
+    def fg(nlp):
+        sym = nlp.core.symbols()
+        f = ca.Function("fg", [sym.x, sym.p], [sym.f, sym.g])
+        return [np.array(v).ravel() for v in f(own.core.guess_vector(),
+                                                nlp.core.parameter_vector())]
+    (f1, g1), (f2, g2) = fg(shared), fg(own)
+    assert shared.core.shape == own.core.shape
+    assert f1 == pytest.approx(f2, rel=1e-12)
+    np.testing.assert_allclose(g1, g2, rtol=1e-10, atol=1e-12)
+    # and the breach is an input that matters here: the 0.05 m^2 NLP's own inputs differ
+    shared.set_inputs(shared.prob.model)
+    assert np.max(np.abs(fg(shared)[1] - g2)) > 1e-6

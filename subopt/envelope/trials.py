@@ -32,10 +32,17 @@ import socket
 import time
 import warnings
 
+import numpy as np
+
 from ..errors import EXIT_FAILED, SuboptError
 from ..metrics import recovery_verdict
+from ..model import renumbered, same_equations
+from ..ocp.answer import optimal_result, resimulate
+from ..ocp.nlp import Nlp
 from ..ocp.solve import solve
+from ..ocp.status import USABLE
 from ..ocp.warmstart import WarmStart
+from ..progress import QUIET
 from ..simulate import simulate
 from .search import largest_recoverable
 from .spec import Envelope
@@ -55,9 +62,10 @@ COLD = {"staged": "never", "coarse_intervals": 0}
 
 
 def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float,
-          warm=None) -> tuple[dict, object]:
-    """One run's row, and the solve to start the next from (None for the standard procedure,
-    or when it gave no plan)."""
+          warm: WarmStart | None = None, built: dict | None = None) -> tuple[dict, object]:
+    """One run's row, and the start it gives the next (None for the standard procedure, or
+    when it gave no plan). ``built``: the NLP of this point's runs, once one is built
+    (``Point``)."""
     t0 = time.perf_counter()
     a, b = env.axes
     row = {"procedure": procedure, a.name: point[0], b.name: point[1], env.size_name: size,
@@ -78,11 +86,11 @@ def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float
                 run = simulate(sc)
                 row["status"] = run.status
             else:
-                res = _solved(sc, warm)
+                res = _solved(sc, warm, built if built is not None else {})
                 run = res.resim
                 row.update(status=res.status, iterations=res.iterations)
-                if res.status in NO_PLAN:
-                    res = None   # not the next run's start
+                # its plan as numbers (the NLP it came from solves the next run)
+                res = None if res.status in NO_PLAN else WarmStart.from_result(res)
         v = recovery_verdict(run) if run.status in ("completed", "stopped") else None
         if v is not None:
             row.update(recovered=v.recovered, limit=v.limit, by=v.by, unit=v.unit,
@@ -102,14 +110,47 @@ def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float
 NO_PLAN = ("invalid_number", "error")
 
 
-def _solved(sc, warm):
-    """The optimal procedure's plan: from the given start if there is one, else cold (in one
-    grid and one stage: ``COLD``); a warm start that gives no plan at all, again cold."""
+def _solved(sc, warm: WarmStart | None, built: dict):
+    """The optimal procedure's plan: from the given start if there is one (on the point's NLP,
+    ``_on_point``), else cold (in one grid and one stage: ``COLD``); a warm start that gives no
+    plan at all, again cold."""
     if warm is not None:
-        res = solve(sc, quiet=True, warm_start=WarmStart.from_result(warm))
+        res = _on_point(sc, warm, built)
         if res.status not in NO_PLAN:
             return res
     return solve(sc, quiet=True)
+
+
+def _on_point(sc, start: WarmStart, built: dict):
+    """A run from ``start`` on the NLP of its point, built by its first run with the model's
+    inputs as parameters (``Nlp(inputs_as_parameters=True)``): the runs of one point differ
+    only in the casualty's size, an input of the model, so each sets its own inputs on that
+    NLP instead of building the same one again. As ``subopt solve`` does from a warm start:
+    the warm-start options, then the usual ones from the same start."""
+    t0 = time.perf_counter()
+    opt = sc.optimisation
+    standard = simulate(sc)
+    nlp = built.get("nlp")
+    if nlp is None or not same_equations(sc, nlp.scenario):
+        nlp = built["nlp"] = Nlp(sc, opt, standard, warm=True, inputs_as_parameters=True)
+    else:   # (its start is the point's: only the inputs differ)
+        nlp.build_s = 0.0
+        nlp.set_inputs(renumbered(nlp.prob.model, sc))
+    passes = []
+    for warm in (True, False):
+        if nlp.warm != warm or nlp.near:
+            nlp.build_s += nlp.warm_solver(warm, near=False)
+        nlp.set_guess(start.guess, start.controls_on(nlp.t_grid, nlp.prob.free,
+                                                     nlp.scheduled_guess()))
+        nlp.start(dual=np.zeros(nlp.core.shape[1]))   # as a new NLP's: not the last run's
+        sol = nlp.run("envelope run" + (", warm start" if warm else ""))
+        passes.append(sol.record("optimisation"))
+        if sol.status in USABLE or sol.status == "interrupted":
+            break
+        passes[-1]["stage"] = "warm start"   # as subopt solve labels a failed one
+    res = optimal_result(sc, opt, nlp, sol, passes, time.perf_counter() - t0, standard,
+                         nlp.scheduled_guess())
+    return resimulate(res, QUIET)
 
 
 def _guess(here: float | None, previous: tuple | None, lo: float) -> float:
@@ -126,7 +167,8 @@ def _guess(here: float | None, previous: tuple | None, lo: float) -> float:
 
 
 class Starts:
-    """The plan each optimal trial starts from (the module's docstring says which, and why)."""
+    """The start each optimal trial starts from (the module's docstring says which, and why):
+    an earlier trial's plan as a ``WarmStart``."""
 
     def __init__(self):
         self.last = None   # the previous trial's plan
@@ -166,9 +208,10 @@ def run_task(env: Envelope, procedure: str, row: int, guesses: dict | None = Non
         if value in given:
             guess = _guess(given[value], previous, lo)
         starts.next_point()
+        built: dict = {}   # the point's NLP, once its first run from a start has built it
 
         def recovers(size: float) -> bool:
-            r, plan = trial(env, procedure, point, size, starts.start())
+            r, plan = trial(env, procedure, point, size, starts.start(), built)
             trials.append(r)
             starts.add(size, r, plan)
             return r["recovered"]

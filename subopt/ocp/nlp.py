@@ -56,12 +56,17 @@ class Nlp:
 
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
-                 near_options: dict | None = None, far_options: dict | None = None):
+                 near_options: dict | None = None, far_options: dict | None = None,
+                 inputs_as_parameters: bool = False):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``, or
         ``near_options``: a closed loop's re-plans), from another problem's answer otherwise
-        (``IPOPT_WARM``, or ``far_options``: a robust plan's ``IPOPT_ROBUST``)."""
+        (``IPOPT_WARM``, or ``far_options``: a robust plan's ``IPOPT_ROBUST``).
+        ``inputs_as_parameters``: the model's inputs at each stage (a breach's area, the
+        coefficients the model takes as inputs) are parameters (``set_inputs``), so that one
+        built NLP serves every scenario that differs from this one only in them."""
         t0 = time.perf_counter()
+        self.inputs_as_parameters = inputs_as_parameters
         self.scenario, self.opt, self.standard, self.report = scenario, opt, standard, report
         self.near_options = near_options or IPOPT_NEAR
         self.far_options = far_options or IPOPT_WARM
@@ -106,8 +111,31 @@ class Nlp:
 
     def _stages(self) -> tuple[list, object]:
         """The horizon's interval durations, and its stage inputs (None: the schedules at
-        each stage's time)."""
-        return [self.h] * self.opt.intervals, None
+        each stage's time; with ``inputs_as_parameters``, the model's inputs parameters)."""
+        durations = [self.h] * self.opt.intervals
+        if not self._takes_inputs():
+            return durations, None
+        return durations, self._input_stages("w_in", self.t_grid[:-1],
+                                             self.opt.pitch_tracking_from)
+
+    def _takes_inputs(self) -> bool:
+        return self.inputs_as_parameters and self.prob.model.w.numel() > 0
+
+    def _input_stages(self, name: str, times: np.ndarray, tracking_from: float):
+        """k -> (u_fixed, w, tracking on) of stages starting at ``times``: the schedules, but
+        the model's inputs the columns of a parameter ``name`` (``set_inputs``)."""
+        prob = self.prob
+        W = self.core.parameter(name, prob.model.w.numel(), len(times))
+        self._input_times[name] = times
+        return lambda k: (prob.fixed_controls(times[k]), W[:, k],
+                          1.0 if times[k] >= tracking_from else 0.0)
+
+    def set_inputs(self, model) -> None:
+        """The model's inputs of another scenario with these equations (``model.renumbered``)
+        at every stage (``inputs_as_parameters``)."""
+        for name, times in self._input_times.items():
+            self.core.parameters[name] = np.array([[s(t) for s in model.inputs]
+                                                   for t in times]).T
 
     def _controls(self):
         """The horizon's controls: ``free`` (its own variables), or each stage's, declared."""
@@ -126,6 +154,7 @@ class Nlp:
         horizon; ``phases`` are the scenario's own boat's, ``case_phases`` every case's
         horizon, ``every_phase`` all of them."""
         N, prob = self.opt.intervals, self.prob
+        self._input_times: dict[str, np.ndarray] = {}
         x0 = self._initial_state("x0", prob)
         durations, stages = self._stages()
         controls = self._controls()
@@ -137,11 +166,14 @@ class Nlp:
         self.case_phases = [horizon] + self._other_cases(durations, controls)
         self.phases = [horizon]
         if self.opt.after_horizon == "constrain":
+            rise = max(self.standard.t[-1] - self.opt.horizon, 1.0)   # a lost one's: 1 s
+            N2 = self.opt.after_intervals
+            # the inputs at the phase's nominal times, as the transcription reads them
+            inputs = (self._input_stages("w_after", self.opt.horizon + np.arange(N2) * rise / N2,
+                                         0.0) if self._takes_inputs() else None)
             self.phases.append(after_horizon(
-                self.core, self.transcription, prob, horizon, self.opt.horizon,
-                self.opt.after_intervals,   # the standard's own rise (a lost one's: 1 s)
-                max(self.standard.t[-1] - self.opt.horizon, 1.0),
-                self.scenario.stop.depth, prob.index(DEPTH)))
+                self.core, self.transcription, prob, horizon, self.opt.horizon, N2, rise,
+                self.scenario.stop.depth, prob.index(DEPTH), stage_inputs=inputs))
         self.every_phase = self.case_phases + self.phases[1:]
         self.T2 = self.phases[-1].duration if len(self.phases) > 1 else None
 
@@ -232,6 +264,7 @@ class Nlp:
         self.core.parameters["x0"] = prob.x0
         self.set_case_initial_states()
         self.free_controls(True)
+        self.set_inputs(prob.model)
 
     # -- inputs --------------------------------------------------------------------------
     def free_controls(self, free: bool) -> None:
