@@ -15,7 +15,8 @@ at the previous point before one has (``Starts``): a plan that recovers a slight
 breach is close to one that recovers this one, while a doomed boat's plan (the previous trial
 when it failed) is far from it. Only without such a plan does it start from the previous
 trial's, and only without any from cold. The order of trials is the row's on any worker, so the
-same rows give the same starts.
+same rows give the same starts. The runs of one point from a start share one NLP
+(``_on_point``): they differ only in the casualty's size, an input of the model.
 
 The optimal procedure's search at a point starts from the standard procedure's boundary there
 (``run_task(guesses=...)``): the optimal plan can fly the standard schedules, so its boundary
