@@ -18,7 +18,7 @@ from subopt.physics import gas
 from subopt.simulate import simulate
 
 from .conftest import SCENARIOS, assert_refused_in_one_line
-from .test_sweep import BIN, _cluster, _free_port, _stop
+from .test_sweep import BIN, run_killing_a_worker
 
 FLOODING = SCENARIOS / "casualty" / "flooding.yaml"
 
@@ -280,29 +280,15 @@ def test_a_worker_killed_in_the_middle_loses_no_task(tmp_path):
     """Two workers of an external scheduler; one is killed once it has finished a task: every
     task is still in the folder, each once, the killed worker's unfinished one run again by
     the other."""
-    from .test_sweep import _wait_for_rows
     p = envelope_file(tmp_path, SMALL.replace("[100.0, 200.0]", "[60.0, 90.0, 120.0, 150.0, "
                                                                 "180.0]"))
-    port = _free_port()
-    procs = _cluster(port, workers=2, tmp=tmp_path)
-    out = tmp_path / "out"
-    try:
-        cmd = subprocess.Popen([str(BIN / "subopt"), "envelope", str(p), "-o", str(out),
-                                "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        victim = f":{procs[1].pid}"
-        _wait_for_rows(out / "tasks.jsonl", 1, cmd, worker=victim)
-        procs[1].kill()
-        killed_after = len((out / "tasks.jsonl").read_text().splitlines())
-        stdout, stderr = cmd.communicate(timeout=600)
-    finally:
-        _stop(procs)
-    tasks = [json.loads(line) for line in (out / "tasks.jsonl").read_text().splitlines()]
+    tasks, killed_after, victim, code, stderr = run_killing_a_worker(tmp_path, "envelope", p,
+                                                                     "tasks.jsonl")
     assert sorted(t["row"] for t in tasks) == list(range(5)), stderr
     assert {t["status"] for t in tasks} == {"done"}
     assert killed_after < 5
     assert all(not t["worker"].endswith(victim) for t in tasks[killed_after + 1:])
-    assert cmd.returncode == 0, stderr
+    assert code == 0, stderr
 
 
 def test_one_nlp_with_another_breach_set_as_its_input_is_that_breach_s_nlp():

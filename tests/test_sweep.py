@@ -397,27 +397,35 @@ def test_a_worker_killed_in_the_middle_loses_no_case(tmp_path):
     """Two workers of an external scheduler; one is killed while cases run: every case is
     still in the table, each once, run again by the other worker."""
     p = sweep_file(tmp_path, ENGINE.replace("[1.8, 2.0, 2.2]", "[1.6, 1.8, 2.0, 2.2, 2.4]"))
-    port = _free_port()
-    procs = _cluster(port, workers=2, tmp=tmp_path)
-    out = tmp_path / "out"
-    try:
-        sweep = subprocess.Popen([str(BIN / "subopt"), "sweep", str(p), "-o", str(out),
-                                  "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet"],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        victim = f":{procs[1].pid}"
-        # once it has finished a case it holds the next one (twenty are queued): kill it then
-        _wait_for_rows(out / "cases.jsonl", 1, sweep, worker=victim)
-        procs[1].kill()
-        killed_after = len((out / "cases.jsonl").read_text().splitlines())
-        stdout, stderr = sweep.communicate(timeout=600)
-    finally:
-        _stop(procs)
-    rows = [json.loads(line) for line in (out / "cases.jsonl").read_text().splitlines()]
+    rows, killed_after, victim, code, stderr = run_killing_a_worker(tmp_path, "sweep", p,
+                                                                    "cases.jsonl")
     assert sorted(r["case"] for r in rows) == list(range(20)), stderr
     assert {r["status"] for r in rows} == {"stopped"}
     assert killed_after < 20   # the kill came while cases were left
     assert all(not r["worker"].endswith(victim) for r in rows[killed_after + 1:])
-    assert sweep.returncode == 0, stderr
+    assert code == 0, stderr
+
+
+def run_killing_a_worker(tmp_path: Path, command: str, file: Path, log: str):
+    """``subopt COMMAND FILE`` on two workers of an external scheduler, one of them killed
+    once it has finished a row of ``log`` (it holds the next one then): (the log's rows, the
+    rows when it was killed, its name's end, the exit code, stderr)."""
+    port = _free_port()
+    procs = _cluster(port, workers=2, tmp=tmp_path)
+    out = tmp_path / "out"
+    try:
+        cmd = subprocess.Popen([str(BIN / "subopt"), command, str(file), "-o", str(out),
+                                "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        victim = f":{procs[1].pid}"
+        _wait_for_rows(out / log, 1, cmd, worker=victim)
+        procs[1].kill()
+        killed_after = len((out / log).read_text().splitlines())
+        _, stderr = cmd.communicate(timeout=600)
+    finally:
+        _stop(procs)
+    rows = [json.loads(line) for line in (out / log).read_text().splitlines()]
+    return rows, killed_after, victim, cmd.returncode, stderr
 
 
 @pytest.mark.slow

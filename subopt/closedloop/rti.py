@@ -233,12 +233,8 @@ class RtiController(Controller):
         """The dense QP in the free controls on the working rows: (du or None, stats)."""
         c = self._cond
         qp = self._dense_qps[(int(c["free"].sum()), len(c["rows"]))]
-        sol = qp(h=c["H"], g=g, a=c["D_w"], lba=lo, uba=hi, lbx=c["lbU"], ubx=c["ubU"])
-        stats = qp.stats()
-        x = np.array(sol["x"]).ravel()
-        if not (stats.get("success", False) and np.all(np.isfinite(x))):
-            return None, stats
-        return x, stats
+        return _answer(qp, qp(h=c["H"], g=g, a=c["D_w"], lba=lo, uba=hi, lbx=c["lbU"],
+                              ubx=c["ubU"]))
 
     def _elastic_solve(self, g, lo, hi):
         """The QP in elastic mode: each working row that the prediction (the step du = 0)
@@ -270,11 +266,8 @@ class RtiController(Controller):
                  uba=np.concatenate([hi[~el], hi[el], inf]),
                  lbx=np.concatenate([c["lbU"], np.zeros(m)]),
                  ubx=np.concatenate([c["ubU"], inf]))
-        stats = qp.stats()
-        x = np.array(sol["x"]).ravel()
-        if not (stats.get("success", False) and np.all(np.isfinite(x))):
-            return None, stats
-        return x[:n], stats
+        x, stats = _answer(qp, sol)
+        return (None if x is None else x[:n]), stats
 
     def _feedback_condensed(self, x_measured: np.ndarray):
         """The QP in the controls for the measured state, on the working rows, again with the
@@ -394,10 +387,18 @@ class RtiController(Controller):
         if self._lam_a is not None:
             args.update(x0=self._dy, lam_a0=self._lam_a, lam_x0=self._lam_x)
         sol = self.qp(**args)
-        stats = self.qp.stats()
-        dy = np.array(sol["x"]).ravel()
-        if not (stats.get("success", False) and np.all(np.isfinite(dy))):
+        dy, stats = _answer(self.qp, sol)
+        if dy is None:
             return None, stats
         self._dy = dy
         self._lam_a, self._lam_x = np.array(sol["lam_a"]).ravel(), np.array(sol["lam_x"]).ravel()
         return dy, stats
+
+
+def _answer(qp: ca.Function, sol: dict):
+    """A QP's primal answer, or None where it failed or is not finite; and its stats."""
+    stats = qp.stats()
+    x = np.array(sol["x"]).ravel()
+    if not (stats.get("success", False) and np.all(np.isfinite(x))):
+        return None, stats
+    return x, stats

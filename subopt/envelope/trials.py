@@ -33,17 +33,12 @@ import socket
 import time
 import warnings
 
-import numpy as np
-
 from ..errors import EXIT_FAILED, SuboptError
 from ..metrics import recovery_verdict
-from ..model import renumbered, same_equations
-from ..ocp.answer import optimal_result, resimulate
+from ..model import same_equations
 from ..ocp.nlp import Nlp
-from ..ocp.solve import solve
-from ..ocp.status import USABLE
+from ..ocp.solve import solve, solve_from
 from ..ocp.warmstart import WarmStart
-from ..progress import QUIET
 from ..simulate import simulate
 from .search import largest_recoverable
 from .spec import Envelope
@@ -123,35 +118,18 @@ def _solved(sc, warm: WarmStart | None, built: dict):
 
 
 def _on_point(sc, start: WarmStart, built: dict):
-    """A run from ``start`` on the NLP of its point, built by its first run with the model's
-    inputs as parameters (``Nlp(inputs_as_parameters=True)``): the runs of one point differ
-    only in the casualty's size, an input of the model, so each sets its own inputs on that
-    NLP instead of building the same one again. As ``subopt solve`` does from a warm start:
-    the warm-start options, then the usual ones from the same start."""
-    t0 = time.perf_counter()
-    opt = sc.optimisation
-    standard = simulate(sc)
+    """A run from ``start`` on the NLP of its point (``ocp.solve.solve_from``), built by its
+    first run with the model's inputs as parameters: the runs of one point differ only in the
+    casualty's size, an input of the model, so each sets its own inputs on that NLP instead
+    of building the same one again."""
     nlp = built.get("nlp")
+    standard = simulate(sc)
     if nlp is None or not same_equations(sc, nlp.scenario):
-        nlp = built["nlp"] = Nlp(sc, opt, standard, warm=True, inputs_as_parameters=True)
-    else:   # (its start is the point's: only the inputs differ)
-        nlp.build_s = 0.0
-        nlp.set_inputs(renumbered(nlp.prob.model, sc))
-    passes = []
-    for warm in (True, False):
-        if nlp.warm != warm or nlp.near:
-            nlp.build_s += nlp.warm_solver(warm, near=False)
-        nlp.set_guess(start.guess, start.controls_on(nlp.t_grid, nlp.prob.free,
-                                                     nlp.scheduled_guess()))
-        nlp.start(dual=np.zeros(nlp.core.shape[1]))   # as a new NLP's: not the last run's
-        sol = nlp.run("envelope run" + (", warm start" if warm else ""))
-        passes.append(sol.record("optimisation"))
-        if sol.status in USABLE or sol.status == "interrupted":
-            break
-        passes[-1]["stage"] = "warm start"   # as subopt solve labels a failed one
-    res = optimal_result(sc, opt, nlp, sol, passes, time.perf_counter() - t0, standard,
-                         nlp.scheduled_guess())
-    return resimulate(res, QUIET)
+        nlp = built["nlp"] = Nlp(sc, sc.optimisation, standard, warm=True,
+                                 inputs_as_parameters=True)
+    else:
+        nlp.build_s = 0.0   # built by an earlier run
+    return solve_from(sc, start, nlp, standard)
 
 
 def _guess(here: float | None, previous: tuple | None, lo: float) -> float:

@@ -166,14 +166,13 @@ class Nlp:
         self.case_phases = [horizon] + self._other_cases(durations, controls)
         self.phases = [horizon]
         if self.opt.after_horizon == "constrain":
-            rise = max(self.standard.t[-1] - self.opt.horizon, 1.0)   # a lost one's: 1 s
-            N2 = self.opt.after_intervals
-            # the inputs at the phase's nominal times, as the transcription reads them
-            inputs = (self._input_stages("w_after", self.opt.horizon + np.arange(N2) * rise / N2,
-                                         0.0) if self._takes_inputs() else None)
+            inputs_at = ((lambda times: self._input_stages("w_after", times, 0.0))
+                         if self._takes_inputs() else None)
             self.phases.append(after_horizon(
-                self.core, self.transcription, prob, horizon, self.opt.horizon, N2, rise,
-                self.scenario.stop.depth, prob.index(DEPTH), stage_inputs=inputs))
+                self.core, self.transcription, prob, horizon, self.opt.horizon,
+                self.opt.after_intervals,   # the standard's own rise (a lost one's: 1 s)
+                max(self.standard.t[-1] - self.opt.horizon, 1.0),
+                self.scenario.stop.depth, prob.index(DEPTH), inputs_at=inputs_at))
         self.every_phase = self.case_phases + self.phases[1:]
         self.T2 = self.phases[-1].duration if len(self.phases) > 1 else None
 

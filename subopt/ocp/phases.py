@@ -100,12 +100,13 @@ def guess_states(core, p: Phase, source) -> None:
 
 
 def after_horizon(core, tr, prob, previous: Phase, T: float, intervals: int, rise_s: float,
-                  stop_depth: float, depth_state: int, stage_inputs=None) -> Phase:
+                  stop_depth: float, depth_state: int, inputs_at=None) -> Phase:
     """The phase after the horizon (which ends at T) to the stop depth, linked to
     ``previous``: its duration a variable within ``AFTER_DURATION`` (its nominal steps from
     ``rise_s``, the standard run's time after the horizon), the valves on their schedules, the
     free actuators' rates free within their limits, the depth at its end the stop depth.
-    ``stage_inputs``: as ``Transcription.transcribe``'s (None: the schedules)."""
+    ``inputs_at``: its stages' start times -> their inputs, as ``Transcription.transcribe``
+    takes them (None: the schedules)."""
     duration = core.variable()
     h_nominal = max(rise_s, 1.0) / intervals
     controls = "fixed"
@@ -117,7 +118,9 @@ def after_horizon(core, tr, prob, previous: Phase, T: float, intervals: int, ris
             core.bound(lo_r, r, hi_r)
             controls.append(ca.vertcat(ca.DM(prob.scheduled_z(T + k * h_nominal)[:prob.nv]), r))
     p = tr.transcribe(core, prob, previous.X[-1], T, [duration / intervals] * intervals,
-                      [h_nominal] * intervals, controls, 0.0, stage_inputs=stage_inputs)
+                      [h_nominal] * intervals, controls, 0.0,
+                      stage_inputs=None if inputs_at is None
+                      else inputs_at(T + np.arange(intervals) * h_nominal))
     core.bound(AFTER_DURATION[0], duration, AFTER_DURATION[1])
     core.constrain(p.X[-1][depth_state] == stop_depth)
     p.linked, p.duration = True, duration

@@ -26,9 +26,10 @@ from .robust import solve_robust
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 from .nlp import Nlp
 from .warmstart import WarmStart
-from ..progress import Reporter
+from ..model import renumbered
+from ..progress import QUIET, Reporter
 
-__all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "OptimalResult", "Replan",
+__all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "solve_from", "OptimalResult", "Replan",
            "ControlSchedule", "WarmStart"]
 
 
@@ -189,12 +190,27 @@ def _staged(scenario, opt, report, standard,
     return _combined(res, before + [(first, "blow-only"), (res, None)])
 
 
-def _from_result(scenario, opt, start: WarmStart, report, standard) -> OptimalResult:
+def solve_from(scenario: Scenario, start: WarmStart, nlp: Nlp | None = None,
+               standard: SimulationResult | None = None) -> OptimalResult:
+    """The scenario solved from ``start`` as ``solve`` solves from a warm start (no progress),
+    and re-simulated; on ``nlp`` where given: one built with its inputs as parameters
+    (``Nlp(inputs_as_parameters=True)``) for a scenario of these equations that differs in
+    them only, the scenario's own inputs set on it (the runs of an envelope's point). Its build
+    time counts as ``nlp.build_s`` says. ``standard``: the scenario's own run, if already run."""
+    standard = standard or simulate(scenario)
+    if nlp is not None:
+        nlp.set_inputs(renumbered(nlp.prob.model, scenario))
+    res = _from_result(scenario, scenario.optimisation, start, QUIET, standard, built=nlp)
+    return resimulate(res, QUIET)
+
+
+def _from_result(scenario, opt, start: WarmStart, report, standard,
+                 built: Nlp | None = None) -> OptimalResult:
     """A solve from an earlier answer (a coarse grid, blow-only, ``--warm-start``): with the
     warm-start options (``Nlp.warm_solver``), and if that fails, again from the same start
-    with the usual options; both counted."""
+    with the usual options; both counted. ``built``: the NLP to solve it on (``_solve_once``)."""
     args = (report, standard)
-    res = _solve_once(scenario, opt, start, *args, warm=True)
+    res = _solve_once(scenario, opt, start, *args, warm=True, built=built)
     if res.status in (*USABLE, "interrupted"):
         return res
     report.step(f"== the warm start ended {res.status}: again, with the usual options")
@@ -228,13 +244,15 @@ def _solve_once(scenario, opt, warm_start: WarmStart | None, report, standard,
     """One NLP: built, started (feasibility pass or warm start) and solved; the answer of the
     whole solve is re-simulated afterwards (``answer.resimulate``). ``warm``: with the warm-start
     options (``Nlp.warm_solver``), for a start near the answer. ``built``: this problem's NLP,
-    built already (its solver is switched to ``warm``'s options)."""
+    built already (its solver rebuilt for ``warm``'s options where it has others, and that
+    time its build time)."""
     near = warm_start is not None and warm_start.near
     if built is None:
         nlp = Nlp(scenario, opt, standard, report=report, warm=warm, near=near)
     else:
         nlp = built
-        nlp.build_s = nlp.warm_solver(warm, near=near)
+        if (nlp.warm, nlp.near) != (warm, near):
+            nlp.build_s = nlp.warm_solver(warm, near=near)
     _stop_if_asked("while the NLP was being built")
     prob = nlp.prob
 
