@@ -6,6 +6,7 @@ Exit codes: 0 success; 1 a run that failed; 2 bad input (scenario file or comman
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import warnings
 from pathlib import Path
@@ -123,6 +124,12 @@ def _parser() -> argparse.ArgumentParser:
             o.add_argument(*flags, dest=field_name, **cli_option(Optimisation, field_name))
         if name == "solve":
             o.add_argument("--warm-start", metavar="DIR", help="start from an earlier solve's results")
+            o.add_argument("--workers", type=_positive_int, metavar="N",
+                           help="a robust plan solved case by case: local Dask worker processes "
+                           "for its cases [default: one per core]")
+            o.add_argument("--scheduler", metavar="ADDRESS",
+                           help="a robust plan solved case by case: a running Dask scheduler "
+                           "(tcp://HOST:PORT) whose workers run its cases")
     return p
 
 
@@ -380,10 +387,40 @@ def _solve(sc, args) -> int:
     require_free_controls(sc, sc.optimisation, "--controls blow")
     out = _target(sc, args)
     warm = WarmStart.from_folder(args.warm_start, sc) if args.warm_start else None
-    r = solve(sc, quiet=args.quiet, verbose=args.verbose, warm_start=warm)
+    with _robust_engine(sc, args) as engine:
+        r = solve(sc, quiet=args.quiet, verbose=args.verbose, warm_start=warm, engine=engine)
     print("\n".join(solve_lines(r)))
     return _saved(r, out, args, recovered_code(r.resim, r.exit_code),
                   " (interrupted: the last iterate)" if r.status == "interrupted" else "")
+
+
+@contextlib.contextmanager
+def _robust_engine(sc, args):
+    """Where a robust plan solved case by case runs its cases: a local Dask cluster (or
+    ``--scheduler``'s workers); this process where Dask is not installed and no scheduler
+    was asked for; None (nothing started) for any other solve."""
+    from .ocp.decomposed import decomposes
+    if args.workers and args.scheduler:
+        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
+                            "--scheduler")
+    opt = sc.optimisation
+    if opt.robust is None or not decomposes(opt):
+        yield None
+        return
+    from .sweep.engine import EngineError
+    from .sweep.robust import DaskEngine
+    try:
+        engine = DaskEngine(args.workers, args.scheduler)
+    except EngineError:
+        if args.scheduler or args.workers:
+            raise
+        if not args.quiet:
+            print("Dask is not installed (pip install 'subopt[sweep]'): the robust plan's "
+                  "cases run one after the other in this process", file=sys.stderr)
+        yield None
+        return
+    with engine:
+        yield engine
 
 
 def _compare(sc, args) -> int:

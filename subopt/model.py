@@ -72,6 +72,13 @@ class Model:
     quasi_static: tuple[str, ...] = ()
     """Tanks in equilibrium with the sea (``build_model(quasi_static=...)``): no states."""
 
+    def without_equations(self) -> "Model":
+        """The model's names, scales and bounds without its expressions: what a run sent from
+        one process to another needs to be read by name (CasADi's SX expressions do not
+        pickle)."""
+        return dataclasses.replace(self, x=None, u=None, w=None, ode=None, outputs={},
+                                   events={})
+
     def index(self, name: str) -> int:
         """Position of the state ``name`` (``eta.z_n``, ``MBT3.tank_air_kg``) in x."""
         try:

@@ -2,7 +2,8 @@
 
 The physics asserted: with the nominal boat alone it is the nominal optimum; a fault that acts
 after the horizon leaves its case the nominal one in the NLP; mirror-image faults on a boat
-without propeller torque give a mirror-image plan and mirror-image rolls; and on the shipped
+without propeller torque give a mirror-image plan and mirror-image rolls, in one NLP and case
+by case (the decomposed solve's other checks: test_decomposed.py); and on the shipped
 scenario the plan does what it is for (a lower worst case, a bounded cost on the nominal boat),
 with every case's NLP trajectory confirmed by its re-simulation.
 """
@@ -23,7 +24,9 @@ from .conftest import SCENARIOS, assert_refused_in_one_line
 
 
 def robust(sc, cases, combine="mean", **changes):
-    """The scenario's optimisation with a robust section of ``cases`` (equal weights)."""
+    """The scenario's optimisation with a robust section of ``cases`` (equal weights; by
+    default solved in one NLP)."""
+    changes.setdefault("method", "monolithic")
     rb = Robust(tuple(cases), combine, tuple([1.0 / len(cases)] * len(cases)), **changes)
     return dataclasses.replace(sc.optimisation, robust=rb)
 
@@ -67,14 +70,16 @@ def test_a_fault_after_the_horizon_leaves_its_case_nominal_in_the_nlp(rise):
     assert valve_at(a.robust_plan, 35.0) == 0.5 and valve_at(b.robust_plan, 35.0) == 0.0
 
 
-def test_mirror_image_faults_give_a_mirror_image_plan(rise):
+@pytest.mark.parametrize("method, combine", [("monolithic", "mean"), ("decomposed", "worst")])
+def test_mirror_image_faults_give_a_mirror_image_plan(rise, method, combine):
     v = rise.vessel
     calm = dataclasses.replace(rise, vessel=dataclasses.replace(
         v, propeller=dataclasses.replace(v.propeller, handedness="none")))
     # MBT2 / MBT3: forward port / starboard; MBT4 / MBT5: aft port / starboard
     cases = [fault_case("MBT2", "blow", "shut"), fault_case("MBT3", "blow", "shut")]
-    res = solve(calm, robust(calm, cases), quiet=True)
+    res = solve(calm, robust(calm, cases, combine, method=method), quiet=True)
     assert res.status == "converged"
+    assert (res.robust.decomposition is not None) == (method == "decomposed")
     col = {n: res.Z[:, i] for i, n in enumerate(res.control_names)}
     for port, starboard in (("MBT2", "MBT3"), ("MBT4", "MBT5")):
         for valve in ("blow", "vent"):

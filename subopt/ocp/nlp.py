@@ -57,14 +57,16 @@ class Nlp:
     def __init__(self, scenario: Scenario, opt: Optimisation, standard: SimulationResult, *,
                  report: Reporter = QUIET, warm: bool = False, near: bool = False,
                  near_options: dict | None = None, far_options: dict | None = None,
-                 inputs_as_parameters: bool = False):
+                 inputs_as_parameters: bool = False, solver: bool = True):
         """``warm``: with the warm-start options from the start (``warm_solver``): for a start
         from the same problem's answer on a coarser grid if ``near`` (``IPOPT_NEAR``, or
         ``near_options``: a closed loop's re-plans), from another problem's answer otherwise
         (``IPOPT_WARM``, or ``far_options``: a robust plan's ``IPOPT_ROBUST``).
         ``inputs_as_parameters``: the model's inputs at each stage (a breach's area, the
         coefficients the model takes as inputs) are parameters (``set_inputs``), so that one
-        built NLP serves every scenario that differs from this one only in them."""
+        built NLP serves every scenario that differs from this one only in them.
+        ``solver``: False for a method that forms its own subproblems from ``symbols`` (a
+        robust plan's cases, ``decomposed.py``): no solver is built."""
         t0 = time.perf_counter()
         self.inputs_as_parameters = inputs_as_parameters
         self.scenario, self.opt, self.standard, self.report = scenario, opt, standard, report
@@ -89,7 +91,9 @@ class Nlp:
         self.expand = (opt.derivatives == "sx"
                        or self.compile_info.get("fallback", "").startswith("sx"))
         self.set_guess(standard, self.scheduled_guess())   # the cold start; a warm one replaces it
-        self.warm_solver(warm, near=near)
+        self.warm, self.near = warm, near
+        if solver:
+            self.warm_solver(warm, near=near)
         self.build_s = time.perf_counter() - t0
 
     # -- the composition's steps (a composition overrides these) ---------------------------
@@ -205,13 +209,17 @@ class Nlp:
             lower, upper = limits[i] if p.prob is self.prob else (pc.lower, pc.upper)
             up = vals[i] if relax is None else vals[i] - relax
             down = vals[i] if relax is None else vals[i] + relax
-            if pc.soft:
+            if self._held_soft(pc):
                 self.core.soft_bound(pc.name + p.label, tp, up, down, lower, upper, pc.scale)
                 continue
             if np.isfinite(pc.upper):
                 self.core.constrain(up <= upper, pc.scale)
             if np.isfinite(pc.lower):
                 self.core.constrain(down >= lower, pc.scale)
+
+    def _held_soft(self, pc) -> bool:
+        """Whether the path constraint ``pc`` is held soft here (its slack a variable)."""
+        return pc.soft
 
     def _terminal_constraints(self) -> None:
         if self.opt.final_depth_max is not None:

@@ -199,7 +199,9 @@ def what_solves(sc: Scenario) -> str:
         names = [c.name for c in rb.cases]
         shown = "; ".join(names if len(names) <= 6 else names[:4] + [f"... {len(names) - 5} "
                                                                     "more", names[-1]])
-        out += f", one plan for {len(rb.cases)} cases by their {rb.combine} ({shown})"
+        how = "case by case" if rb.decomposed else "in one NLP"
+        out += (f", one plan for {len(rb.cases)} cases by their {rb.combine} ({shown}), "
+                f"solved {how}")
     return out
 
 

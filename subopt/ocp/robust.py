@@ -12,9 +12,10 @@ plans*).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
+import numpy as np
 
 from .. import interrupt
 from ..metrics import Metrics, manoeuvre, solve_metrics
@@ -63,6 +64,9 @@ class RobustOutcome:
     cases: list[CaseOutcome]
     nominal: OptimalResult
     """The nominal optimum (the scenario's own boat), the robust plan's start and its match."""
+    decomposition: dict | None = None
+    """How the decomposed solve went (``decomposed.py``: its outer iterations, their primal
+    and dual residuals); None for the monolithic NLP."""
 
     def worst(self, metric: str, plan: str = "robust") -> float:
         """The largest value of a ``Metrics`` field over the cases, under the robust plan or
@@ -220,11 +224,11 @@ def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
         sol = nlp.run(label)
         sol.wall_s += build_s
         passes.append(sol.record("robust, usual options"))
-    res = _answer(scenario, opt, nlp, sol, passes, time.perf_counter() - t0, nominal)
+    res = answer_of_robust(scenario, opt, nlp, sol, passes, time.perf_counter() - t0, nominal)
     return _resimulate_cases(res, nlp, sol, cases, boats, nominal_runs, nominal, report)
 
 
-def _answer(scenario, opt, nlp: Nlp, sol: Iterate, passes, solve_s, nominal) -> OptimalResult:
+def answer_of_robust(scenario, opt, nlp: Nlp, sol, passes, solve_s, nominal) -> OptimalResult:
     """The robust answer as a solve's result (its first case's states; a NaN iterate: the
     nominal plan); the nominal solve's passes, iterations and times come first."""
     res = optimal_result(scenario, opt, nlp, sol, passes, solve_s, nominal.standard, nominal.Z)
@@ -240,25 +244,46 @@ def _answer(scenario, opt, nlp: Nlp, sol: Iterate, passes, solve_s, nominal) -> 
 def _resimulate_cases(res: OptimalResult, nlp: Nlp, sol: Iterate, cases: list[Case],
                       boats: list[Plant], nominal_runs: list, nominal: OptimalResult,
                       report: Reporter) -> OptimalResult:
-    """The robust plan re-simulated on every case; the first case's run is the result's own
-    re-simulation, and a case that departs from the NLP makes the result ``inconsistent``."""
+    """The robust plan re-simulated on every case (``case_outcomes``)."""
     if res.status == "interrupted":
         interrupt.reset()   # the re-simulations of what there is run; a second signal stops them
-    sc, st = res.scenario, res.settings
     plan = ControlSchedule(nlp.prob, res.t_grid, res.Z)
-    outcomes, departs = [], []
     report.step(f"== the robust plan on each of {len(cases)} cases")
-    for i, (case, boat, before) in enumerate(zip(cases, boats, nominal_runs)):
-        run = case_run(sc, boat, plan)
-        gap = state_gap(case.prob, res.t_grid, nlp.states(sol, i), run)
-        departs += [f"{case.name}: {d}" for d in departures_of(st, gap, run)]
-        outcomes.append(CaseOutcome(
-            name=case.name, weight=case.weight, faults=case.faults,
-            objective=finite(sol.value(nlp.case_J[i])), robust_plan=run, nominal_plan=before,
-            robust_metrics=manoeuvre(run, st.horizon), nominal_metrics=manoeuvre(before, st.horizon),
-            gap=gap))
+    finished = [Finished(nlp.states(sol, i), finite(sol.value(nlp.case_J[i])),
+                         case_run(res.scenario, boat, plan), before)
+                for i, (boat, before) in enumerate(zip(boats, nominal_runs))]
     if res.status == "interrupted":
         interrupt.reset()
+    return case_outcomes(res, cases, finished, nominal)
+
+
+@dataclass
+class Finished:
+    """A case at the robust answer: its NLP states at the nodes, its objective (``case_J``,
+    with the shared rate term), and both plans re-simulated on its boat."""
+
+    X: np.ndarray
+    objective: float | None
+    robust_plan: SimulationResult
+    nominal_plan: SimulationResult
+    broken: list = field(default_factory=list)
+    """The hard bounds its NLP states break most (a plan that is not feasible), as text."""
+
+
+def case_outcomes(res: OptimalResult, cases: list[Case], finished: list[Finished],
+                  nominal: OptimalResult) -> OptimalResult:
+    """Each case's outcome in the result; the first case's run is the result's own
+    re-simulation, and a case that departs from the NLP makes the result ``inconsistent``."""
+    st = res.settings
+    outcomes, departs = [], []
+    for case, f in zip(cases, finished):
+        gap = state_gap(case.prob, res.t_grid, f.X, f.robust_plan)
+        departs += [f"{case.name}: {d}" for d in departures_of(st, gap, f.robust_plan)]
+        outcomes.append(CaseOutcome(
+            name=case.name, weight=case.weight, faults=case.faults, objective=f.objective,
+            robust_plan=f.robust_plan, nominal_plan=f.nominal_plan,
+            robust_metrics=manoeuvre(f.robust_plan, st.horizon),
+            nominal_metrics=manoeuvre(f.nominal_plan, st.horizon), gap=gap))
     first = outcomes[0]
     res.resim, res.gap = first.robust_plan, first.gap
     res.metrics = solve_metrics(first.robust_plan, res.standard, st)

@@ -22,6 +22,7 @@ from .codegen import merged_info
 from .diagnose import limit_conflicts
 from .problem import ControlSchedule, check_against_standard
 from .result import OptimalResult, Replan
+from .decomposed import decomposes, solve_decomposed
 from .robust import solve_robust
 from .status import EXIT_CODES, STATUSES, USABLE, map_status
 from .nlp import Nlp
@@ -36,7 +37,7 @@ __all__ = ["EXIT_CODES", "STATUSES", "map_status", "solve", "solve_from", "Optim
 def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bool = False,
           verbose: bool = False, warm_start: WarmStart | None = None,
           standard: SimulationResult | None = None, log=print,
-          report: Reporter | None = None) -> OptimalResult:
+          report: Reporter | None = None, engine=None) -> OptimalResult:
     """Build and solve the optimal-control problem of the scenario, and re-simulate the answer.
 
     ``settings`` replaces the scenario's optimisation section; ``warm_start`` starts from an
@@ -44,6 +45,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
     feasibility pass; ``standard``: the scenario's own simulation, if it was already run.
     Progress (``progress.py``): none if ``quiet``, a live line per pass by default, every step
     and the solver's own log (through ``log``) if ``verbose``; or the given ``report``.
+    ``engine``: where a decomposed robust plan's cases run (``decomposed.LocalEngine``, this
+    process, by default; ``sweep.robust.DaskEngine``: Dask workers).
     """
     opt = settings or scenario.optimisation
     if warm_start is not None and not isinstance(warm_start, WarmStart):
@@ -60,6 +63,8 @@ def solve(scenario: Scenario, settings: Optimisation | None = None, *, quiet: bo
         # a robust plan starts from the nominal optimum, and is measured against it
         nominal_opt = dataclasses.replace(opt, robust=None)
         nominal = resimulate(_solve(scenario, nominal_opt, report, warm_start, standard), report)
+        if decomposes(opt):
+            return solve_decomposed(scenario, opt, nominal, report, engine)
         return solve_robust(scenario, opt, nominal, report)
 
 

@@ -410,6 +410,13 @@ class RobustCase:
     """The changes (``Plant()``: the nominal boat)."""
 
 
+#: How a robust plan is solved (``Robust.method``).
+ROBUST_METHODS = ("auto", "decomposed", "monolithic")
+#: From how many cases ``method: auto`` solves case by case (below, the monolithic NLP is as
+#: fast: docs/performance.md, *Robust plans*).
+DECOMPOSED_FROM = 3
+
+
 @dataclass(frozen=True)
 class Robust:
     """One valve schedule for several boats at once (``optimisation.robust``): each case has
@@ -425,10 +432,23 @@ class Robust:
                                doc="with `worst`, the weight of the cases' mean objective "
                                "beside the largest: the cases that do not set the largest are "
                                "then made as good as they can be (0: the largest alone)")
+    method: str = setting("auto", key="method", kind="text", choices=ROBUST_METHODS,
+                          doc="`decomposed`: an SQP on the shared controls, each case's states "
+                          "condensed on its own (on Dask workers from the command line); "
+                          "`monolithic`: one NLP of every case, solved by IPOPT; `auto`: "
+                          "decomposed from 3 cases, monolithic below (docs/solving.md)")
     regret_max: float | None = setting(None, key="nominal_regret_max", positive=True, hi=10.0,
                                        optional=True, doc="the `nominal` case's objective at "
                                        "most this fraction above the nominal optimum's (0.25: "
                                        "25 %), a constraint of the NLP")
+
+    @property
+    def decomposed(self) -> bool:
+        """Whether the plan is solved case by case (``method``; ``auto``: from
+        ``DECOMPOSED_FROM`` cases)."""
+        if self.method == "auto":
+            return len(self.cases) >= DECOMPOSED_FROM
+        return self.method == "decomposed"
 
 
 #: How a casualty is met after its detection (``Recovery.procedure``).

@@ -1,0 +1,874 @@
+"""A robust plan solved case by case: a sequential quadratic programme on the shared controls,
+each case's states condensed out of its own linearisation (``solve_decomposed``).
+
+The robust NLP (``robust.RobustNlp``) couples its cases only through the controls z. Each
+case c is an NLP of its own on z: its states x_c are fixed by its collocation equations
+h_c(x_c, z) = 0 given z, and it has its objective J_c and its state bounds (path limits
+among them). One iteration (an Sl1QP trust-region SQP: Fletcher, *Practical Methods of
+Optimization*, 1987, ch. 14; Nocedal & Wright, *Numerical Optimization*, 2006, sec. 18.5;
+the condensing of Biegler, *Nonlinear Programming*, SIAM 2010, ch. 10):
+
+1. every case, alone (``CaseBlock.linearise``, on any worker): its objective's gradient and
+   Hessian and its constraints' Jacobian at (x_c, z); the linearised collocation equations
+   give the states' step as an affine function of the controls' step, dx_c = T_c dz, so its
+   objective becomes a quadratic in dz (H_c, g_c) and its bounds rows D_c dz in [l_c, u_c];
+2. the master's QP in dz (nz = 240 for the default rise, whatever the cases) within a box
+   |dz| <= radius: the cases' quadratics combined as the robust NLP combines their objectives
+   (``mean``: their weighted mean; ``worst``: an epigraph variable t over their linearised
+   objectives, each case's curvature weighted by its row's multiplier), the shared rate term,
+   the regret bound as a row, and every case's bounds rows near their limits (the others are
+   checked on the workers after the solve and join where the step breaks them). A row
+   violated at the iterate, and every row of a soft limit, is elastic: its violation a
+   non-negative variable priced in the QP's objective (a soft limit at ``soft_weight`` per
+   unit, as the monolithic NLP prices its slacks; a hard row at the merit's penalty nu), so
+   the QP always has an answer;
+3. every case, alone (``CaseBlock.trial``): its states moved by the step, then restored onto
+   its collocation equations by Newton's method with z fixed (a feasible path: every iterate is
+   a trajectory of every case's model); the step is taken if the L1 merit function (the
+   combined objective, the soft limits' penalties and nu times the hard rows' violations)
+   falls by a fair part of what the QP predicted, and the radius follows the ratio of the two.
+
+The Hessian is the objectives' own (a sum of squares and terms linear in the states, exact and
+positive semi-definite; the collocation equations' curvature left out, as in the real-time
+iteration, ``closedloop/rti.py``). The iteration stops when the QP's step predicts a fall of
+the merit below ``DUAL_TOL`` (relative) with no hard row violated: the dual and the primal
+residual of summary.json. A case's work per iteration is the same whatever the number of
+cases; only the QP's rows grow with them.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .. import interrupt
+from ..progress import QUIET, Reporter
+from ..scenario.settings import Optimisation, Plant, Robust, Scenario
+from ..simulate import SimulationResult, simulate
+from .cases import build_cases
+from .core import silenced_stdout
+from .problem import ControlSchedule, build_problem
+from .result import OptimalResult
+from .robust import Finished, RobustNlp, answer_of_robust, case_outcomes, case_run
+
+#: A bounds row enters the master's QP when it is within this (scaled) of its limit at the
+#: current iterate; the others are checked after the QP and join where the step breaks them.
+WORKING_MARGIN = 0.1
+MAX_ROUNDS = 20
+#: The largest hard rows' violation (scaled, summed) of a converged answer.
+PRIMAL_TOL = 1e-8
+#: Newton's method on one case's collocation equations (scaled residual, iterations).
+NEWTON_TOL = 1e-10
+NEWTON_MAX = 12
+#: The trust region on the scaled controls' step: its first and largest radius, the ratio of
+#: the merit's actual to predicted fall below which a step is refused (and the radius cut),
+#: and above which a step on the boundary doubles it (Nocedal & Wright, algorithm 4.1).
+RADIUS = (1.0, 10.0)
+ACCEPT, EXPAND, SHRINK = 1e-4, 0.75, 0.25
+#: What a refused or poor step's length is multiplied by to give the next radius.
+CUT = 0.5
+#: A hard row's violation below this (scaled) is the restoration's and the QP's rounding,
+#: not a violation: the merit does not count it.
+VIOLATION_FLOOR = 1e-9
+RADIUS_MIN = 1e-8
+#: The penalty on a hard row's violation in the merit and the QP (per scaled unit) at the
+#: start, and its largest. It is raised tenfold where the QP's step, short of the trust
+#: region's boundary, leaves a violated row violated (the penalty then buys the objective
+#: rather than feasibility: the steering rule of Byrd, Nocedal & Waltz 2008, "Steering exact
+#: penalty methods for nonlinear programming", Optim. Methods Softw. 23(2), simplified), or
+#: where the iterate is stationary for the merit with a row still violated; at the largest
+#: such an iterate is reported infeasible (Fletcher 1987, section 14.4).
+NU = (10.0, 1e7)
+#: A small multiple of the identity added to the QP's Hessian (the combined objective's is
+#: only semi-definite, and DAQP's dual method needs a definite one), and an elastic
+#: variable's curvature.
+REGULARISATION = 1e-8
+ELASTIC_CURVATURE = 1e-6
+#: The master's QP solver: qpOASES' dense active-set method (Ferreau, Kirches, Potschka, Bock
+#: & Diehl 2014, "qpOASES: a parametric active-set algorithm for quadratic programming",
+#: Math. Prog. Comp. 6(4)), which holds every row to machine precision where DAQP, as fast
+#: here, returned answers 1e-3 outside rows of these QPs and called them optimal.
+DENSE_QP = "qpoases"
+DENSE_QP_OPTIONS = {"printLevel": "none", "error_on_fail": False}
+
+
+@dataclass
+class Linearised:
+    """What a case sends the master at an iterate (dz: the scaled controls' step)."""
+
+    value: float
+    """J_c at the iterate (without the shared rate term and the soft limits' penalties)."""
+    gradient: np.ndarray
+    hessian: np.ndarray
+    rows: np.ndarray
+    """The bounds rows near their limits (indices among the case's bounded states)."""
+    D: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    """Those rows: lo <= D dz <= hi."""
+    price: np.ndarray
+    """Those rows' price per scaled unit of violation: a soft limit's (``soft_weight`` per
+    unit), 0 for a hard row (the merit's nu prices it)."""
+    soft: float
+    """The soft limits' penalty at the iterate."""
+    violation: float
+    """The hard rows' violation at the iterate (sum, scaled)."""
+    z_lo: np.ndarray
+    z_hi: np.ndarray
+    """The controls' step bounds."""
+
+
+@dataclass
+class Trial:
+    """A case at a trial step: J_c, its soft penalty, its hard rows' violation, its iterate."""
+
+    value: float
+    soft: float
+    violation: float
+    y: np.ndarray
+    shift: np.ndarray | None = None
+    """Each bounds row's value at the trial beyond its linearised prediction (scaled): the
+    second-order correction's (``_corrected``)."""
+
+
+class PointIterate:
+    """An NLP's values at a decision vector, read as a solver's ``Iterate`` is: the answer
+    of a solve that is not the NLP's own solver's (``solve_decomposed``)."""
+
+    def __init__(self, nlp, y: np.ndarray, status: str, iterations: int, wall_s: float,
+                 message: str):
+        self.nlp, self.y, self.status = nlp, y, status
+        self.iterations, self.wall_s = iterations, wall_s
+        self.stats = {"return_status": message, "iter_count": iterations}
+        self.error, self.retried = "", None
+
+    def value(self, expr):
+        return self.nlp.core.value_at(expr, self.y)
+
+    @property
+    def derivative_s(self) -> float:
+        return 0.0
+
+    def record(self, name: str) -> dict:
+        return {"pass": name, "status": self.status, "solver_status": self.stats["return_status"],
+                "iterations": self.iterations, "wall_s": self.wall_s, "derivative_s": 0.0}
+
+
+class CaseNlp(RobustNlp):
+    """A case's own NLP for the decomposed solve: its soft limits held as hard rows (their
+    slacks are the master's elastic variables, priced as the monolithic NLP prices them), and
+    no solver of its own."""
+
+    def _held_soft(self, pc) -> bool:
+        return False
+
+
+class CaseBlock:
+    """One case's NLP (``CaseNlp``), linearised and condensed onto the shared controls, moved
+    along a step and restored onto its equations. Every call takes the iterate y (the master
+    keeps every case's), so a block rebuilt elsewhere (a worker lost) answers as this one
+    would."""
+
+    def __init__(self, nlp: CaseNlp, rate_weight: float, soft_weight: float,
+                 nominal_plan: SimulationResult):
+        self.nlp, self.nominal_plan = nlp, nominal_plan
+        core = nlp.core
+        sym = core.symbols()
+        X, P = sym.x, sym.p
+        self.sx = np.array(sym.x_scale).ravel()
+        sg = sym.g_scale
+        Sx = ca.diag(sym.x_scale)
+        self.rate = rate_weight * nlp.rate
+        f = nlp.case_J[0] - self.rate   # the shared rate term is the master's
+        Js = ca.diag(1.0 / sg) @ ca.jacobian(sym.g, X) @ Sx
+        per_row = np.diff(np.array(Js.sparsity().T.colind()))
+        single = np.flatnonzero(per_row == 1).tolist()
+        eq = np.flatnonzero(per_row != 1).tolist()   # the collocation (and continuity) equations
+        self.U = core.positions(nlp.phase.Z)
+        X0 = core.positions([nlp.phase.X[0]])
+        n = X.numel()
+        self.S = np.setdiff1d(np.arange(n), np.concatenate([self.U, X0]))
+        if len(self.S) != len(eq):
+            raise ValueError("a case with variables other than its controls, its initial "
+                             "state and the states its equations fix")
+        A_S = Js[eq, :][:, self.S.tolist()]
+        self._lin = ca.Function("case_lin", [X, P], [
+            Sx @ ca.hessian(f, X)[0] @ Sx, self.sx * ca.gradient(f, X), f, Js[eq, :]])
+        rows, cols = (np.array(v, dtype=int) for v in self._lin.sparsity_out(0).get_triplet())
+        order = np.argsort(rows, kind="stable")   # the Hessian's nonzeros row by row
+        self._h_order, self._h_cols = order, cols[order]
+        self._h_rows, self._h_starts = np.unique(rows[order], return_index=True)
+        self._f = ca.Function("case_f", [X, P], [f])
+        self._newton = ca.Function("case_newton", [X, P], [
+            (sym.g[eq] - sym.lbg[eq]) / sg[eq], A_S])
+        self._lu = ca.Linsol("case_lu", "csparse", A_S.sparsity())
+        # each row of one entry bounds one variable: the step's bounds
+        trip = ca.DM(Js.sparsity(), 1)[single, :].sparsity().get_triplet()
+        self._col = np.array(trip[1])[np.argsort(trip[0])]
+        self._single = ca.Function("case_single", [X, P], [
+            sym.g[single] / sg[single], sym.lbg[single] / sg[single],
+            sym.ubg[single] / sg[single], ca.sum2(Js[single, :])])
+        self._price = self._soft_prices(soft_weight)
+        self.p = core.parameter_vector()
+        self._at = None   # the iterate of the last linearisation
+
+    def _soft_prices(self, soft_weight: float) -> np.ndarray:
+        """The price of a scaled unit of each variable's violation: ``soft_weight`` per unit
+        of the soft limit that bounds it (the monolithic NLP's slack penalty), 0 elsewhere."""
+        price = np.zeros(len(self.sx))
+        rows = [r for r in self.nlp.path_rows if r.limit.soft]
+        if rows:
+            cols = self.nlp.core.positions([r.value for r in rows])
+            price[cols] = soft_weight * self.sx[cols] / np.array([r.scale for r in rows])
+        return price
+
+    # -- the master's calls, each with the iterate y --------------------------------------
+    def start(self) -> tuple[np.ndarray, bool]:
+        """The NLP's guess (the nominal optimum's plan flown by this case's boat) restored
+        onto the case's equations, and True; the guess and False where Newton's method does
+        not converge."""
+        y = self.nlp.core.guess_vector()
+        restored = self._restore(y)
+        return (y, False) if restored is None else (restored, True)
+
+    def rate_hessian(self) -> np.ndarray:
+        """The Hessian of the shared rate term (a quadratic in the controls, zero at zero) in
+        the scaled controls."""
+        X = self.nlp.core.symbols().x
+        H = np.array(ca.densify(ca.Function("rate_h", [X], [ca.hessian(self.rate, X)[0]])(
+            np.zeros(X.numel()))))[np.ix_(self.U, self.U)]
+        su = self.sx[self.U]
+        return su[:, None] * H * su[None, :]
+
+    def linearise(self, y: np.ndarray) -> Linearised:
+        """The case's objective as a quadratic in dz, and its bounds rows near their limits
+        (``WORKING_MARGIN``) or past them."""
+        H, g, f, A = self._lin(y, self.p)
+        S = self.S.tolist()
+        A_S = A[:, S]
+        self._lu.sfact(A_S)
+        self._lu.nfact(A_S)
+        M = np.array(self._lu.solve(A_S, ca.densify(A[:, self.U.tolist()])))
+        T = np.zeros((len(y), len(self.U)))
+        T[self.S] = -M
+        T[self.U, np.arange(len(self.U))] = 1.0
+        Hz = T.T @ self._times(H, T)
+        lbx, ubx, over = self._step_bounds(y)
+        bounded = np.flatnonzero(np.isfinite(lbx[self.S]) | np.isfinite(ubx[self.S]))
+        self._T, self._D, self._bounded = T, -M[bounded], bounded
+        self._lo, self._hi = lbx[self.S][bounded], ubx[self.S][bounded]
+        self._row_price = self._price[self.S][bounded]
+        self._at = np.array(y)
+        rows = np.flatnonzero(np.minimum(-self._lo, self._hi) < WORKING_MARGIN)
+        soft, hard = self._penalties(over)
+        return Linearised(float(f), T.T @ np.array(g).ravel(), 0.5 * (Hz + Hz.T), rows,
+                          self._D[rows], self._lo[rows], self._hi[rows], self._row_price[rows],
+                          soft, hard, lbx[self.U], ubx[self.U])
+
+    def broken(self, y: np.ndarray, dz: np.ndarray, known: np.ndarray):
+        """The bounds rows outside ``known`` that the step dz breaks: (rows, D, lo, hi,
+        price)."""
+        self._at_y(y)
+        Ddz = self._D @ dz
+        tol = 1e-8 * (1.0 + np.abs(Ddz))
+        out = np.setdiff1d(np.flatnonzero((Ddz < self._lo - tol) | (Ddz > self._hi + tol)),
+                           known)
+        return out, self._D[out], self._lo[out], self._hi[out], self._row_price[out]
+
+    def trial(self, y: np.ndarray, dz: np.ndarray) -> Trial | None:
+        """y moved by the step dz (the states by their linearised response) and restored onto
+        the case's equations with its controls fixed; None where Newton's method fails."""
+        self._at_y(y)
+        y_new = self._restore(y + self.sx * (self._T @ dz))
+        if y_new is None:
+            return None
+        soft, hard = self._penalties(self._step_bounds(y_new)[2])
+        Sb = self.S[self._bounded]
+        shift = (y_new[Sb] - y[Sb]) / self.sx[Sb] - self._D @ dz
+        return Trial(float(self._f(y_new, self.p)), soft, hard, y_new, shift)
+
+    def broken_bounds(self, y: np.ndarray, top: int = 3) -> list[str]:
+        """The hard bounds the iterate breaks most (scaled), by state and time: what a plan
+        that is not feasible is told by."""
+        _, _, over = self._step_bounds(y)
+        over = np.where(self._price > 0, 0.0, over)
+        out = []
+        for i in np.argsort(-over)[:top]:
+            if over[i] <= VIOLATION_FLOOR:
+                break
+            state, t = self._where().get(int(i), ("a variable", float("nan")))
+            out.append(f"{state} at {t:.1f} s by {over[i]:.3g} (scaled)")
+        return out
+
+    def _where(self) -> dict:
+        """Each state variable's column -> (its state's name, its time)."""
+        if not hasattr(self, "_names"):
+            names = self.nlp.prob.state_names
+            self._names = {}
+            for tp, xk in self.nlp.phase.path_points:
+                for j, col in enumerate(self.nlp.core.positions([xk])):
+                    self._names[int(col)] = (names[j], float(tp))
+        return self._names
+
+    def finish(self, y: np.ndarray, t_grid: np.ndarray, Z: np.ndarray, scenario: Scenario,
+               boat) -> Finished:
+        """The case at the answer: its states at the nodes, its objective, and the plan
+        (commands ``Z`` per interval of ``t_grid``) re-simulated on its boat."""
+        it = PointIterate(self.nlp, y, "", 0, 0.0, "")
+        plan = ControlSchedule(self.nlp.prob, t_grid, Z)
+        return Finished(self.nlp.states(it), float(it.value(self.nlp.case_J[0])),
+                        case_run(scenario, boat, plan), self.nominal_plan,
+                        self.broken_bounds(y))
+
+    # -- inside ---------------------------------------------------------------------------
+    def _at_y(self, y: np.ndarray) -> None:
+        if self._at is None or not np.array_equal(self._at, y):
+            self.linearise(y)
+
+    def _times(self, H: ca.DM, T: np.ndarray) -> np.ndarray:
+        """H @ T for the sparse Hessian H and a dense T, row by row of H's nonzeros."""
+        v = np.array(H.nonzeros())[self._h_order]
+        out = np.zeros_like(T)
+        out[self._h_rows] = np.add.reduceat(v[:, None] * T[self._h_cols], self._h_starts)
+        return out
+
+    def _step_bounds(self, y: np.ndarray):
+        """Each variable's step bounds (scaled; infinite where none) from the rows of one
+        entry linearised at y, and each variable's violation of them there (scaled)."""
+        g, lbg, ubg, c = (np.array(v).ravel() for v in self._single(y, self.p))
+        lo, hi = (lbg - g) / c, (ubg - g) / c
+        lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
+        np.maximum.at(lbx, self._col, lo)
+        np.minimum.at(ubx, self._col, hi)
+        over = np.maximum(0.0, np.maximum(lbx, -ubx))
+        return lbx, ubx, over
+
+    def _penalties(self, over: np.ndarray) -> tuple[float, float]:
+        """The soft limits' penalty and the hard rows' violation (summed, scaled)."""
+        soft = self._price > 0
+        hard = over[~soft]
+        return float(self._price[soft] @ over[soft]), float(hard[hard > VIOLATION_FLOOR].sum())
+
+    def _restore(self, y: np.ndarray) -> np.ndarray | None:
+        """y restored onto the case's equations by Newton's method, its controls and initial
+        state fixed; None where it does not converge."""
+        y = np.array(y, dtype=float)
+        S = self.S.tolist()
+        for _ in range(NEWTON_MAX):
+            r, A_S = self._newton(y, self.p)
+            r = np.array(r).ravel()
+            if not np.all(np.isfinite(r)):
+                return None
+            if np.max(np.abs(r)) < NEWTON_TOL:
+                return y
+            self._lu.nfact(A_S)
+            y[S] -= self.sx[S] * np.array(self._lu.solve(A_S, ca.DM(r))).ravel()
+        return None
+
+
+# -- building the cases -------------------------------------------------------------------
+@dataclass(frozen=True)
+class CaseSpec:
+    """What builds one case's block anywhere (a worker): the scenario, the robust settings,
+    the case's place among them and the nominal optimum's plan (the start)."""
+
+    scenario: Scenario
+    opt: Optimisation
+    index: int
+    t_grid: np.ndarray
+    Z: np.ndarray
+
+    @property
+    def key(self) -> tuple:
+        return (problem_id(self.scenario, self.opt, self.Z), self.index)
+
+
+def problem_id(scenario: Scenario, opt: Optimisation, Z: np.ndarray) -> str:
+    """One robust problem's name among a worker's blocks: its scenario, settings and start."""
+    return f"{scenario.name}:{hash((repr((scenario, opt)), Z.tobytes())) & 0xFFFFFFFF:08x}"
+
+
+class Shared:
+    """What a robust problem's cases share where they are built: the standard run, the
+    nominal problem and the cases (``build_cases``)."""
+
+    def __init__(self, scenario: Scenario, opt: Optimisation, nominal_prob=None,
+                 standard: SimulationResult | None = None):
+        nominal_opt = dataclasses.replace(opt, robust=None)
+        self.standard = standard if standard is not None else simulate(scenario)
+        self.prob = (nominal_prob if nominal_prob is not None
+                     else build_problem(scenario, nominal_opt))
+        self.cases = build_cases(scenario, opt, self.prob)
+
+
+def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | None = None
+                ) -> CaseBlock:
+    """The block of case ``spec.index``: its NLP from the nominal plan flown by its boat
+    (``nominal_run``, or simulated here)."""
+    sc, opt = spec.scenario, spec.opt
+    rc, case = opt.robust.cases[spec.index], shared.cases[spec.index]
+    plan = ControlSchedule(shared.prob, spec.t_grid, spec.Z)
+    run = nominal_run if nominal_run is not None else case_run(sc, rc.boat, plan)
+    one = dataclasses.replace(opt, robust=Robust((rc,), "mean", (1.0,)))
+    nlp = CaseNlp(sc, one, shared.standard, [case], solver=False)
+    nlp.set_guess(shared.standard, spec.Z, case_sources=[run])
+    return CaseBlock(nlp, opt.weights.rate, opt.soft_weight, run)
+
+
+class LocalCases:
+    """The cases' blocks in this process, called one after the other: the master's
+    interface to its cases (``sweep/robust.py``'s Dask cases have the same calls)."""
+
+    def __init__(self, specs: list[CaseSpec], shared: Shared, nominal_runs: list):
+        self.blocks = [build_block(s, shared, r) for s, r in zip(specs, nominal_runs)]
+        first = self.blocks[0]
+        self.nlp0 = first.nlp
+        """The first case's NLP: the result's (its states, terms and diagnosis)."""
+        self.controls_at = (first.U, first.sx)
+        """Where the controls sit in a case's decision vector, and its scales."""
+
+    def start(self) -> list:
+        return [b.start() for b in self.blocks]
+
+    def rate_hessian(self) -> np.ndarray:
+        return self.blocks[0].rate_hessian()
+
+    def linearise(self, ys: list) -> list[Linearised]:
+        return [b.linearise(y) for b, y in zip(self.blocks, ys)]
+
+    def broken(self, ys: list, dz: np.ndarray, known: list) -> list:
+        return [b.broken(y, dz, k) for b, y, k in zip(self.blocks, ys, known)]
+
+    def trial(self, ys: list, dz: np.ndarray) -> list:
+        return [b.trial(y, dz) for b, y in zip(self.blocks, ys)]
+
+    def finish(self, ys: list, t_grid, Z, scenario, boats) -> list[Finished]:
+        return [b.finish(y, t_grid, Z, scenario, boat)
+                for b, y, boat in zip(self.blocks, ys, boats)]
+
+    def close(self) -> None:
+        pass
+
+
+class LocalEngine:
+    """Runs the cases in this process (``solve``'s default; the command line's is Dask's)."""
+
+    workers = 1
+
+    def cases(self, specs: list[CaseSpec], shared: Shared, nominal_runs: list, report):
+        return LocalCases(specs, shared, nominal_runs)
+
+
+# -- the master ---------------------------------------------------------------------------
+@dataclass
+class Outer:
+    """One outer iteration, as the live line and summary.json show it."""
+
+    iteration: int
+    objective: float
+    """The robust NLP's objective at the iterate (the soft limits' penalties in it)."""
+    primal: float
+    """The hard rows' violation over every case and the regret bound's, at the iterate
+    (scaled): the primal residual."""
+    dual: float
+    """The fall of the merit the QP's step predicts, relative to the objective: the dual
+    residual (zero at a KKT point)."""
+    radius: float
+    """The trust region's radius the step was taken in (scaled controls)."""
+    rows: int
+    """The QP's bounds rows (the cases' rows near their limits)."""
+    wall_s: float
+
+    def progress(self) -> str:
+        return (f"outer iteration {self.iteration}, objective {self.objective:.6g}, primal "
+                f"{self.primal:.1e}, dual {self.dual:.1e}")
+
+    def line(self) -> str:
+        return (f"-- outer {self.iteration}: objective {self.objective:.8g}, primal "
+                f"{self.primal:.1e}, dual {self.dual:.1e}, radius {self.radius:.3g}, "
+                f"{self.rows} rows, {self.wall_s:.2f} s")
+
+
+@dataclass
+class Combination:
+    """How the cases' objectives combine (``optimisation.robust``), with the shared rate."""
+
+    combine: str
+    weights: np.ndarray
+    tie_break: float
+    rate_hessian: np.ndarray
+    regret_bound: float | None = None
+    nominal: int | None = None
+
+    def rate(self, z: np.ndarray) -> float:
+        return float(0.5 * z @ self.rate_hessian @ z)
+
+    def value(self, values, z: np.ndarray) -> float:
+        """The robust NLP's objective from the cases' J_c and the controls z (scaled), the
+        soft limits' penalties apart."""
+        v = np.asarray(values, dtype=float)
+        if self.combine == "worst":
+            return float(v.max() + self.tie_break * v.mean() + self.rate(z))
+        return float(self.weights @ v + self.rate(z))
+
+    def regret_violation(self, values, z: np.ndarray) -> float:
+        if self.regret_bound is None:
+            return 0.0
+        return max(0.0, values[self.nominal] + self.rate(z) - self.regret_bound)
+
+
+@dataclass
+class Point:
+    """The master's iterate: every case's, the controls, and the merit's parts there."""
+
+    ys: list
+    z: np.ndarray
+    values: list
+    soft: float
+    violation: float
+    """The hard rows' violation, the regret bound's with it."""
+
+    def merit(self, comb: Combination, nu: float) -> float:
+        return comb.value(self.values, self.z) + self.soft + nu * self.violation
+
+    def objective(self, comb: Combination) -> float:
+        return comb.value(self.values, self.z) + self.soft
+
+
+@dataclass
+class SqpAnswer:
+    status: str
+    message: str
+    z: np.ndarray
+    ys: list
+    history: list = field(default_factory=list)
+    objective: float | None = None
+    """The robust NLP's objective at ``z`` (the soft limits' penalties in it)."""
+
+
+def _qp(cache: dict, n: int, m: int):
+    key = (n, m)
+    if key not in cache:
+        with silenced_stdout():   # qpOASES' banner
+            cache[key] = ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
+                                                          "a": ca.Sparsity.dense(m, n)},
+                                  DENSE_QP_OPTIONS)
+    return cache[key]
+
+
+@dataclass
+class Rows:
+    """The QP's bounds rows of one case: lo <= D dz <= hi, each row's price (> 0: elastic)."""
+
+    D: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    price: np.ndarray
+
+    def add(self, D, lo, hi, price) -> None:
+        self.D, self.lo = np.vstack([self.D, D]), np.concatenate([self.lo, lo])
+        self.hi, self.price = np.concatenate([self.hi, hi]), np.concatenate([self.price, price])
+
+
+def _objective_model(comb: Combination, lins: list[Linearised], z, lam):
+    """The combined objective's quadratic model in dz: (H, g)."""
+    nc = len(lins)
+    Hr, gr = comb.rate_hessian, comb.rate_hessian @ z
+    if comb.combine == "worst":
+        sig = lam["epi"] + comb.tie_break / nc
+        g = comb.tie_break / nc * sum(L.gradient for L in lins) + gr
+    else:
+        sig = comb.weights
+        g = sum(w * L.gradient for w, L in zip(sig, lins)) + gr
+    H = sum(s * L.hessian for s, L in zip(sig, lins)) + Hr
+    if comb.regret_bound is not None:
+        H = H + lam["regret"] * (lins[comb.nominal].hessian + Hr)
+    return H, g
+
+
+def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Rows],
+               radius: float, nu: float, cache, regret_shift: float = 0.0):
+    """The QP in dz (with, for ``worst``, the epigraph t; and the elastic rows' violations)
+    within the box |dz| <= radius: a dict of the step ``dz``, the epigraph rows' multipliers
+    and the regret row's, and the merit's fall it predicts; None if the QP fails."""
+    nz, nc = len(z), len(lins)
+    worst = comb.combine == "worst"
+    H, g0 = _objective_model(comb, lins, z, lam)
+    D = np.vstack([r.D for r in rows])
+    lo, hi = np.concatenate([r.lo for r in rows]), np.concatenate([r.hi for r in rows])
+    price = np.concatenate([r.price for r in rows])
+    regret = comb.regret_bound is not None
+    if regret:   # the last row: J_nominal + rate, linearised, <= bound
+        L = lins[comb.nominal]
+        D = np.vstack([D, L.gradient + comb.rate_hessian @ z])
+        lo, price = np.append(lo, -np.inf), np.append(price, 0.0)
+        hi = np.append(hi, comb.regret_bound - L.value - comb.rate(z) - regret_shift)
+    violated = (lo > 0) | (hi < 0)   # at dz = 0: elastic, priced at nu
+    el = (price > 0) | violated
+    cost = np.where(price > 0, price, nu)[el]
+    m, nt = int(el.sum()), 1 if worst else 0
+    nv = nz + nt + m
+    Hq = np.zeros((nv, nv))
+    Hq[:nz, :nz] = H + REGULARISATION * (1.0 + np.abs(np.diag(H)).max()) * np.eye(nz)
+    Hq[nz:nz + nt, nz:nz + nt] = REGULARISATION
+    Hq[nz + nt:, nz + nt:] = ELASTIC_CURVATURE * np.eye(m)
+    gq = np.concatenate([g0, [1.0] * nt, cost])
+    E = np.zeros((len(D), m))
+    E[np.flatnonzero(el), np.arange(m)] = 1.0
+    zero = np.zeros((len(D), nt))
+    # a hard row: lo <= D dz <= hi; an elastic one: D dz - e <= hi and D dz + e >= lo
+    A = [np.hstack([D[~el], zero[~el], E[~el]]), np.hstack([D[el], zero[el], -E[el]]),
+         np.hstack([D[el], zero[el], E[el]])]
+    lba = [lo[~el], np.full(m, -np.inf), lo[el]]
+    uba = [hi[~el], hi[el], np.full(m, np.inf)]
+    if worst:   # J_c + g_c dz <= t
+        A.append(np.hstack([np.array([L.gradient for L in lins]), -np.ones((nc, 1)),
+                            np.zeros((nc, m))]))
+        lba.append(np.full(nc, -np.inf))
+        uba.append(-np.array([L.value for L in lins]))
+    A, lba, uba = np.vstack(A), np.concatenate(lba), np.concatenate(uba)
+    box = np.full(nz, radius)
+    lbx = np.concatenate([np.maximum(lins[0].z_lo, -box), [-np.inf] * nt, np.zeros(m)])
+    ubx = np.concatenate([np.minimum(lins[0].z_hi, box), [np.inf] * nt, np.full(m, np.inf)])
+    qp = _qp(cache, nv, len(A))
+    with silenced_stdout():   # qpOASES' banner, printed at its first solve
+        sol = qp(h=Hq, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+    x = np.array(sol["x"]).ravel()
+    if not (qp.stats().get("success") and np.all(np.isfinite(x))):
+        return None
+    la = np.abs(np.array(sol["lam_a"]).ravel())
+    dz, e = x[:nz], x[nz + nt:]
+    n_hard = int((~el).sum())
+    # each row's multiplier: a hard row's own, an elastic row's the sum of its two sides'
+    row_lam = np.zeros(len(D))
+    row_lam[~el] = la[:n_hard]
+    row_lam[el] = la[n_hard:n_hard + m] + la[n_hard + m:n_hard + 2 * m]
+    out = {"dz": dz, "epi": None,
+           "regret": float(row_lam[-1]) if regret else 0.0}
+    model = g0 @ dz + 0.5 * dz @ H @ dz + cost @ e
+    out["left"] = float(e[price[el] == 0].sum())   # the hard rows' violation after the step
+    if worst:
+        k = n_hard + 2 * m
+        out["epi"] = la[k:k + nc]
+        model += x[nz] - max(L.value for L in lins)
+    # the merit at dz = 0 prices the elastic rows' violations: lo > 0 or hi < 0 there
+    now = cost @ np.maximum(np.maximum(lo[el], -hi[el]), 0.0)
+    out["predicted"] = float(now - model)
+    return out
+
+
+def _step(cases, comb, lins, point: Point, lam, radius, nu, cache):
+    """The QP's step on the working rows, the rows the step breaks added until it breaks
+    none: (the QP's answer or None, the number of rows it holds)."""
+    known = [L.rows for L in lins]
+    rows = [Rows(L.D, L.lo, L.hi, L.price) for L in lins]
+    for _ in range(MAX_ROUNDS):
+        sol = _master_qp(comb, lins, point.z, lam, rows, radius, nu, cache)
+        if sol is None:
+            return None, known, rows
+        more = False
+        for c, (r, *parts) in enumerate(cases.broken(point.ys, sol["dz"], known)):
+            if len(r):
+                more = True
+                known[c] = np.concatenate([known[c], r])
+                rows[c].add(*parts)
+        if not more:
+            return sol, known, rows
+    return None, known, rows
+
+
+def _corrected(comb, lins, point: Point, lam, radius, nu, cache, known, rows, trials, dz):
+    """The second-order correction of a refused step dz (Nocedal & Wright 2006, sec. 18.5;
+    against the Maratos effect of the merit's kinks): the same QP with every row moved by
+    what its value at the trial passed its linearised prediction, and each case's objective by
+    its own; the new step's QP answer, or None."""
+    if any(t is None or t.shift is None for t in trials):
+        return None
+    moved = [Rows(r.D, r.lo - t.shift[k], r.hi - t.shift[k], r.price)
+             for r, t, k in zip(rows, trials, known)]
+    shifted = [dataclasses.replace(L, value=t.value - L.gradient @ dz)
+               for L, t in zip(lins, trials)]
+    rate = 0.5 * dz @ comb.rate_hessian @ dz
+    return _master_qp(comb, shifted, point.z, lam, moved, radius, nu, cache, rate)
+
+
+def _point(trials: list, z: np.ndarray, comb: Combination) -> Point | None:
+    if any(t is None for t in trials):
+        return None
+    values = [t.value for t in trials]
+    return Point([t.y for t in trials], z, values, sum(t.soft for t in trials),
+                 sum(t.violation for t in trials) + comb.regret_violation(values, z))
+
+
+def sqp(cases, comb: Combination, ys: list, z: np.ndarray, *, tol: float,
+        max_iter: int, report: Reporter = QUIET) -> SqpAnswer:
+    """The robust NLP's KKT point by a trust-region SQP on the shared controls (the
+    module's docstring), from every case's iterate ``ys`` on the controls z (scaled)."""
+    lam = {"epi": np.full(len(ys), 1.0 / len(ys)), "regret": 0.0}
+    nu, radius, cache, history = NU[0], RADIUS[0], {}, []
+    point = None
+    status, message = "limit", f"{max_iter} outer iterations"
+    report.start(f"robust plan of {len(ys)} cases, decomposed by case")
+    for it in range(max_iter):
+        if interrupt.requested():
+            status, message = "interrupted", f"{interrupt.requested()} after {it} iterations"
+            break
+        t0 = time.perf_counter()
+        lins = cases.linearise(ys if point is None else point.ys)
+        values = [L.value for L in lins]
+        point = Point(ys if point is None else point.ys, z, values, sum(L.soft for L in lins),
+                      sum(L.violation for L in lins) + comb.regret_violation(values, z))
+        step = _trust_region_step(cases, comb, lins, point, lam, radius, nu, cache)
+        if step is None:
+            status, message = "error", "the QP on the shared controls failed"
+            break
+        sol, new, radius, nu, n_rows = step
+        F = point.objective(comb)
+        dual = max(sol["predicted"], 0.0) / (1.0 + abs(F))
+        if dual < tol and point.violation < PRIMAL_TOL:
+            status, message = "converged", f"converged after {it} outer iterations"
+        elif new is None and point.violation >= PRIMAL_TOL:
+            status, message = "infeasible", (f"no step lowers the hard rows' violation "
+                                             f"({point.violation:.3g}, scaled)")
+        elif new is None:
+            status, message = "error", ("the trust region shrank to nothing: no step lowers "
+                                        "the merit")
+        history.append(Outer(it, F, point.violation, dual, radius, n_rows,
+                             time.perf_counter() - t0))
+        report.step(history[-1].line())
+        report.update(history[-1].progress(), force=True)
+        if status != "limit":
+            break
+        point, z = new, new.z
+        if sol["epi"] is not None:
+            lam["epi"] = sol["epi"]
+        lam["regret"] = sol["regret"]
+    shown = f", objective {history[-1].objective:.6g}" if history else ""
+    report.end(f"{status} after {len(history)} outer iterations{shown}")
+    if point is None:
+        return SqpAnswer(status, message, z, ys, history)
+    return SqpAnswer(status, message, z, point.ys, history, point.objective(comb))
+
+
+def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache):
+    """A step the merit accepts from ``point``: (the QP's answer, the new point or None if
+    the step is below tolerance or none is accepted, the next radius, the penalty nu, the
+    QP's rows); None if a QP fails."""
+    while True:
+        sol, known, rows = _step(cases, comb, lins, point, lam, radius, nu, cache)
+        n_rows = int(sum(map(len, known)))
+        if sol is None:
+            return None
+        dz = sol["dz"]
+        size = float(np.abs(dz).max())
+        if sol["left"] > PRIMAL_TOL and size < 0.99 * radius and nu < NU[1]:
+            nu *= 10.0   # the step could have restored more: the violation dearer
+            continue
+        pred = sol["predicted"]
+        F = point.objective(comb)
+        if pred <= DUAL_TOL * (1.0 + abs(F)) or radius < RADIUS_MIN:
+            if point.violation >= PRIMAL_TOL and nu < NU[1]:
+                nu *= 10.0   # stationary for the merit, not feasible: the violation dearer
+                continue
+            return sol, None, radius, nu, n_rows
+        trials = cases.trial(point.ys, dz)
+        new = _point(trials, point.z + dz, comb)
+        merit = point.merit(comb, nu)
+        ratio = -np.inf if new is None else (merit - new.merit(comb, nu)) / pred
+        if ratio <= ACCEPT and new is not None:   # refused: corrected for the rows' curvature
+            soc = _corrected(comb, lins, point, lam, radius, nu, cache, known, rows, trials, dz)
+            if soc is not None:
+                better = _point(cases.trial(point.ys, soc["dz"]), point.z + soc["dz"], comb)
+                if better is not None and (merit - better.merit(comb, nu)) / pred > ACCEPT:
+                    return soc, better, radius, nu, n_rows
+        if ratio < SHRINK:
+            radius = CUT * size
+        elif ratio > EXPAND and size >= 0.99 * radius:
+            radius = min(2.0 * radius, RADIUS[1])
+        if ratio > ACCEPT:
+            return sol, new, radius, nu, n_rows
+
+
+# -- the solve ----------------------------------------------------------------------------
+#: The outer iterations' limit and the dual residual of a converged answer.
+MAX_OUTER = 100
+DUAL_TOL = 1e-8
+
+
+def decomposes(opt: Optimisation) -> bool:
+    """Whether the robust plan of ``opt`` is solved case by case (``robust.method``)."""
+    return opt.robust is not None and opt.robust.decomposed
+
+
+def solve_decomposed(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
+                     report: Reporter, engine=None) -> OptimalResult:
+    """The robust plan of ``opt.robust`` by SQP on the shared controls, each case on its own
+    (on ``engine``'s workers; by default in this process), from the nominal optimum; every
+    case re-simulated under it, the nominal optimum beside it."""
+    engine = engine or LocalEngine()
+    rb = opt.robust
+    shared = Shared(scenario, opt, nominal.nlp.prob, nominal.standard)
+    boats = [c.boat for c in rb.cases]
+    specs = [CaseSpec(scenario, opt, i, nominal.t_grid, nominal.Z) for i in range(len(boats))]
+    runs = [nominal.resim if b == Plant() else None for b in boats]
+    t0 = time.perf_counter()
+    report.step(f"== robust plan: {len(boats)} cases, combined by their {rb.combine}, "
+                f"decomposed by case on {engine.workers} worker(s)")
+    cases = engine.cases(specs, shared, runs, report)
+    try:
+        ans, comb = _run(cases, shared, opt, nominal, report)
+        nlp0 = cases.nlp0
+        it0 = PointIterate(nlp0, ans.ys[0], ans.status, len(ans.history),
+                           time.perf_counter() - t0, ans.message)
+        it0.stats["iterations"] = {"obj": [o.objective for o in ans.history],
+                                   "inf_pr": [o.primal for o in ans.history],
+                                   "inf_du": [o.dual for o in ans.history]}
+        Z = nlp0.controls(it0)
+        report.step(f"== the robust plan on each of {len(boats)} cases")
+        if ans.status == "interrupted":
+            interrupt.reset()   # the re-simulations of what there is run
+        finished = cases.finish(ans.ys, nominal.t_grid, Z, scenario, boats)
+        if ans.status == "interrupted":
+            interrupt.reset()
+    finally:
+        cases.close()
+    solve_s = time.perf_counter() - t0
+    res = answer_of_robust(scenario, opt, nlp0, it0, [it0.record("robust, decomposed")],
+                           solve_s, nominal)
+    res.objective = ans.objective
+    broken = [f"{c.name}: {', '.join(f.broken)}" for c, f in zip(shared.cases, finished)
+              if f.broken]
+    if broken and ans.status != "converged":
+        res.solver_status = f"{ans.message}; hard bounds still broken: {'; '.join(broken)}"
+    res = case_outcomes(res, shared.cases, finished, nominal)
+    res.robust.decomposition = {
+        "method": "decomposed", "workers": engine.workers, "outer_iterations": len(ans.history),
+        "status": ans.status, "message": ans.message,
+        "history": [dataclasses.asdict(o) for o in ans.history]}
+    return res
+
+
+def _run(cases, shared: Shared, opt: Optimisation, nominal: OptimalResult, report: Reporter):
+    """The SQP from every case's start: (its answer, the combination)."""
+    rb = opt.robust
+    ys = cases.start()
+    z_pos, sx = cases.controls_at
+    nominal_i = next((i for i, c in enumerate(shared.cases) if c.nominal), None)
+    bound = None
+    if rb.regret_max is not None and nominal.objective is not None:
+        bound = (1.0 + rb.regret_max) * nominal.objective
+        report.step(f"-- the nominal case's objective at most {bound:.6g} "
+                    f"({rb.regret_max:.0%} above the nominal optimum's)")
+    comb = Combination(rb.combine, np.array([c.weight for c in shared.cases]), rb.tie_break,
+                       cases.rate_hessian(), bound, nominal_i if bound is not None else None)
+    z = ys[0][0][z_pos] / sx[z_pos]
+    bad = [shared.cases[i].name for i, (_, ok) in enumerate(ys) if not ok]
+    ys = [y for y, _ in ys]
+    if bad:
+        return SqpAnswer("error", f"the nominal plan is not a trajectory of {', '.join(bad)} "
+                         "(Newton's method on its equations failed)", z, ys), comb
+    return sqp(cases, comb, ys, z, tol=DUAL_TOL, max_iter=MAX_OUTER, report=report), comb

@@ -1,0 +1,209 @@
+"""A robust plan solved case by case (``robust.method: decomposed``, ``ocp/decomposed.py``).
+
+Asserted: the master's SQP on cases whose answer is known by hand (the minimax of two
+distances is their midpoint; a bound row and the regret bound are held where the unbounded
+answer passes them; a start that breaks a row is brought back within it); on the boat, the
+decomposed solve reaches the monolithic NLP's optimum (``mean`` and ``worst``), one nominal
+case gives the nominal optimum, a fault after the horizon leaves its case the nominal one
+(mirror-image faults: test_robust.py); and on Dask workers it gives the answer it gives
+in one process, iterate for iterate, also when a worker is killed during the solve.
+"""
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from subopt.ocp import decomposed as dc
+from subopt.ocp.robust import solve_robust
+from subopt.ocp.solve import solve
+from subopt.progress import QUIET
+from subopt.scenario import load_scenario
+from subopt.scenario.settings import RobustCase
+
+from .conftest import SCENARIOS
+from .test_robust import fault_case, robust as robust_of
+
+
+# -- the master on cases known by hand ---------------------------------------------------
+class Distance:
+    """A case whose objective is |z - a|^2, with rows lo <= D z <= hi (all kept near), no
+    states: its linearisation is exact."""
+
+    def __init__(self, a, D=None, lo=None, hi=None):
+        self.a = np.asarray(a, float)
+        n = len(self.a)
+        self.D = np.zeros((0, n)) if D is None else np.atleast_2d(D).astype(float)
+        self.lo = np.zeros(0) if lo is None else np.atleast_1d(lo).astype(float)
+        self.hi = np.zeros(0) if hi is None else np.atleast_1d(hi).astype(float)
+
+    def over(self, z):
+        v = self.D @ z
+        return float(np.sum(np.maximum(0, self.lo - v) + np.maximum(0, v - self.hi)))
+
+    def linearise(self, z):
+        n, v = len(self.a), self.D @ z
+        return dc.Linearised(float((z - self.a) @ (z - self.a)), 2 * (z - self.a),
+                             2 * np.eye(n), np.arange(len(v)), self.D, self.lo - v,
+                             self.hi - v, np.zeros(len(v)), 0.0, self.over(z),
+                             np.full(n, -10.0) - z, np.full(n, 10.0) - z)
+
+
+class Cases:
+    """``LocalCases``' calls for ``Distance`` cases: an iterate is z itself."""
+
+    def __init__(self, cases):
+        self.cases = cases
+
+    def linearise(self, ys):
+        return [c.linearise(y) for c, y in zip(self.cases, ys)]
+
+    def broken(self, ys, dz, known):
+        return [(np.zeros(0, int), np.zeros((0, len(dz))), np.zeros(0), np.zeros(0),
+                 np.zeros(0)) for _ in self.cases]
+
+    def trial(self, ys, dz):
+        out = []
+        for c, y in zip(self.cases, ys):
+            z = y + dz
+            out.append(dc.Trial(float((z - c.a) @ (z - c.a)), 0.0, c.over(z), z))
+        return out
+
+
+def master(cases, combine, z0, weights=None, regret=None, nominal=None):
+    n = len(cases)
+    comb = dc.Combination(combine, np.full(n, 1.0 / n) if weights is None else np.array(weights),
+                          0.0, np.zeros((len(z0), len(z0))), regret, nominal)
+    z0 = np.asarray(z0, float)
+    return dc.sqp(Cases(cases), comb, [z0.copy() for _ in cases], z0, tol=1e-10, max_iter=100)
+
+
+def test_the_worst_of_two_distances_is_least_at_their_midpoint():
+    a, b = np.array([0.0, 0.0]), np.array([2.0, 1.0])
+    ans = master([Distance(a), Distance(b)], "worst", [3.0, -2.0])
+    assert ans.status == "converged"
+    np.testing.assert_allclose(ans.z, (a + b) / 2, atol=1e-6)
+    assert ans.objective == pytest.approx(((a - b) @ (a - b)) / 4, rel=1e-8)
+
+
+def test_a_bound_row_holds_where_the_unbounded_answer_passes_it():
+    # the mean of |z - a|^2 and |z - b|^2 is least at (1, 0); the row z0 <= 0.4 holds it there
+    a, b = np.array([0.0, 0.0]), np.array([2.0, 0.0])
+    ans = master([Distance(a, [[1.0, 0.0]], -np.inf, 0.4), Distance(b)], "mean", [0.0, 1.0])
+    assert ans.status == "converged"
+    np.testing.assert_allclose(ans.z, [0.4, 0.0], atol=1e-7)
+
+
+def test_a_start_past_a_row_is_brought_back_within_it():
+    ans = master([Distance([0.0], [[1.0]], 1.0, np.inf)], "mean", [-3.0])
+    assert ans.status == "converged"
+    np.testing.assert_allclose(ans.z, [1.0], atol=1e-7)
+
+
+def test_the_regret_bound_holds_the_nominal_case_on_its_sphere():
+    # the mean's optimum, the midpoint, costs case 0 |a - b|^2 / 4 = 1; bounded by r^2 = 0.25
+    # the answer is the point of the sphere |z - a| = r nearest the midpoint
+    a, b = np.array([0.0, 0.0]), np.array([2.0, 0.0])
+    ans = master([Distance(a), Distance(b)], "mean", [1.0, 0.5], regret=0.25, nominal=0)
+    assert ans.status == "converged"
+    np.testing.assert_allclose(ans.z, [0.5, 0.0], atol=1e-6)
+
+
+# -- the boat -----------------------------------------------------------------------------
+def robust(sc, cases, combine="mean", method="decomposed", **changes):
+    return robust_of(sc, cases, combine, method=method, **changes)
+
+
+@pytest.fixture(scope="module")
+def rise():
+    return load_scenario(SCENARIOS / "emergency_rise.yaml")
+
+
+@pytest.fixture(scope="module")
+def nominal(rise):
+    return solve(rise, quiet=True)
+
+
+TWO = [RobustCase("nominal"), fault_case("MBT3", "blow", "shut")]
+
+
+@pytest.mark.parametrize("combine", ["mean", "worst"])
+def test_the_decomposed_solve_reaches_the_monolithic_nlp_s_optimum(rise, nominal, combine):
+    opt = robust(rise, TWO, combine)
+    d = dc.solve_decomposed(rise, opt, nominal, QUIET)
+    m = solve_robust(rise, opt, nominal, QUIET)
+    assert d.status == m.status == "converged"
+    assert d.objective == pytest.approx(m.objective, rel=1e-4)
+    for a, b in zip(d.robust.cases, m.robust.cases):   # and so does every case's own
+        assert a.objective == pytest.approx(b.objective, rel=1e-3)
+    history = d.robust.decomposition["history"]
+    assert history[-1]["primal"] < dc.PRIMAL_TOL and history[-1]["dual"] < dc.DUAL_TOL
+
+
+def test_one_nominal_case_solved_case_by_case_is_the_nominal_optimum(rise, nominal):
+    res = dc.solve_decomposed(rise, robust(rise, [RobustCase("nominal")]), nominal, QUIET)
+    assert res.status == "converged"
+    # to IPOPT's tolerance on the nominal solve (the SQP's answer is 3e-5 lower: IPOPT stops
+    # where the last intervals barely change the objective)
+    assert res.objective == pytest.approx(nominal.objective, rel=1e-4)
+    assert res.objective <= nominal.objective
+    np.testing.assert_allclose(res.Z, nominal.Z, atol=2e-2)   # 0.01 at the last interval
+
+
+def test_a_fault_after_the_horizon_leaves_its_case_nominal_case_by_case(rise, nominal):
+    late = fault_case("MBT3", "blow", "shut", at=33.0)   # after the 30 s horizon
+    res = dc.solve_decomposed(rise, robust(rise, [RobustCase("nominal"), late]), nominal, QUIET)
+    assert res.status == "converged"
+    assert res.objective == pytest.approx(nominal.objective, rel=1e-4)
+    a, b = res.robust.cases
+    assert a.objective == pytest.approx(b.objective, rel=1e-9)
+
+
+THREE = TWO + [fault_case("MBT4", "vent", "stuck")]
+
+
+class KillingReport:
+    """A reporter that kills one of the cluster's workers at the second outer iteration."""
+
+    quiet, verbose = True, False
+
+    def __init__(self, client):
+        self.client, self.killed = client, None
+
+    def step(self, text):
+        if text.startswith("-- outer 1:") and self.killed is None:
+            self.killed = min(self.client.scheduler_info()["workers"])
+            pid = self.client.run(os.getpid, workers=[self.killed])[self.killed]
+            os.kill(pid, signal.SIGKILL)
+
+    def start(self, label):
+        pass
+
+    def update(self, text, force=False):
+        pass
+
+    def end(self, text):
+        pass
+
+    def notice(self, text):
+        pass
+
+
+@pytest.mark.slow
+def test_a_worker_killed_during_the_solve_costs_time_not_the_answer(rise, nominal):
+    pytest.importorskip("distributed")
+    from subopt.sweep.robust import DaskEngine
+    opt = robust(rise, THREE, "worst")
+    here = dc.solve_decomposed(rise, opt, nominal, QUIET)
+    with DaskEngine(workers=2) as engine:
+        report = KillingReport(engine.client)
+        there = dc.solve_decomposed(rise, opt, nominal, report, engine)
+    assert report.killed is not None
+    assert here.status == there.status == "converged"
+    # the same iterates: every case's work is the same function of its iterate wherever it runs
+    assert there.robust.decomposition["outer_iterations"] == \
+        here.robust.decomposition["outer_iterations"]
+    assert there.objective == pytest.approx(here.objective, rel=1e-9)
+    np.testing.assert_allclose(there.Z, here.Z, atol=1e-7)
