@@ -224,8 +224,9 @@ def free_actuators_summary(st) -> dict | None:
 
 
 def robust_summary(rb) -> dict:
-    """summary.json's ``robust``: how the cases were combined, the nominal optimum, and per
-    case (in the scenario's order) its metrics under the robust plan and the nominal one."""
+    """summary.json's ``robust``: how the cases were combined, the nominal optimum, per case
+    (in the scenario's order) its metrics under the robust plan and the nominal one, and how
+    it was solved."""
     return {
         "combine": rb.combine,
         "nominal_optimum": {"status": rb.nominal.status, "objective": rb.nominal.objective,
@@ -236,7 +237,9 @@ def robust_summary(rb) -> dict:
                    "faults": [dataclasses.asdict(f) for f in c.faults],
                    "robust_plan": _asdict(c.robust_metrics),
                    "nominal_plan": _asdict(c.nominal_metrics), "gap": _asdict(c.gap)}
-                  for c in rb.cases]}
+                  for c in rb.cases],
+        # solved case by case: its outer iterations and their primal and dual residuals
+        "decomposition": rb.decomposition or {"method": "monolithic"}}
 
 
 def robust_cases_csv(rb) -> str:
@@ -522,6 +525,11 @@ def robust_lines(rb) -> list[str]:
     f = "rms_roll_after_5s_window_deg"
     out.append(f"  worst case RMS roll: robust {rb.worst(f):.3f} deg, nominal plan "
                f"{rb.worst(f, 'nominal'):.3f} deg")
+    d = rb.decomposition
+    if d is not None and d["history"]:
+        last = d["history"][-1]
+        out.append(f"  solved case by case on {d['workers']} worker(s): {d['message']} "
+                   f"(primal {last['primal']:.1e}, dual {last['dual']:.1e})")
     return out
 
 

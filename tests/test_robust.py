@@ -111,6 +111,10 @@ def test_the_shipped_robust_rise_lowers_the_worst_case_at_a_bounded_nominal_cost
     save(res, folder, plots=False)
     summary = json.loads((folder / "summary.json").read_text())
     cases = summary["robust"]["cases"]
+    solved = summary["robust"]["decomposition"]   # 4 cases: case by case (method auto)
+    assert solved["method"] == "decomposed" and solved["status"] == "converged"
+    assert solved["outer_iterations"] == len(solved["history"]) >= 2
+    assert solved["history"][-1]["primal"] < 1e-8 and solved["history"][-1]["dual"] < 1e-8
     assert [c["case"] for c in cases] == [c.name for c in sc.optimisation.robust.cases]
     assert set(cases[0]["robust_plan"]) >= {"max_abs_roll_window_deg", rms, "max_pitch_deg",
                                              "time_to_stop_depth_s"}
