@@ -86,3 +86,16 @@ def test_compare_writes_the_table(tmp_path):
     page = (out / "report.html").read_text()
     assert "<th>objective</th><th>iterations</th><th>solve time [s]</th>" in page
     assert '<a href="blow/report.html">' in page and '<a href="blow_vent/report.html">' in page
+
+
+def test_a_robust_plan_asked_of_an_absent_scheduler_is_refused_in_one_line(tmp_path):
+    from .test_sweep import _free_port
+    out = tmp_path / "o"
+    r = run("solve", SCENARIOS / "robust_rise.yaml", "--scheduler",
+            f"tcp://127.0.0.1:{_free_port()}", "-o", out)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "no Dask scheduler answered" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+    both = run("solve", SCENARIOS / "robust_rise.yaml", "--workers", 2, "--scheduler",
+               "tcp://127.0.0.1:1", "-o", out)
+    assert both.returncode == 2 and "either --workers or --scheduler" in both.stderr
