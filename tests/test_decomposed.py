@@ -10,8 +10,11 @@ in one process, iterate for iterate, also when a worker is killed during the sol
 """
 from __future__ import annotations
 
+import json
 import os
 import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -23,7 +26,7 @@ from subopt.progress import QUIET
 from subopt.scenario import load_scenario
 from subopt.scenario.settings import RobustCase
 
-from .conftest import SCENARIOS
+from .conftest import ROOT, SCENARIOS
 from .test_robust import fault_case, robust as robust_of
 
 
@@ -191,19 +194,37 @@ class KillingReport:
         pass
 
 
-@pytest.mark.slow
-def test_a_worker_killed_during_the_solve_costs_time_not_the_answer(rise, nominal):
-    pytest.importorskip("distributed")
+def killed_run() -> dict:
+    """The three-case plan in this process and on two local Dask workers, one of them killed
+    at the second outer iteration: what each gave (run in a process of its own: a Dask
+    client leaves threads behind, and a process with threads does not fork the drawing
+    processes that later tests start)."""
     from subopt.sweep.robust import DaskEngine
-    opt = robust(rise, THREE, "worst")
-    here = dc.solve_decomposed(rise, opt, nominal, QUIET)
+    sc = load_scenario(SCENARIOS / "emergency_rise.yaml")
+    nominal = solve(sc, quiet=True)
+    opt = robust(sc, THREE, "worst")
+    here = dc.solve_decomposed(sc, opt, nominal, QUIET)
     with DaskEngine(workers=2) as engine:
         report = KillingReport(engine.client)
-        there = dc.solve_decomposed(rise, opt, nominal, report, engine)
-    assert report.killed is not None
-    assert here.status == there.status == "converged"
+        there = dc.solve_decomposed(sc, opt, nominal, report, engine)
+    return {"killed": report.killed, "status": [here.status, there.status],
+            "outer": [r.robust.decomposition["outer_iterations"] for r in (here, there)],
+            "objective": [here.objective, there.objective],
+            "dZ": float(np.abs(there.Z - here.Z).max())}
+
+
+@pytest.mark.slow
+def test_a_worker_killed_during_the_solve_costs_time_not_the_answer():
+    pytest.importorskip("distributed")
+    code = ("import json; from tests.test_decomposed import killed_run; "
+            "print(json.dumps(killed_run()))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["killed"] is not None
+    assert out["status"] == ["converged", "converged"]
     # the same iterates: every case's work is the same function of its iterate wherever it runs
-    assert there.robust.decomposition["outer_iterations"] == \
-        here.robust.decomposition["outer_iterations"]
-    assert there.objective == pytest.approx(here.objective, rel=1e-9)
-    np.testing.assert_allclose(there.Z, here.Z, atol=1e-7)
+    assert out["outer"][0] == out["outer"][1]
+    assert out["objective"][1] == pytest.approx(out["objective"][0], rel=1e-9)
+    assert out["dZ"] < 1e-7
