@@ -51,7 +51,7 @@ class Distance:
         return dc.Linearised(float((z - self.a) @ (z - self.a)), 2 * (z - self.a),
                              2 * np.eye(n), np.arange(len(v)), self.D, self.lo - v,
                              self.hi - v, np.zeros(len(v)), 0.0, self.over(z),
-                             np.full(n, -10.0) - z, np.full(n, 10.0) - z)
+                             np.full(n, -100.0) - z, np.full(n, 100.0) - z)
 
 
 class Cases:
@@ -75,12 +75,12 @@ class Cases:
         return out
 
 
-def master(cases, combine, z0, weights=None, regret=None, nominal=None):
+def master(cases, combine, z0, weights=None, regret=None, nominal=None, on=Cases):
     n = len(cases)
     comb = dc.Combination(combine, np.full(n, 1.0 / n) if weights is None else np.array(weights),
                           0.0, np.zeros((len(z0), len(z0))), regret, nominal)
     z0 = np.asarray(z0, float)
-    return dc.sqp(Cases(cases), comb, [z0.copy() for _ in cases], z0, tol=1e-10, max_iter=100)
+    return dc.sqp(on(cases), comb, [z0.copy() for _ in cases], z0, tol=1e-10, max_iter=100)
 
 
 def test_the_worst_of_two_distances_is_least_at_their_midpoint():
@@ -112,6 +112,34 @@ def test_the_regret_bound_holds_the_nominal_case_on_its_sphere():
     ans = master([Distance(a), Distance(b)], "mean", [1.0, 0.5], regret=0.25, nominal=0)
     assert ans.status == "converged"
     np.testing.assert_allclose(ans.z, [0.5, 0.0], atol=1e-6)
+
+
+class Signalled(Cases):
+    """Cases that send this process a SIGINT as the third outer iteration begins."""
+
+    calls = 0
+
+    def linearise(self, ys):
+        Signalled.calls += 1
+        if Signalled.calls == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+        return super().linearise(ys)
+
+
+def test_a_signal_stops_the_solve_at_its_last_iterate():
+    from subopt import interrupt
+    a, b = np.array([0.0, 0.0]), np.array([2.0, 1.0])
+    try:
+        with interrupt.handle_signals():
+            # far from the answer: the trust region (radius 1 at first) takes several steps
+            ans = master([Distance(a), Distance(b)], "worst", [30.0, -20.0], on=Signalled)
+    finally:
+        interrupt.reset()
+    # the iteration the signal came in ends; the next does not begin
+    assert ans.status == "interrupted" and len(ans.history) == 3
+    far = ((np.array([30.0, -20.0]) - a) ** 2).sum()
+    assert ans.objective == pytest.approx(max(((ans.z - a) ** 2).sum(), ((ans.z - b) ** 2).sum()))
+    assert ans.objective < far
 
 
 # -- the boat -----------------------------------------------------------------------------
