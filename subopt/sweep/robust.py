@@ -54,8 +54,11 @@ class DaskEngine:
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None):
         self.dask, distributed = dask_modules()
+        # no work stealing: a case's task run on another worker than its own finds no block
+        # linearised at its iterate there, and linearises again
         self._config = self.dask.config.set({"distributed.scheduler.allowed-failures":
-                                             RETRIES_IF_WORKER_DIES})
+                                             RETRIES_IF_WORKER_DIES,
+                                             "distributed.scheduler.work-stealing": False})
         self.client, self.cluster = client_of(distributed, workers, scheduler)
         self.workers = len(self.client.scheduler_info(n_workers=-1)["workers"])
 
