@@ -394,15 +394,20 @@ def _solve(sc, args) -> int:
                   " (interrupted: the last iterate)" if r.status == "interrupted" else "")
 
 
+def _one_engine(args) -> None:
+    """--workers (a local cluster) and --scheduler (a running one) exclude each other."""
+    if args.workers and args.scheduler:
+        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
+                            "--scheduler")
+
+
 @contextlib.contextmanager
 def _robust_engine(sc, args):
     """Where a robust plan solved case by case runs its cases: a local Dask cluster (or
     ``--scheduler``'s workers); this process where Dask is not installed and no scheduler
     was asked for; None (nothing started) for any other solve."""
     from .ocp.decomposed import decomposes
-    if args.workers and args.scheduler:
-        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
-                            "--scheduler")
+    _one_engine(args)
     opt = sc.optimisation
     if opt.robust is None or not decomposes(opt):
         yield None
@@ -455,9 +460,7 @@ def _on_dask(args, path: str, load, describe, run_on, lines, **extra) -> int:
     """A command whose work runs on Dask (sweep, envelope): its file checked (``--check``:
     nothing more), then run into its folder, ``results/<name>/<command>`` by default."""
     from .progress import Reporter
-    if args.workers and args.scheduler:
-        raise ScenarioError("--workers is for the local cluster: expected either --workers or "
-                            "--scheduler")
+    _one_engine(args)
     spec = load(path)
     if args.check:
         print(f"{path}: ok: {describe(spec)}")

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..ocp.core import PointIterate
 from ..ocp.nlp import IPOPT_NEAR
 from ..ocp.window import WindowNlp
 from ..ocp.problem import ControlSchedule, shut_tanks, free_controls
@@ -162,7 +163,7 @@ class Controller:
         if not self.receding or t == self.t_start:
             return
         nlp, s = self.nlp, int(round((t - self.t_start) / self.h))
-        tr = nlp.trajectory(DecisionVector(nlp, self.w))
+        tr = nlp.trajectory(PointIterate(nlp.core, self.w))
         moved = Trajectory(t=tr.t - (t - self.t_start), x=tr.x, names=tr.names)
         Z = np.vstack([self.Z[s:], np.repeat(self.Z[-1:], min(s, len(self.Z)), axis=0)])
         nlp.set_guess(moved, Z)
@@ -204,13 +205,3 @@ class Controller:
         control interval."""
         k = int(round((t - (self.t_start if self.receding else 0.0)) / self.h))
         return self.Z[k:k + self.m]
-
-
-class DecisionVector:
-    """An iterate's ``value`` from the NLP's decision vector (to read a trajectory of it)."""
-
-    def __init__(self, nlp: WindowNlp, w: np.ndarray):
-        self.nlp, self.w = nlp, w
-
-    def value(self, expr):
-        return self.nlp.core.value_at(expr, self.w)

@@ -36,7 +36,8 @@ import numpy as np
 from ..ocp.result import OptimalResult
 from ..progress import QUIET, Reporter
 from ..scenario.settings import Fault, Scenario
-from .controller import Controller, DecisionVector, Step
+from ..ocp.core import PointIterate, one_entry_rows, step_bounds
+from .controller import Controller, Step
 
 #: The QP solver of the feedback phase (a CasADi ``conic`` plugin) and its options: OSQP (ADMM
 #: on the sparse KKT system, factorised once per QP), warm-started from the previous step's
@@ -91,12 +92,8 @@ class RtiController(Controller):
         # rows of one entry (the simple bounds of states and controls, and the path
         # constraints on a state) are bounds of the step, not rows of the QP's A: half the rows
         Js = Sg @ J @ Sx
-        per_row = np.diff(np.array(Js.sparsity().T.colind()))   # entries of each row
-        self._single = np.flatnonzero(per_row == 1)
-        self._rows = np.flatnonzero(per_row != 1)
-        single = ca.DM(Js.sparsity(), 1)[self._single.tolist(), :]
-        self._col = np.array(single.sparsity().get_triplet()[1])[np.argsort(
-            single.sparsity().get_triplet()[0])]
+        single, rows, self._col = one_entry_rows(Js)
+        self._single, self._rows = np.array(single, dtype=int), np.array(rows, dtype=int)
         self._prepare = ca.Function("rti_prepare", [X, P], [
             Sx @ H @ Sx, sx * grad, Js[self._rows.tolist(), :],
             ca.sum2(Js[self._single.tolist(), :])])
@@ -311,17 +308,13 @@ class RtiController(Controller):
         at the current answer with parameters p: a row of one entry bounds its variable."""
         g, lbg, ubg = (np.array(v).ravel() for v in self._residual(self.w, p))
         lo, hi = lbg - g, ubg - g
-        lbx, ubx = np.full(len(self.w), -np.inf), np.full(len(self.w), np.inf)
-        a, b = lo[self._single] / coef, hi[self._single] / coef
-        a, b = np.minimum(a, b), np.maximum(a, b)   # a negative coefficient swaps them
-        np.maximum.at(lbx, self._col, a)
-        np.minimum.at(ubx, self._col, b)
+        lbx, ubx = step_bounds(lo[self._single], hi[self._single], coef, self._col, len(self.w))
         return lo, hi, lbx, ubx
 
     def predicted(self, t: float) -> np.ndarray:
         """The previous answer's state at time t: the preparation's stand-in for the
         measurement."""
-        tr = self.nlp.trajectory(DecisionVector(self.nlp, self.w))
+        tr = self.nlp.trajectory(PointIterate(self.nlp.core, self.w))
         return tr.states_at(self.names, t - (self.t_start if self.receding else 0.0))[0]
 
     def step(self, t: float, x_measured: np.ndarray, faults: list[Fault],

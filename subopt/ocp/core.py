@@ -341,6 +341,52 @@ class Core:
         return None if self._callback is None else self._callback.objective
 
 
+class PointIterate:
+    """An NLP's values at a given decision vector, read as a solver's ``Iterate`` is: a
+    trajectory read from a closed loop's answer, or the answer of a solve that is not the
+    NLP's own solver's (``decomposed.py``)."""
+
+    def __init__(self, core: "Core", y: np.ndarray, status: str = "", iterations: int = 0,
+                 wall_s: float = 0.0, message: str = ""):
+        self.core, self.y, self.status = core, y, status
+        self.iterations, self.wall_s = iterations, wall_s
+        self.stats = {"return_status": message, "iter_count": iterations}
+        self.error, self.retried = "", None
+
+    def value(self, expr):
+        return self.core.value_at(expr, self.y)
+
+    @property
+    def derivative_s(self) -> float:
+        return 0.0
+
+    def record(self, name: str) -> dict:
+        return {"pass": name, "status": self.status, "solver_status": self.stats["return_status"],
+                "iterations": self.iterations, "wall_s": self.wall_s, "derivative_s": 0.0}
+
+
+def one_entry_rows(J) -> tuple[list, list, np.ndarray]:
+    """The rows of a constraint Jacobian with one entry (each bounds one variable: the
+    simple bounds, the path limits on a state), the others (the equations), and the variable
+    each one-entry row bounds, in their order."""
+    per_row = np.diff(np.array(J.sparsity().T.colind()))
+    single = np.flatnonzero(per_row == 1).tolist()
+    trip = ca.DM(J.sparsity(), 1)[single, :].sparsity().get_triplet()
+    return single, np.flatnonzero(per_row != 1).tolist(), np.array(trip[1])[np.argsort(trip[0])]
+
+
+def step_bounds(lo: np.ndarray, hi: np.ndarray, coef: np.ndarray, cols: np.ndarray,
+                n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each of n variables' step bounds from its one-entry rows: a row's room lo <= coef *
+    step <= hi (a negative coefficient swaps them); infinite where no row bounds it."""
+    a, b = lo / coef, hi / coef
+    a, b = np.minimum(a, b), np.maximum(a, b)
+    lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
+    np.maximum.at(lbx, cols, a)
+    np.minimum.at(ubx, cols, b)
+    return lbx, ubx
+
+
 class Iterate:
     """The solver's answer, converged or not: values of the last iterate, the stats and the
     wall time of the call."""

@@ -49,7 +49,7 @@ from ..progress import QUIET, Reporter
 from ..scenario.settings import Optimisation, Plant, Robust, Scenario
 from ..simulate import SimulationResult, simulate
 from .cases import build_cases
-from .core import silenced_stdout
+from .core import PointIterate, one_entry_rows, silenced_stdout, step_bounds
 from .problem import ControlSchedule, build_problem
 from .result import OptimalResult
 from .robust import Finished, RobustNlp, answer_of_robust, case_outcomes, case_run
@@ -134,29 +134,6 @@ class Trial:
     second-order correction's (``_corrected``)."""
 
 
-class PointIterate:
-    """An NLP's values at a decision vector, read as a solver's ``Iterate`` is: the answer
-    of a solve that is not the NLP's own solver's (``solve_decomposed``)."""
-
-    def __init__(self, nlp, y: np.ndarray, status: str, iterations: int, wall_s: float,
-                 message: str):
-        self.nlp, self.y, self.status = nlp, y, status
-        self.iterations, self.wall_s = iterations, wall_s
-        self.stats = {"return_status": message, "iter_count": iterations}
-        self.error, self.retried = "", None
-
-    def value(self, expr):
-        return self.nlp.core.value_at(expr, self.y)
-
-    @property
-    def derivative_s(self) -> float:
-        return 0.0
-
-    def record(self, name: str) -> dict:
-        return {"pass": name, "status": self.status, "solver_status": self.stats["return_status"],
-                "iterations": self.iterations, "wall_s": self.wall_s, "derivative_s": 0.0}
-
-
 class CaseNlp(RobustNlp):
     """A case's own NLP for the decomposed solve: its soft limits held as hard rows (their
     slacks are the master's elastic variables, priced as the monolithic NLP prices them), and
@@ -184,9 +161,9 @@ class CaseBlock:
         self.rate = rate_weight * nlp.rate
         f = nlp.case_J[0] - self.rate   # the shared rate term is the master's
         Js = ca.diag(1.0 / sg) @ ca.jacobian(sym.g, X) @ Sx
-        per_row = np.diff(np.array(Js.sparsity().T.colind()))
-        single = np.flatnonzero(per_row == 1).tolist()
-        eq = np.flatnonzero(per_row != 1).tolist()   # the collocation (and continuity) equations
+        # each row of one entry bounds one variable (the step's bounds); the others are the
+        # collocation (and continuity) equations
+        single, eq, self._col = one_entry_rows(Js)
         self.U = core.positions(nlp.phase.Z)
         X0 = core.positions([nlp.phase.X[0]])
         n = X.numel()
@@ -196,7 +173,8 @@ class CaseBlock:
                              "state and the states its equations fix")
         A_S = Js[eq, :][:, self.S.tolist()]
         self._lin = ca.Function("case_lin", [X, P], [
-            Sx @ ca.hessian(f, X)[0] @ Sx, self.sx * ca.gradient(f, X), f, Js[eq, :]])
+            Sx @ ca.hessian(f, X)[0] @ Sx, self.sx * ca.gradient(f, X), f, A_S,
+            ca.densify(Js[eq, :][:, self.U.tolist()])])
         rows, cols = (np.array(v, dtype=int) for v in self._lin.sparsity_out(0).get_triplet())
         order = np.argsort(rows, kind="stable")   # the Hessian's nonzeros row by row
         self._h_order, self._h_cols = order, cols[order]
@@ -205,9 +183,6 @@ class CaseBlock:
         self._newton = ca.Function("case_newton", [X, P], [
             (sym.g[eq] - sym.lbg[eq]) / sg[eq], A_S])
         self._lu = ca.Linsol("case_lu", "csparse", A_S.sparsity())
-        # each row of one entry bounds one variable: the step's bounds
-        trip = ca.DM(Js.sparsity(), 1)[single, :].sparsity().get_triplet()
-        self._col = np.array(trip[1])[np.argsort(trip[0])]
         self._single = ca.Function("case_single", [X, P], [
             sym.g[single] / sg[single], sym.lbg[single] / sg[single],
             sym.ubg[single] / sg[single], ca.sum2(Js[single, :])])
@@ -246,12 +221,10 @@ class CaseBlock:
     def linearise(self, y: np.ndarray) -> Linearised:
         """The case's objective as a quadratic in dz, and its bounds rows near their limits
         (``WORKING_MARGIN``) or past them."""
-        H, g, f, A = self._lin(y, self.p)
-        S = self.S.tolist()
-        A_S = A[:, S]
+        H, g, f, A_S, A_U = self._lin(y, self.p)
         self._lu.sfact(A_S)
         self._lu.nfact(A_S)
-        M = np.array(self._lu.solve(A_S, ca.densify(A[:, self.U.tolist()])))
+        M = np.array(self._lu.solve(A_S, A_U))
         T = np.zeros((len(y), len(self.U)))
         T[self.S] = -M
         T[self.U, np.arange(len(self.U))] = 1.0
@@ -317,7 +290,7 @@ class CaseBlock:
                boat) -> Finished:
         """The case at the answer: its states at the nodes, its objective, and the plan
         (commands ``Z`` per interval of ``t_grid``) re-simulated on its boat."""
-        it = PointIterate(self.nlp, y, "", 0, 0.0, "")
+        it = PointIterate(self.nlp.core, y)
         plan = ControlSchedule(self.nlp.prob, t_grid, Z)
         return Finished(self.nlp.states(it), float(it.value(self.nlp.case_J[0])),
                         case_run(scenario, boat, plan), self.nominal_plan,
@@ -339,11 +312,7 @@ class CaseBlock:
         """Each variable's step bounds (scaled; infinite where none) from the rows of one
         entry linearised at y, and each variable's violation of them there (scaled)."""
         g, lbg, ubg, c = (np.array(v).ravel() for v in self._single(y, self.p))
-        lo, hi = (lbg - g) / c, (ubg - g) / c
-        lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-        lbx, ubx = np.full(len(y), -np.inf), np.full(len(y), np.inf)
-        np.maximum.at(lbx, self._col, lo)
-        np.minimum.at(ubx, self._col, hi)
+        lbx, ubx = step_bounds(lbg - g, ubg - g, c, self._col, len(y))
         over = np.maximum(0.0, np.maximum(lbx, -ubx))
         return lbx, ubx, over
 
@@ -822,7 +791,7 @@ def solve_decomposed(scenario: Scenario, opt: Optimisation, nominal: OptimalResu
     try:
         ans, comb = _run(cases, shared, opt, nominal, report)
         nlp0 = cases.nlp0
-        it0 = PointIterate(nlp0, ans.ys[0], ans.status, len(ans.history),
+        it0 = PointIterate(nlp0.core, ans.ys[0], ans.status, len(ans.history),
                            time.perf_counter() - t0, ans.message)
         it0.stats["iterations"] = {"obj": [o.objective for o in ans.history],
                                    "inf_pr": [o.primal for o in ans.history],
