@@ -38,6 +38,8 @@ from ..progress import QUIET, Reporter
 from ..scenario.settings import Fault, Scenario
 from ..ocp.core import PointIterate, one_entry_rows, step_bounds
 from .controller import Controller, Step
+from .intervals import Intervals, NotStagewise
+from .stagewise import StagewiseQp
 
 #: The QP solver of the feedback phase (a CasADi ``conic`` plugin) and its options: OSQP (ADMM
 #: on the sparse KKT system, factorised once per QP), warm-started from the previous step's
@@ -68,6 +70,11 @@ MAX_ROUNDS = 20
 #: The curvature of an elastic slack in the QP (scaled units): DAQP's dual method needs a
 #: positive definite Hessian, and this is small beside every price.
 ELASTIC_CURVATURE = 1e-4
+#: From this many free controls on, the QP is kept sparse, stage-wise, and solved by HPIPM
+#: (``stagewise.py``): condensing costs the square of the horizon and the dense QP its cube.
+#: Measured (docs/performance.md, *Closed loop*): at N = 30 (240 controls) the dense QP takes
+#: 2-14 ms; at N = 100 (800) condensing alone takes 2.7 s a step.
+STAGEWISE_FROM = 400
 
 
 class RtiController(Controller):
@@ -75,10 +82,12 @@ class RtiController(Controller):
 
     def __init__(self, sc: Scenario, plan: OptimalResult, report: Reporter = QUIET,
                  qp_solver: str = QP_SOLVER, qp_options: dict | None = None,
-                 condensed: bool = True):
-        """``condensed``: the states eliminated in the preparation and a dense QP in the
-        controls solved in the feedback (``DENSE_QP``); else the sparse QP in every variable
-        (``qp_solver``)."""
+                 form: str = "auto"):
+        """``form``: ``condensed`` (the states eliminated in the preparation, a dense QP in
+        the controls solved in the feedback: ``DENSE_QP``), ``stagewise`` (the QP on the
+        nodes, HPIPM: ``stagewise.py``), ``sparse`` (the QP in every variable:
+        ``qp_solver``), or ``auto``: stagewise from ``STAGEWISE_FROM`` free controls on,
+        condensed below, each where the NLP's rows allow it, else sparse."""
         # hard path constraints: the QP's rows (the soft ones' slacks are not in its partition)
         super().__init__(sc, plan, report, soft=False)
         sym = self.nlp.core.symbols()
@@ -109,8 +118,15 @@ class RtiController(Controller):
         """The last step failed: the next preparation re-anchors on a solve to tolerance."""
         self._x0_rows = self.nlp.core.parameter_positions("x0")
         self._limits_setup(X, P)
-        self.condensed = condensed and self._condensing_setup()
-        if not self.condensed:
+        self._X0 = self.nlp.core.positions([self.nlp.phase.X[0]])
+        self.stage = None
+        """The stage-wise QP (``stagewise.StagewiseQp``), where it serves."""
+        n_controls = len(self.nlp.core.positions(self.nlp.phase.Z))
+        if form == "stagewise" or (form == "auto" and n_controls >= STAGEWISE_FROM):
+            self.stage = self._stagewise_setup()
+        self.condensed = (self.stage is None and form in ("auto", "condensed")
+                          and self._condensing_setup())
+        if self.stage is None and not self.condensed:
             Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
             self.qp = ca.conic("rti_qp", qp_solver, {"h": Hs, "a": As},
                                {**QP_OPTIONS.get(qp_solver, {}), **(qp_options or {})})
@@ -135,6 +151,20 @@ class RtiController(Controller):
             price[cols] = self.sx[cols] / np.array([r.scale for r in rows])
         self._price = self.opt.soft_weight * price
 
+    def _stagewise_setup(self) -> StagewiseQp | None:
+        """The stage-wise QP on this NLP's intervals, its path limits' components soft; None
+        where the NLP's equations are not interval by interval."""
+        Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
+        try:
+            iv = Intervals(self.nlp, Hs, As)
+        except NotStagewise:
+            return None
+        price: dict[int, float] = {}
+        if self._path_rows:
+            for col in self.nlp.core.positions([r.value for r in self._path_rows]):
+                price[iv.component_of(int(col))] = self._price[col]
+        return StagewiseQp(iv, price)
+
     def violations(self) -> dict[str, float]:
         """The current plan's largest violation of each path limit, in its unit (0 where it
         holds): on the constrained points (the start and the past are not)."""
@@ -157,7 +187,6 @@ class RtiController(Controller):
         core = self.nlp.core
         n = core.shape[0]
         self._U = core.positions(self.nlp.phase.Z)      # interval by interval, control by control
-        self._X0 = core.positions([self.nlp.phase.X[0]])
         self._S = np.setdiff1d(np.arange(n), np.concatenate([self._U, self._X0]))
         if len(self._S) != len(self._rows):
             return False
@@ -365,12 +394,19 @@ class RtiController(Controller):
                 break
         else:
             return None
-        if self.condensed:   # the QP in the controls, for any initial state
+        if self.stage is not None:   # solved at the predicted state, and its sensitivity
+            X0 = self._X0
+            self.stage.prepare(Hs, gs, As, lo[self._rows], lbx, ubx,
+                               (x_pred - self.w[X0]) / self.sx[X0])
+        elif self.condensed:   # the QP in the controls, for any initial state
             self._condense(Hs, gs, As, lbx, ubx, lo[self._rows], x_pred)
         return p, Hs, gs, As, coef
 
     def _feedback(self, prepared, x_measured: np.ndarray):
         """The step for the measured state (None if its QP failed), and the QP's stats."""
+        if self.stage is not None:
+            X0 = self._X0
+            return self.stage.feedback((x_measured - self.w[X0]) / self.sx[X0])
         if self.condensed:
             return self._feedback_condensed(x_measured)
         p, Hs, gs, As, coef = prepared
