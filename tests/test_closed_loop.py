@@ -210,6 +210,7 @@ def scenario_with(tmp_path, extra: str):
     ("mpc:\n  interval_s: 1.5\n", "mpc.interval_s", "whole number of control intervals"),
     ("mpc:\n  window_s: 10\n", "mpc.window_s", "horizon: receding"),
     ("mpc:\n  scheme: fast\n", "mpc.scheme", "expected one of 'full', 'rti'"),
+    ("mpc:\n  rti_qp: sparse\n", "mpc.rti_qp", "expected one of 'auto', 'condensed'"),
 ])
 def test_bad_plant_and_mpc_keys_are_refused_in_one_line(tmp_path, extra, key, message):
     assert_refused_in_one_line(scenario_with(tmp_path, extra), key, message)

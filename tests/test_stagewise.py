@@ -14,7 +14,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from subopt.closedloop import rti as rti_module
 from subopt.closedloop import run_closed_loop
 from subopt.closedloop.rti import RtiController
 from subopt.ocp.solve import solve
@@ -122,15 +121,15 @@ def test_past_the_pitch_limit_the_stagewise_qp_gives_the_least_violating_step(pr
 
 
 @pytest.mark.slow
-def test_the_stagewise_rti_controls_the_bottle_failure_as_the_condensed_one(monkeypatch):
-    """The closed loop with the stage-wise QP (forced at N = 30, where the condensed one is the
-    default): no fallback, the RMS roll within 2 % of the condensed RTI's, and nearly every
-    feedback the prediction itself."""
+def test_the_stagewise_rti_controls_the_bottle_failure_as_the_condensed_one():
+    """The closed loop with the stage-wise QP (``mpc.rti_qp: stagewise`` at N = 30, where the
+    condensed one is the default): no fallback, the RMS roll within 2 % of the condensed RTI's,
+    and nearly every feedback the prediction itself."""
     sc = load_scenario(SCENARIOS / "mpc" / "bottle_failure.yaml")
     plan = solve(sc, quiet=True)
     dense = run_closed_loop(sc, "rti", plan=plan)
-    monkeypatch.setattr(rti_module, "STAGEWISE_FROM", 0)
-    stage = run_closed_loop(dataclasses.replace(sc), "rti", plan=plan)
+    stage = run_closed_loop(dataclasses.replace(sc, mpc=dataclasses.replace(
+        sc.mpc, rti_qp="stagewise")), "rti", plan=plan)
     assert stage.status == "converged" and stage.fallbacks == 0
     roll = {k: c.metrics["closed_loop"].rms_roll_after_5s_window_deg
             for k, c in (("dense", dense), ("stage", stage))}

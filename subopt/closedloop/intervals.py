@@ -104,8 +104,9 @@ class Intervals:
         local_row = np.empty(len(row_k), int)
         local_row[order] = np.tile(np.arange(nW), N)
         self.rows = order.reshape(N, nW)
-        local = {(k, v): j for k in range(N) for j, v in enumerate(self.L[k]) if v >= 0}
-        col = np.array([local.get((row_k[i], v), -1) for i, v in zip(r, c)])
+        k = row_k[r]
+        col = np.where(self.first[c, 0] == k, self.first[c, 1],
+                       np.where(self.second[c, 0] == k, self.second[c, 1], -1))
         if np.any(col < 0) or np.any((col >= self.nx) & (col < self.nx + self.nu)):
             raise NotStagewise("an equation outside its interval")
         self.equations = (row_k[r], local_row[r], col)

@@ -117,7 +117,7 @@ def run_closed_loop(sc: Scenario, scheme: str | None = None, *, report: Reporter
 def _controller(sc: Scenario, scheme: str, plan: OptimalResult, report: Reporter):
     if scheme == "rti":
         from .rti import RtiController
-        return RtiController(sc, plan, report)
+        return RtiController(sc, plan, report, form=sc.mpc.rti_qp)
     return Controller(sc, plan, report)
 
 

@@ -487,6 +487,7 @@ class Recovery:
 MPC_SCHEMES = ("full", "rti")
 MPC_HORIZONS = ("shrinking", "receding")
 MPC_DELAYS = ("interval", "none")
+RTI_QP_FORMS = ("auto", "condensed", "stagewise")
 
 
 @dataclass(frozen=True)
@@ -515,6 +516,11 @@ class MpcSettings:
                          "under the plan in force meanwhile (a re-plan slower than the "
                          "interval is flagged late); `none`: it applies at once, as if it took "
                          "no time")
+    rti_qp: str = setting("auto", key="rti_qp", kind="text", choices=RTI_QP_FORMS,
+                          doc="the real-time iteration's QP: `condensed` (dense, in the controls; "
+                          "fastest at short horizons), `stagewise` (on the nodes, its feedback "
+                          "the predicted answer; linear in the horizon), `auto`: stagewise from "
+                          "400 free controls on")
 
 
 @dataclass(frozen=True)
