@@ -134,7 +134,7 @@ def run_envelope(env: Envelope, folder: Path, *, workers: int | None = None,
         store.close(finished=not run.interrupted)
         run.tasks = store.ordered()
         run.wall_s = time.perf_counter() - t0
-    run.files = tables.write_results(run, report)
+    run.files = write_results(run)
     return run
 
 
@@ -192,3 +192,17 @@ def _outcome(future, env: Envelope, key: str, procedure: str, row: int) -> dict:
                 "status": DIED if killed else ERROR, "exit_code": EXIT_FAILED,
                 "message": (f"its worker died {RETRIES_IF_WORKER_DIES + 1} times while "
                             "running it" if killed else f"{type(exc).__name__}: {exc}")}
+
+
+def write_results(run) -> list[str]:
+    """summary.json, the figures and report.html, after the tables; the figures' module
+    (matplotlib) imported only here, where they are drawn."""
+    from . import figures
+    folder = run.folder
+    s = tables.summary(run)
+    write_json(folder / "summary.json", s)
+    files = ["envelope.json", "tasks.jsonl", "envelope.csv", "boundary.csv", "summary.json"]
+    pngs = figures.write(run.envelope, run.tasks, folder) if run.tasks else {}
+    files += [f"{n}.png" for n in pngs]
+    write_atomic(folder / "report.html", tables.page(run, s, pngs))
+    return files + ["report.html"]

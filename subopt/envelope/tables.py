@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from .. import report
-from ..files import jsonable, write_atomic, write_json
+from ..files import jsonable
 from ..sweep.store import cell, versions
 from .spec import Envelope
 
@@ -131,19 +131,6 @@ def summary(run) -> dict:
         "runs": len(trials), "wall_s": run.wall_s, "workers": run.workers,
         "runs_per_minute": len(trials) / run.wall_s * 60 if run.wall_s > 0 and trials else None,
         "versions": versions(), "resolved_envelope": env.resolved()})
-
-
-def write_results(run, reporter) -> list[str]:
-    """summary.json, the figure and report.html, after the tables."""
-    from . import figures
-    folder = run.folder
-    s = summary(run)
-    write_json(folder / "summary.json", s)
-    files = ["envelope.json", "tasks.jsonl", "envelope.csv", "boundary.csv", "summary.json"]
-    pngs = figures.write(run.envelope, run.tasks, folder) if run.tasks else {}
-    files += [f"{n}.png" for n in pngs]
-    write_atomic(folder / "report.html", page(run, s, pngs))
-    return files + ["report.html"]
 
 
 def page(run, s: dict, pngs: dict) -> str:
