@@ -48,6 +48,10 @@ from .intervals import Intervals
 #: QPs where ``speed`` and ``balance`` stall at their iteration limit on N = 100; the
 #: sensitivity needs the solution's active set, so the QP is solved to HPIPM's tolerances.
 HPIPM_OPTIONS = {"mode": "robust", "iter_max": 60}
+#: ... and where that fails, once more in ``balance`` mode: on a QP whose stage dynamics
+#: reach 3e5 (scaled; the mismatch plant at N = 30) ``robust`` did not converge in 200
+#: iterations, ``balance`` did in 35.
+HPIPM_RETRY_OPTIONS = {"mode": "balance", "iter_max": 60}
 #: The bound that stands for "none" (HPIPM boxes every variable): scaled units, where the
 #: variables are of order one and their real bounds within a few hundred.
 HPIPM_INF = 1e4
@@ -105,14 +109,21 @@ class StagewiseQp:
         if ng not in self._forms:
             self.ng = ng
             self._layout()
+            self._forms[ng] = (self.A_sp, self.amap, self.g_rows, self.ncon, {})
+        self.ng = ng
+        self.A_sp, self.amap, self.g_rows, self.ncon, self._solvers = self._forms[ng]
+
+    def _hpipm(self, options: dict) -> ca.Function:
+        """HPIPM on the current layout with ``options`` (built once each)."""
+        key = options["mode"]
+        if key not in self._solvers:
             N = self.iv.N
             opts = {"N": N, "nx": [self.nxt] * (N + 1), "nu": [self.nut] * N + [0],
-                    "ng": [ng] * N + [0], "hpipm": HPIPM_OPTIONS, "inf": HPIPM_INF,
+                    "ng": [self.ng] * N + [0], "hpipm": options, "inf": HPIPM_INF,
                     "error_on_fail": False}
-            solver = ca.conic("rti_stagewise", "hpipm", {"h": self.H_sp, "a": self.A_sp}, opts)
-            self._forms[ng] = (self.A_sp, self.amap, self.g_rows, self.ncon, solver)
-        self.ng = ng
-        self.A_sp, self.amap, self.g_rows, self.ncon, self.solver = self._forms[ng]
+            self._solvers[key] = ca.conic("rti_stagewise", "hpipm",
+                                          {"h": self.H_sp, "a": self.A_sp}, opts)
+        return self._solvers[key]
 
     def _layout(self) -> None:
         """The QP's sparsity: each stage's dense (x~, u) block of H; A's gap rows
@@ -291,11 +302,15 @@ class StagewiseQp:
         lb[:self.nxt], ub[:self.nxt] = 0.0, 0.0
         lb[:nx], ub[:nx] = d, d
         for _ in range(MAX_ROUNDS):
-            sol = self.solver(h=ca.DM(self.H_sp, self.H), g=self.g, a=ca.DM(self.A_sp, self.A),
-                              lba=self.lba, uba=self.uba, lbx=lb, ubx=ub)
-            self.stats = self.solver.stats()
-            z = np.array(sol["x"]).ravel()
-            if not (self.stats.get("return_status") == 0 and np.all(np.isfinite(z))):
+            for options in (HPIPM_OPTIONS, HPIPM_RETRY_OPTIONS):
+                solver = self._hpipm(options)
+                sol = solver(h=ca.DM(self.H_sp, self.H), g=self.g, a=ca.DM(self.A_sp, self.A),
+                             lba=self.lba, uba=self.uba, lbx=lb, ubx=ub)
+                self.stats = solver.stats()
+                z = np.array(sol["x"]).ravel()
+                if self.stats.get("return_status") == 0 and np.all(np.isfinite(z)):
+                    break
+            else:
                 return None
             out = self._violated(z)
             if not len(out):
