@@ -136,3 +136,22 @@ def test_the_stagewise_rti_controls_the_bottle_failure_as_the_condensed_one():
     assert roll["stage"] == pytest.approx(roll["dense"], rel=0.02)
     predicted = sum(s.iterations == 0 for s in stage.steps)
     assert predicted >= 0.8 * len(stage.steps)
+
+
+def test_the_stagewise_and_the_condensed_rti_take_the_same_steps():
+    """Three real-time iterations on one window from a start 1 deg more heeled and 3 m deeper
+    than the plan's (the benchmark's upset): the two QP forms give the same iterates, step
+    after step (the same objective to 1e-6)."""
+    sc = load_scenario("emergency_rise")
+    sc = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, delay="none"))
+    plan = solve(sc, quiet=True)
+    x = plan.nlp.prob.offset_x0(np.radians(1.0), 3.0)
+    runs = {}
+    for form in ("stagewise", "condensed"):
+        c = RtiController(sc, plan, form=form)
+        J = []
+        for _ in range(3):
+            assert not c.step(0.0, x, [], {}).fallback
+            J.append(float(c.nlp.core.value_at(c.nlp.J, c.w)))
+        runs[form] = J
+    assert runs["stagewise"] == pytest.approx(runs["condensed"], rel=1e-6)
