@@ -35,7 +35,7 @@ def prepared():
     for c in (stage, dense):
         out[c] = c._preparation(0.0, [], {})
     p, Hs, gs, As, coef = out[stage]
-    lo, hi, lbx, ubx = stage._bounds(p, coef)
+    lo, _, lbx, ubx = stage._bounds(p, coef)
     qp = {"H": np.array(ca.DM(Hs)), "g": np.array(gs).ravel(), "A": np.array(ca.DM(As)),
           "b": lo[stage._rows], "lbx": lbx, "ubx": ubx}
     return stage, dense, out, qp
