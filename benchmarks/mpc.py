@@ -44,9 +44,9 @@ def run(name: str, N: int) -> list[dict]:
     h = sc.optimisation.horizon / N
     sc = dataclasses.replace(sc, optimisation=dataclasses.replace(sc.optimisation, intervals=N),
                              mpc=dataclasses.replace(sc.mpc, interval=h if N != 30 else 1.0))
-    from subopt.closedloop.rti import STAGEWISE_FROM
+    from subopt.closedloop.rti import qp_form
     plan = solve(sc, quiet=True)
-    auto = "stagewise" if plan.Z.size >= STAGEWISE_FROM else "condensed"
+    auto = qp_form("auto", plan.Z.size)
     runs = [(s_, d, auto if s_ == "rti" else "") for s_ in SCHEMES for d in DELAYS]
     if N == CONDENSED_AT:
         runs.append(("rti", DELAYS[0], "condensed"))

@@ -70,11 +70,19 @@ MAX_ROUNDS = 20
 #: The curvature of an elastic slack in the QP (scaled units): DAQP's dual method needs a
 #: positive definite Hessian, and this is small beside every price.
 ELASTIC_CURVATURE = 1e-4
-#: From this many free controls on, the QP is kept sparse, stage-wise, and solved by HPIPM
+#: From this many free controls on, ``form: auto`` keeps the QP on the nodes
 #: (``stagewise.py``): condensing costs the square of the horizon and the dense QP its cube.
-#: Measured (docs/performance.md, *Closed loop*): at N = 30 (240 controls) the dense QP takes
-#: 2-14 ms; at N = 100 (800) condensing alone takes 2.7 s a step.
+#: Measured (docs/performance.md, *Closed loop*): at N = 30 (240 controls) the condensed QP's
+#: p95 is 8-25 ms, at N = 100 (800) condensing alone takes 1.3-2.7 s a step.
 STAGEWISE_FROM = 400
+
+
+def qp_form(form: str, n_controls: int) -> str:
+    """The QP form ``mpc.rti_qp`` asks for on a window of ``n_controls`` free controls
+    (``auto`` resolved), before the NLP's rows are known to allow it."""
+    if form != "auto":
+        return form
+    return "stagewise" if n_controls >= STAGEWISE_FROM else "condensed"
 
 
 class RtiController(Controller):
@@ -86,8 +94,8 @@ class RtiController(Controller):
         """``form``: ``condensed`` (the states eliminated in the preparation, a dense QP in
         the controls solved in the feedback: ``DENSE_QP``), ``stagewise`` (the QP on the
         nodes, HPIPM: ``stagewise.py``), ``sparse`` (the QP in every variable:
-        ``qp_solver``), or ``auto``: stagewise from ``STAGEWISE_FROM`` free controls on,
-        condensed below, each where the NLP's rows allow it, else sparse."""
+        ``qp_solver``), or ``auto`` (``qp_form``); each where the NLP's rows allow it, else
+        sparse."""
         # hard path constraints: the QP's rows (the soft ones' slacks are not in its partition)
         super().__init__(sc, plan, report, soft=False)
         sym = self.nlp.core.symbols()
@@ -119,12 +127,12 @@ class RtiController(Controller):
         self._x0_rows = self.nlp.core.parameter_positions("x0")
         self._limits_setup(X, P)
         self._X0 = self.nlp.core.positions([self.nlp.phase.X[0]])
-        self.stage = None
+        self._U = self.nlp.core.positions(self.nlp.phase.Z)   # interval by interval
+        chosen = qp_form(form, len(self._U))
+        self.stage = self._stagewise_setup() if chosen == "stagewise" else None
         """The stage-wise QP (``stagewise.StagewiseQp``), where it serves."""
-        n_controls = len(self.nlp.core.positions(self.nlp.phase.Z))
-        if form == "stagewise" or (form == "auto" and n_controls >= STAGEWISE_FROM):
-            self.stage = self._stagewise_setup()
-        self.condensed = (self.stage is None and form in ("auto", "condensed")
+        # auto falls back on the condensed QP where the stage-wise one does not fit
+        self.condensed = (self.stage is None and (chosen == "condensed" or form == "auto")
                           and self._condensing_setup())
         if self.stage is None and not self.condensed:
             Hs, As = self._prepare.sparsity_out(0), self._prepare.sparsity_out(2)
@@ -186,7 +194,6 @@ class RtiController(Controller):
         transcription with other such rows): the sparse QP then serves."""
         core = self.nlp.core
         n = core.shape[0]
-        self._U = core.positions(self.nlp.phase.Z)      # interval by interval, control by control
         self._S = np.setdiff1d(np.arange(n), np.concatenate([self._U, self._X0]))
         if len(self._S) != len(self._rows):
             return False

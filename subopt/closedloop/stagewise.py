@@ -95,7 +95,7 @@ class StagewiseQp:
         self.price = np.array([price[c] for c in own], float)
         self.nxt, self.nut = nx + nu, nu + self.ns
         blk = self.nxt + self.nut
-        self.blk, self.ng = blk, SLOTS
+        self.blk = blk
         self.xoff = np.arange(N + 1) * blk
         self.nvar = N * blk + self.nxt
         self._forms: dict[int, tuple] = {}
@@ -106,11 +106,10 @@ class StagewiseQp:
 
     def _resize(self, ng: int) -> None:
         """``ng`` general rows a stage: the QP's layout and its HPIPM solver (each built once)."""
+        self.ng = ng
         if ng not in self._forms:
-            self.ng = ng
             self._layout()
             self._forms[ng] = (self.A_sp, self.amap, self.g_rows, self.ncon, {})
-        self.ng = ng
         self.A_sp, self.amap, self.g_rows, self.ncon, self._solvers = self._forms[ng]
 
     def _hpipm(self, options: dict) -> ca.Function:
@@ -159,10 +158,8 @@ class StagewiseQp:
         solves at the measured state)."""
         self._condense(Hs, gs, As, b)
         self._bounds(lbx, ubx)
-        self._resize(SLOTS)
         self.d_pred = np.array(d_pred, float)
         self._relax(self.d_pred)
-        self._rows(self._distance())
         self.prepared = False
         found = None if self.ws is None else self._settle(self.ws, self.d_pred)
         if found is None:
@@ -294,9 +291,11 @@ class StagewiseQp:
         self.uba = np.concatenate([-self.c, ug], 1).ravel()
 
     def _solve(self, d: np.ndarray):
-        """HPIPM's answer with x_0's step d, the previous controls' part of x~_0 zero; again
-        with the bounds it violates among those left out, until it violates none; (z, lam_a,
-        lam_x) or None."""
+        """HPIPM's answer with x_0's step d, the previous controls' part of x~_0 zero, on each
+        stage's ``SLOTS`` rows nearest their bound; again with the bounds it violates among
+        those left out, until it violates none; (z, lam_a, lam_x) or None."""
+        self._resize(SLOTS)
+        self._rows(self._distance())
         nx = self.iv.nx
         lb, ub = self.lb.copy(), self.ub.copy()
         lb[:self.nxt], ub[:self.nxt] = 0.0, 0.0
@@ -497,7 +496,6 @@ class StagewiseQp:
                 return self.full_step(found[0]), {"method": "active_set",
                                                   "iter_count": found[2], "success": True}
         self._relax(d)
-        self._rows(self._distance())
         sol = self._solve(d)
         stats = {"method": "hpipm", "iter_count": int(self.stats.get("iter_count", 0)),
                  "success": sol is not None, "return_status": self.stats.get("return_status")}
