@@ -12,7 +12,7 @@ import pytest
 from subopt.envelope.search import largest_recoverable
 from subopt.envelope.spec import load_envelope, parse_path
 from subopt.envelope.tables import checks
-from subopt.envelope.trials import Starts, _guess
+from subopt.envelope.trials import Starts, _guess, _start_of, _trend
 from subopt.metrics import recovery_verdict
 from subopt.physics import gas
 from subopt.simulate import simulate
@@ -74,6 +74,32 @@ def test_a_close_neighbour_costs_two_or_three_runs():
 ])
 def test_the_optimal_search_starts_from_what_the_neighbours_say(here, previous, expected):
     assert _guess(here, previous, 0.0) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("history, value, expected", [
+    ([(1.0, 0.20), (2.0, 0.26)], 3.0, 0.32),     # the line through the two previous points
+    ([(1.0, 0.20), (3.0, 0.26)], 4.0, 0.29),     # ... on an axis of any spacing
+    ([(1.0, 0.30), (2.0, 0.26)], 3.0, 0.22),     # falling as well as rising
+    ([(2.0, 0.26)], 3.0, None),                  # one point: no line
+    ([(1.0, None), (2.0, 0.26)], 3.0, None),     # a boundary below the range says no number
+    ([(1.0, 0.45), (2.0, 0.5)], 3.0, None),      # ... nor one at (above) the range's top
+    ([(1.0, 0.0), (2.0, 0.11)], 3.0, None),      # ... nor one at its low end
+])
+def test_a_boundary_is_expected_on_the_line_through_its_neighbours(history, value, expected):
+    t = _trend(history, value, 0.0, 0.5)
+    assert t == (None if expected is None else pytest.approx(expected))
+
+
+def test_the_optimal_search_starts_on_its_trend_never_below_the_standard_boundary():
+    history = [(1.0, 0.20), (2.0, 0.26)]
+    assert _start_of(0.10, True, (0.26, 0.10), history, 3.0, 0.0, 0.5, 0.26) == \
+        pytest.approx(0.32)
+    assert _start_of(0.40, True, (0.26, 0.10), history, 3.0, 0.0, 0.5, 0.26) == 0.40
+    # no trend yet: the neighbours' ratio (``_guess``); the standard's own search: the last
+    assert _start_of(0.10, True, (0.30, 0.15), history[:1], 2.0, 0.0, 0.5, 0.30) == \
+        pytest.approx(0.20)
+    assert _start_of(None, False, None, [], 1.0, 0.0, 0.5, None) is None
+    assert _start_of(None, False, None, history[:1], 2.0, 0.0, 0.5, 0.20) == 0.20
 
 
 def test_a_trial_starts_from_the_plan_that_recovered_the_largest_size():

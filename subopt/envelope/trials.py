@@ -134,15 +134,45 @@ def _on_point(sc, start: WarmStart, built: dict):
 
 def _guess(here: float | None, previous: tuple | None, lo: float) -> float:
     """Where a point's search starts when another procedure's boundary is given (``here``;
-    None: it did not recover even at the range's low end). ``previous``: this procedure's
-    boundary at the previous point and the given one there. From the given boundary, or higher
-    where this procedure's previous boundary, scaled as the given one changed from there, says
-    so (the optimal boundary follows the standard one's trend along the row and lies above
-    it); where the given one says nothing (None here or there), from the previous boundary."""
+    None: it did not recover even at the range's low end) and this procedure's trend says
+    nothing (``_trend``). ``previous``: this procedure's boundary at the previous point and the
+    given one there. From the given boundary, or higher where this procedure's previous
+    boundary, scaled as the given one changed from there, says so (the optimal boundary lies
+    above the standard one); where the given one says nothing (None here or there), from the
+    previous boundary."""
     own, given = previous if previous is not None else (None, None)
     if here is None or not given:
         return max(lo if here is None else here, lo if own is None else own)
     return here if own is None else max(here, own * here / given)
+
+
+def _trend(history: list, value: float, lo: float, hi: float) -> float | None:
+    """This procedure's boundary at ``value`` extrapolated along the row: the straight line
+    through its boundaries at the two previous points (``history``: (axis value, boundary) in
+    the row's order), where both were found within the range; None where they were not (a
+    boundary above or below the range says only on which side it lies, and one at its low
+    end only that the boat recovers from no casualty: where the row leaves it, the boundary
+    may rise steeply, as a slow boat's at 300 m does once it is fast enough). A boundary
+    changes smoothly along a row of the envelope, so the line lands within a few tolerances
+    of it, and the search brackets a boundary ``e`` away in about 2 log2(e / tolerance)
+    runs."""
+    if len(history) < 2:
+        return None
+    (v0, b0), (v1, b1) = history[-2:]
+    if b0 is None or b1 is None or v1 == v0 or not (lo < b0 < hi and lo < b1 < hi):
+        return None
+    return b1 + (b1 - b0) * (value - v1) / (v1 - v0)
+
+
+def _start_of(here, has_given: bool, previous, history, value, lo, hi, last):
+    """Where a point's search starts: this procedure's trend (``_trend``), never below the
+    given procedure's boundary here (``here``: the optimal plan can fly the standard
+    schedules); without a trend, ``_guess`` where a boundary is given, else the previous
+    point's boundary (``last``; None at a row's first point: the range's ends first)."""
+    t = _trend(history, value, lo, hi)
+    if t is not None:
+        return max(t, lo if here is None else here) if has_given else t
+    return _guess(here, previous, lo) if has_given else last
 
 
 class Starts:
@@ -179,13 +209,13 @@ def run_task(env: Envelope, procedure: str, row: int, guesses: dict | None = Non
     a, b = env.axes
     lo, hi = env.size_range
     trials, boundaries = [], []
-    guess, starts = None, Starts()
+    guess, starts, history = None, Starts(), []
     given = {bd[b.name]: bd[env.size_name] for bd in (guesses or {}).get("boundaries", [])}
     previous = None   # (this procedure's boundary at the previous point, the given one there)
     for value in b.values:
         point = (a.values[row], value)
-        if value in given:
-            guess = _guess(given[value], previous, lo)
+        guess = _start_of(given.get(value), value in given, previous, history, value, lo, hi,
+                          guess)
         starts.next_point()
         built: dict = {}   # the point's NLP, once its first run from a start has built it
 
@@ -199,6 +229,7 @@ def run_task(env: Envelope, procedure: str, row: int, guesses: dict | None = Non
                            env.size_name: found.largest, "lost_from": found.smallest_lost,
                            "where": found.where, "runs": len(found.tried)})
         guess = found.largest if found.largest is not None else lo
+        history.append((value, found.largest))
         if value in given:
             previous = (found.largest, given[value])
     return {"procedure": procedure, "row": row, "key": env.task_key(procedure, row),
