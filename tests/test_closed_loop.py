@@ -265,8 +265,11 @@ def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp
     re-plans of the last seconds have no answer (measured: 6 of 30 ended limit or
     infeasible); with the closed loop's soft ones every re-plan converges, each says how far
     its plan passes the limit (steps.csv's pitch_violation_deg), and the violation grows as the
-    moment lasts. The real-time iteration's QP, in elastic mode, has an answer at every step
-    too."""
+    moment lasts. The real-time iteration's QP has an answer at every step too, and its loop
+    holds the boat as the re-plans to tolerance do. (Its plan is one linearised step: where
+    that step can meet the pitch rows, it says no violation, though the boat's nonlinear
+    answer to the step passes the limit all the same, so its violations are not compared
+    step by step with ``full``'s.)"""
     from subopt.output import steps_csv
     text = (SCENARIOS / "mpc" / "mismatch.yaml").read_text()
     old = text[text.index("plant:"):text.index("mpc:")]
@@ -291,12 +294,16 @@ def test_a_re_plan_that_cannot_hold_the_limit_gives_the_least_violating_plan(tmp
     assert all(s.violations["pitch"] < 1e-3 for s in c.steps if s.t_s < 20.0)
     rows = steps_csv(c).splitlines()
     assert rows[0].endswith(",pitch_violation_deg") and float(rows[-2].split(",")[-1]) > 0.5
-    # the real-time iteration in elastic mode: every step has an answer, and says what its
-    # plan passes
+    # the real-time iteration: every step has an answer, says when its plan passes the limit,
+    # and flies the boat as the re-plans to tolerance do
     r = run_closed_loop(sc, "rti", plan=plan)
     assert r.status == "converged" and r.fallbacks == 0
     assert all(s.violations["pitch"] < 1e-3 for s in r.steps if s.t_s < 20.0)
-    assert all(s.violations["pitch"] > 0.1 for s in r.steps if 24.0 <= s.t_s <= 26.0)
+    assert max(s.violations["pitch"] for s in r.steps if s.t_s >= 20.0) > 0.1
+    closed, full = r.metrics["closed_loop"], c.metrics["closed_loop"]
+    assert closed.max_pitch_window_deg == pytest.approx(full.max_pitch_window_deg, abs=0.5)
+    assert closed.rms_roll_after_5s_window_deg == pytest.approx(
+        full.rms_roll_after_5s_window_deg, rel=0.1)
 
 
 @pytest.mark.slow

@@ -16,12 +16,15 @@ constraints (the scaling of ``Nlp``), where its entries are of order one.
 
 Where the linearised rows cannot all be met (the plant's state is not on the model's trajectory,
 its tanks following the simulation's narrower gates; a limit no plan holds from the measured
-state), the QP is solved again in elastic mode (Gill, Murray & Saunders 2005, "SNOPT: an SQP
-algorithm for large-scale constrained optimization", SIAM Review 47(1), section 1.1): each row
-that the prediction with the previous controls already violates gets a non-negative slack
-priced as the NLP's soft limits price a violation (``soft_weight`` per unit of the limit), an
-exact L1 penalty; the step is then the least violating one, and it always exists (the previous
-controls with those violations as slacks meet every row). Each step reports its plan's largest violation of each path limit, in the limit's unit.
+state), a physical bound that the prediction with the previous controls already violates is
+moved to that violation (Powell 1978: the step may not make it worse), and a path limit's rows
+that the QP cannot meet are solved again in elastic mode (Gill, Murray & Saunders 2005, "SNOPT:
+an SQP algorithm for large-scale constrained optimization", SIAM Review 47(1), section 1.1):
+each such row that the prediction already violates gets a non-negative slack priced as the
+NLP's soft limits price a violation (``soft_weight`` per unit of the limit), an exact L1
+penalty; the step is then the least violating one, and it always exists (the previous controls
+with those violations as slacks meet every row). Each step reports its plan's largest
+violation of each path limit, in the limit's unit.
 A step whose QP fails all the same is a fallback (the previous plan goes on). Its linearisation point is then
 stale and, shifted, no longer a trajectory of the model: the next preparation first re-solves the
 window to tolerance from the predicted state (IPOPT, as ``full`` does) and linearises there.
@@ -143,10 +146,10 @@ class RtiController(Controller):
         self.step(0.0, np.array(self.prob.x0), [], {})
 
     def _limits_setup(self, X, P) -> None:
-        """The path limits' values at every point (``_path``), their points' relaxations, and
-        the price of a scaled unit of each variable's violation in elastic mode
-        (``_price``): ``soft_weight`` per unit of the limit that bounds it, or per scaled
-        unit where none does (a physical bound)."""
+        """The path limits' values at every point (``_path``), their points' relaxations, the
+        variables they bound (``_soft``), and the price of a scaled unit of such a variable's
+        violation in elastic mode (``_price``): ``soft_weight`` per unit of the limit that
+        bounds it (a physical bound is never elastic: ``_relaxed``)."""
         nlp = self.nlp
         rows = nlp.path_rows
         values = ca.vertcat(*[r.value for r in rows]) if rows else ca.DM(0, 1)
@@ -154,9 +157,11 @@ class RtiController(Controller):
         self._path_rows = rows
         self._path_per_point = len(self.prob.path)
         price = np.ones(X.numel())
+        self._soft = np.zeros(X.numel(), bool)   # the variables a path limit bounds
         if rows:
             cols = nlp.core.positions([r.value for r in rows])
             price[cols] = self.sx[cols] / np.array([r.scale for r in rows])
+            self._soft[cols] = True
         self._price = self.opt.soft_weight * price
 
     def _stagewise_setup(self) -> StagewiseQp | None:
@@ -310,6 +315,7 @@ class RtiController(Controller):
         d = (x_measured - self.w[X0]) / self.sx[X0]
         shift = c["M_X0"] @ d
         lo, hi, g = c["lbD"] + shift, c["ubD"] + shift, c["g0"] + c["G"] @ d
+        lo, hi = self._relaxed(lo, hi)
         elastic = False
         for _ in range(MAX_ROUNDS):
             rows = c["rows"]
@@ -338,6 +344,17 @@ class RtiController(Controller):
         dy[X0] = d
         dy[self._S] = c["m_b"] + Ddu + c["Dx_ux"] - shift   # D = -M_U
         return dy, stats
+
+    def _relaxed(self, lo: np.ndarray, hi: np.ndarray):
+        """The state rows' bounds on the step, a physical bound that the unchanged controls
+        (du = 0) already violate from the measured state moved to that violation (Powell
+        1978, "A fast algorithm for nonlinearly constrained optimization calculations",
+        Lecture Notes in Math. 630), as the stage-wise QP moves it (``StagewiseQp._relax``):
+        the plant may sit past a bound the model keeps (its tanks follow the simulation's
+        narrower gates), and the step may then not make it worse. The path limits' rows keep
+        their bounds: where du = 0 violates them, elastic mode prices the violation."""
+        hard = ~self._soft[self._S]
+        return np.where(hard, np.minimum(lo, 0.0), lo), np.where(hard, np.maximum(hi, 0.0), hi)
 
     def _bounds(self, p: np.ndarray, coef: np.ndarray):
         """The QP's rows' bounds (lo, hi) and the step's bounds (lbx, ubx), from the residual
