@@ -96,6 +96,7 @@ class StagewiseQp:
         self.nxt, self.nut = nx + nu, nu + self.ns
         blk = self.nxt + self.nut
         self.blk = blk
+        self._ABt = None   # (the AB it was made from, its stages transposed)
         self.xoff = np.arange(N + 1) * blk
         self.nvar = N * blk + self.nxt
         self._forms: dict[int, tuple] = {}
@@ -394,22 +395,34 @@ class StagewiseQp:
         value = np.where(ws.upper & ~self.held, self.hi_u, self.lo_u)
         # a fixed control's row of the stage's system is u_j = value: its gain row is zero
         eye = np.eye(self.nut)
+        ABt = self._transposed()
+        rhs = np.empty((self.nut, nxt + 1))
         for k in range(N - 1, -1, -1):
-            AB = self.AB[k]
-            ABP = AB.T @ P[k + 1]
-            Q = Hp[k] + ABP @ AB
-            q = gp[k] + ABP @ self.c[k] + AB.T @ p[k + 1]
+            At, Pn = ABt[k], P[k + 1]
+            Q = Hp[k] + (At @ Pn) @ self.AB[k]
+            q = gp[k] + At @ (Pn @ self.c[k] + p[k + 1])
             F = fixed[k]
-            M = np.where(F[:, None], eye, Q[nxt:, nxt:])
-            rhs = np.where(F[:, None], 0.0, -np.column_stack([Q[nxt:, :nxt], q[nxt:]]))
-            rhs[F, nxt] = value[k, F]
+            rhs[:, :nxt], rhs[:, nxt] = -Q[nxt:, :nxt], -q[nxt:]
+            if F.any():
+                M = np.where(F[:, None], eye, Q[nxt:, nxt:])
+                rhs[F], rhs[F, nxt] = 0.0, value[k, F]
+            else:
+                M = Q[nxt:, nxt:]
             G = np.linalg.solve(M, rhs)
             K[k], kff[k] = G[:, :nxt], G[:, nxt]
-            P[k] = Q[:nxt, :nxt] + Q[:nxt, nxt:] @ K[k]
-            P[k] = 0.5 * (P[k] + P[k].T)
-            p[k] = q[:nxt] + Q[:nxt, nxt:] @ kff[k]
+            QG = Q[:nxt, nxt:] @ G
+            Pk = Q[:nxt, :nxt] + QG[:, :nxt]
+            P[k] = 0.5 * (Pk + Pk.T)
+            p[k] = q[:nxt] + QG[:, nxt]
         self.P, self.p, self.K, self.kff = P, p, K, kff
         return self._forward(np.concatenate([d, np.zeros(iv.nu)]), K, kff, self.c)
+
+    def _transposed(self) -> np.ndarray:
+        """Each stage's dynamics matrix transposed, contiguous: made once per linearisation
+        (``AB``), used by every Riccati recursion on it."""
+        if self._ABt is None or self._ABt[0] is not self.AB:
+            self._ABt = (self.AB, np.ascontiguousarray(self.AB.transpose(0, 2, 1)))
+        return self._ABt[1]
 
     def _forward(self, x0: np.ndarray, K, kff, c) -> np.ndarray:
         """The QP's vector from x~_0 under the stages' affine laws u = K x~ + k (columns: one
