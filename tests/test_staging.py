@@ -160,6 +160,22 @@ def test_a_failed_warm_start_runs_again_with_the_usual_options(rise, calls):
     assert [p.get("stage") for p in r.passes] == ["coarse grid, N = 10", "warm start", None]
 
 
+@pytest.mark.parametrize("first, passes_test, runs", [
+    ("limit", True, 1), ("limit", False, 2), ("infeasible", True, 2), ("converged", False, 1)])
+def test_a_warm_start_stopped_at_its_limit_stands_where_its_plan_does_what_is_asked(
+        rise, calls, first, passes_test, runs):
+    """``enough`` (an envelope's trial: does the plan recover the boat) is asked of a warm
+    pass stopped at its limit, re-simulated, and only of that: where it holds, that plan is
+    the answer; where it does not, or the pass failed otherwise, the usual options run."""
+    calls.first = first
+    asked = []
+    r = S._from_result(rise, rise.optimisation, A_START, S.QUIET, None,
+                       enough=lambda res: asked.append(res.status) or passes_test)
+    assert len(calls) == runs and r.iterations == 5 * runs
+    assert asked == (["limit"] if first == "limit" else [])
+    assert r.status == (first if runs == 1 else "converged")
+
+
 def test_when_both_starts_from_the_coarse_grid_fail_the_grid_is_solved_cold(rise, calls):
     calls.second = calls.third = "limit"
     r = run(rise, "never", coarse=10)

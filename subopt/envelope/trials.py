@@ -8,7 +8,8 @@ re-simulation's (``metrics.recovery_verdict``): a plan that recovers the boat re
 whatever the solver said of its optimality (its status is in the row); a solver that gives no
 plan at all is not a recovery. Its solver stops at ``OPTIMAL_ITERATIONS`` per pass, its plan
 then judged as it stands (a doomed boat's soft limits make the hardest NLPs, and their answer
-is a verdict already).
+is a verdict already); a warm start stopped there is solved again with the usual options
+only where its plan does not recover the boat already (``_on_point``).
 
 An optimal trial starts from the plan that recovered the largest size so far at its point, or
 at the previous point before one has (``Starts``): a plan that recovers a slightly smaller
@@ -87,7 +88,7 @@ def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float
                 row.update(status=res.status, iterations=res.iterations)
                 # its plan as numbers (the NLP it came from solves the next run)
                 res = None if res.status in NO_PLAN else WarmStart.from_result(res)
-        v = recovery_verdict(run) if run.status in ("completed", "stopped") else None
+        v = _verdict(run)
         if v is not None:
             row.update(recovered=v.recovered, limit=v.limit, by=v.by, unit=v.unit,
                        time_s=v.time_s, deepest_m=v.deepest_m,
@@ -106,6 +107,17 @@ def trial(env: Envelope, procedure: str, point: tuple[float, float], size: float
 NO_PLAN = ("invalid_number", "error")
 
 
+def _verdict(run):
+    """The run's recovery verdict, None where the run did not reach an end to judge."""
+    return recovery_verdict(run) if run.status in ("completed", "stopped") else None
+
+
+def _recovers(res) -> bool:
+    """Whether an optimal plan, re-simulated, recovers the boat: all a trial asks of it."""
+    v = _verdict(res.resim)
+    return v is not None and v.recovered
+
+
 def _solved(sc, warm: WarmStart | None, built: dict):
     """The optimal procedure's plan: from the given start if there is one (on the point's NLP,
     ``_on_point``), else cold (in one grid and one stage: ``COLD``); a warm start that gives no
@@ -121,7 +133,8 @@ def _on_point(sc, start: WarmStart, built: dict):
     """A run from ``start`` on the NLP of its point (``ocp.solve.solve_from``), built by its
     first run with the model's inputs as parameters: the runs of one point differ only in the
     casualty's size, an input of the model, so each sets its own inputs on that NLP instead
-    of building the same one again."""
+    of building the same one again. A pass that stops at its limit with a plan that recovers
+    the boat ends the run (``enough``): the trial's verdict is that plan's."""
     nlp = built.get("nlp")
     standard = simulate(sc)
     if nlp is None or not same_equations(sc, nlp.scenario):
@@ -129,7 +142,7 @@ def _on_point(sc, start: WarmStart, built: dict):
                                  inputs_as_parameters=True)
     else:
         nlp.build_s = 0.0   # built by an earlier run
-    return solve_from(sc, start, nlp, standard)
+    return solve_from(sc, start, nlp, standard, enough=_recovers)
 
 
 def _guess(here: float | None, previous: tuple | None, lo: float) -> float:

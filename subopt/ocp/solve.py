@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
+from typing import Callable
 
 from .. import interrupt
 from ..errors import ScenarioWarning
@@ -196,28 +197,39 @@ def _staged(scenario, opt, report, standard,
 
 
 def solve_from(scenario: Scenario, start: WarmStart, nlp: Nlp | None = None,
-               standard: SimulationResult | None = None) -> OptimalResult:
+               standard: SimulationResult | None = None,
+               enough: Callable[[OptimalResult], bool] | None = None) -> OptimalResult:
     """The scenario solved from ``start`` as ``solve`` solves from a warm start (no progress),
     and re-simulated; on ``nlp`` where given: one built with its inputs as parameters
     (``Nlp(inputs_as_parameters=True)``) for a scenario of these equations that differs in
     them only, the scenario's own inputs set on it (the runs of an envelope's point). Its build
-    time counts as ``nlp.build_s`` says. ``standard``: the scenario's own run, if already run."""
+    time counts as ``nlp.build_s`` says. ``standard``: the scenario's own run, if already run.
+    ``enough``: what the caller asks of a plan, tested on its re-simulation (``_from_result``)."""
     standard = standard or simulate(scenario)
     if nlp is not None:
         nlp.set_inputs(renumbered(nlp.prob.model, scenario))
-    res = _from_result(scenario, scenario.optimisation, start, QUIET, standard, built=nlp)
-    return resimulate(res, QUIET)
+    res = _from_result(scenario, scenario.optimisation, start, QUIET, standard, built=nlp,
+                       enough=enough)
+    return res if res.resim is not None else resimulate(res, QUIET)
 
 
 def _from_result(scenario, opt, start: WarmStart, report, standard,
-                 built: Nlp | None = None) -> OptimalResult:
+                 built: Nlp | None = None,
+                 enough: Callable[[OptimalResult], bool] | None = None) -> OptimalResult:
     """A solve from an earlier answer (a coarse grid, blow-only, ``--warm-start``): with the
     warm-start options (``Nlp.warm_solver``), and if that fails, again from the same start
-    with the usual options; both counted. ``built``: the NLP to solve it on (``_solve_once``)."""
+    with the usual options; both counted. ``built``: the NLP to solve it on (``_solve_once``).
+    ``enough``: a test of a re-simulated plan (an envelope's: does it recover the boat); a warm
+    pass stopped at its limit whose plan passes it is the answer, re-simulated, as it stands:
+    the second pass would seek a better optimum of a plan that already does what is asked."""
     args = (report, standard)
     res = _solve_once(scenario, opt, start, *args, warm=True, built=built)
     if res.status in (*USABLE, "interrupted"):
         return res
+    if enough is not None and res.status == "limit":
+        res = resimulate(res, report)
+        if enough(res):
+            return res
     report.step(f"== the warm start ended {res.status}: again, with the usual options")
     # the same NLP, its solver rebuilt for the usual options: building it again would pose
     # the same problem
