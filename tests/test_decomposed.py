@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -190,6 +191,25 @@ def test_a_fault_after_the_horizon_leaves_its_case_nominal_case_by_case(rise, no
     assert res.objective == pytest.approx(nominal.objective, rel=1e-4)
     a, b = res.robust.cases
     assert a.objective == pytest.approx(b.objective, rel=1e-9)
+
+
+def test_a_case_s_condensing_equals_the_sparse_lu_s_and_its_trial_meets_its_equations(
+        rise, nominal):
+    opt = robust(rise, TWO)
+    shared = dc.Shared(rise, opt, nominal.nlp.prob, nominal.standard)
+    block = dc.build_block(dc.CaseSpec(rise, opt, 1, nominal.t_grid, nominal.Z), shared)
+    y, ok = block.start()
+    assert ok
+    lin = block.linearise(y)
+    h, g, _, a, A_U = block._lin(y, block.p)
+    M = np.array(ca.solve(ca.DM(block._lin.f.sparsity_out(3), a), ca.DM(A_U), "csparse"))
+    np.testing.assert_allclose(block._D, -M[block._bounded], atol=1e-12)
+    T = block._T
+    H = np.array(ca.DM(block._lin.f.sparsity_out(0), h))
+    np.testing.assert_allclose(lin.hessian, T.T @ H @ T, atol=1e-12)
+    np.testing.assert_allclose(lin.gradient, T.T @ g, atol=1e-12)
+    trial = block.trial(y, np.full(len(block.U), 1e-3))
+    assert np.max(np.abs(block._residual(trial.y, block.p)[0])) < dc.NEWTON_TOL
 
 
 THREE = TWO + [fault_case("MBT4", "vent", "stuck")]

@@ -48,6 +48,8 @@ from .. import interrupt
 from ..progress import QUIET, Reporter
 from ..scenario.settings import Optimisation, Plant, Robust, Scenario
 from ..simulate import SimulationResult, simulate
+from .blocksolve import BlockTriangular
+from .buffered import Buffered
 from .cases import build_cases
 from .core import PointIterate, one_entry_rows, silenced_stdout, step_bounds
 from .problem import ControlSchedule, build_problem
@@ -63,6 +65,12 @@ PRIMAL_TOL = 1e-8
 #: Newton's method on one case's collocation equations (scaled residual, iterations).
 NEWTON_TOL = 1e-10
 NEWTON_MAX = 12
+#: A trial's restoration first iterates on the Jacobian factorised at the linearisation (the
+#: chord method: one residual and one back-substitution a step, against a Jacobian and a
+#: factorisation for Newton's): while each step cuts the residual by at least this factor,
+#: up to this many steps; then Newton's method from where it stopped.
+CHORD_RATE = 0.5
+CHORD_MAX = 10
 #: The trust region on the scaled controls' step: its first and largest radius, the ratio of
 #: the merit's actual to predicted fall below which a step is refused (and the radius cut),
 #: and above which a step on the boundary doubles it (Nocedal & Wright, algorithm 4.1).
@@ -92,7 +100,12 @@ ELASTIC_CURVATURE = 1e-6
 #: Math. Prog. Comp. 6(4)), which holds every row to machine precision where DAQP, as fast
 #: here, returned answers 1e-3 outside rows of these QPs and called them optimal.
 DENSE_QP = "qpoases"
-DENSE_QP_OPTIONS = {"printLevel": "none", "error_on_fail": False}
+#: Its options, in the order tried: where its homotopy's initialisation fails ("QP could not
+#: be solved", met on a worst-case QP of 241 variables and 546 rows that PIQP and OSQP solve),
+#: the same QP again without ramping (qpOASES' perturbation of its start's multipliers and
+#: bounds), which solved it to the same answer.
+DENSE_QP_OPTIONS = ({"printLevel": "none", "error_on_fail": False},
+                    {"printLevel": "none", "error_on_fail": False, "enableRamping": False})
 
 
 @dataclass
@@ -172,20 +185,21 @@ class CaseBlock:
             raise ValueError("a case with variables other than its controls, its initial "
                              "state and the states its equations fix")
         A_S = Js[eq, :][:, self.S.tolist()]
-        self._lin = ca.Function("case_lin", [X, P], [
-            Sx @ ca.hessian(f, X)[0] @ Sx, self.sx * ca.gradient(f, X), f, A_S,
-            ca.densify(Js[eq, :][:, self.U.tolist()])])
-        rows, cols = (np.array(v, dtype=int) for v in self._lin.sparsity_out(0).get_triplet())
-        order = np.argsort(rows, kind="stable")   # the Hessian's nonzeros row by row
-        self._h_order, self._h_cols = order, cols[order]
-        self._h_rows, self._h_starts = np.unique(rows[order], return_index=True)
-        self._f = ca.Function("case_f", [X, P], [f])
-        self._newton = ca.Function("case_newton", [X, P], [
-            (sym.g[eq] - sym.lbg[eq]) / sg[eq], A_S])
-        self._lu = ca.Linsol("case_lu", "csparse", A_S.sparsity())
-        self._single = ca.Function("case_single", [X, P], [
+        A_U = ca.densify(Js[eq, :][:, self.U.tolist()])
+        # A_S solved interval by interval (``BlockTriangular``), the functions' results handed
+        # to numpy without a DM between (``Buffered``)
+        self._lin = Buffered(ca.Function("case_lin", [X, P], [
+            Sx @ ca.hessian(f, X)[0] @ Sx, self.sx * ca.gradient(f, X), f, A_S, A_U]))
+        self._solver = BlockTriangular(A_S.sparsity())
+        self._h_rows, self._h_cols = (np.array(v, dtype=int) for v in
+                                      self._lin.f.sparsity_out(0).get_triplet())
+        self._f = Buffered(ca.Function("case_f", [X, P], [f]))
+        r = (sym.g[eq] - sym.lbg[eq]) / sg[eq]
+        self._residual = Buffered(ca.Function("case_residual", [X, P], [r]))
+        self._newton = Buffered(ca.Function("case_newton", [X, P], [A_S]))
+        self._single = Buffered(ca.Function("case_single", [X, P], [
             sym.g[single] / sg[single], sym.lbg[single] / sg[single],
-            sym.ubg[single] / sg[single], ca.sum2(Js[single, :])])
+            sym.ubg[single] / sg[single], ca.sum2(Js[single, :])]))
         self._price = self._soft_prices(soft_weight)
         self.p = core.parameter_vector()
         self._at = None   # the iterate of the last linearisation
@@ -222,13 +236,12 @@ class CaseBlock:
         """The case's objective as a quadratic in dz, and its bounds rows near their limits
         (``WORKING_MARGIN``) or past them."""
         H, g, f, A_S, A_U = self._lin(y, self.p)
-        self._lu.sfact(A_S)
-        self._lu.nfact(A_S)
-        M = np.array(self._lu.solve(A_S, A_U))
+        self._factors = self._solver.factorise(A_S)
+        M = self._solver.solve(self._factors, A_U)
         T = np.zeros((len(y), len(self.U)))
         T[self.S] = -M
         T[self.U, np.arange(len(self.U))] = 1.0
-        Hz = T.T @ self._times(H, T)
+        Hz = self._condensed(H, T)
         lbx, ubx, over = self._step_bounds(y)
         bounded = np.flatnonzero(np.isfinite(lbx[self.S]) | np.isfinite(ubx[self.S]))
         self._T, self._D, self._bounded = T, -M[bounded], bounded
@@ -237,7 +250,7 @@ class CaseBlock:
         self._at = np.array(y)
         rows = np.flatnonzero(np.minimum(-self._lo, self._hi) < WORKING_MARGIN)
         soft, hard = self._penalties(over)
-        return Linearised(float(f), T.T @ np.array(g).ravel(), 0.5 * (Hz + Hz.T), rows,
+        return Linearised(float(f), T.T @ g, 0.5 * (Hz + Hz.T), rows,
                           self._D[rows], self._lo[rows], self._hi[rows], self._row_price[rows],
                           soft, hard, lbx[self.U], ubx[self.U])
 
@@ -255,13 +268,13 @@ class CaseBlock:
         """y moved by the step dz (the states by their linearised response) and restored onto
         the case's equations with its controls fixed; None where Newton's method fails."""
         self._at_y(y)
-        y_new = self._restore(y + self.sx * (self._T @ dz))
+        y_new = self._restore(self._chord(y + self.sx * (self._T @ dz)))
         if y_new is None:
             return None
         soft, hard = self._penalties(self._step_bounds(y_new)[2])
         Sb = self.S[self._bounded]
         shift = (y_new[Sb] - y[Sb]) / self.sx[Sb] - self._D @ dz
-        return Trial(float(self._f(y_new, self.p)), soft, hard, y_new, shift)
+        return Trial(float(self._f(y_new, self.p)[0]), soft, hard, y_new, shift)
 
     def broken_bounds(self, y: np.ndarray, top: int = 3) -> list[str]:
         """The hard bounds the iterate breaks most (scaled), by state and time: what a plan
@@ -301,17 +314,22 @@ class CaseBlock:
         if self._at is None or not np.array_equal(self._at, y):
             self.linearise(y)
 
-    def _times(self, H: ca.DM, T: np.ndarray) -> np.ndarray:
-        """H @ T for the sparse Hessian H and a dense T, row by row of H's nonzeros."""
-        v = np.array(H.nonzeros())[self._h_order]
-        out = np.zeros_like(T)
-        out[self._h_rows] = np.add.reduceat(v[:, None] * T[self._h_cols], self._h_starts)
-        return out
+    def _condensed(self, h: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """T' H T for the Hessian H given by its nonzeros ``h``, on the rows and columns where
+        H is not zero: the objective's curvature lies on a few states (roll, pitch, depth),
+        a fifth of the variables, and the rest of its pattern holds terms the scenario's
+        weights make zero."""
+        on = h != 0.0
+        R, at = np.unique(self._h_rows[on], return_inverse=True)
+        H_R = np.zeros((len(R), len(R)))
+        H_R[at, np.searchsorted(R, self._h_cols[on])] = h[on]
+        T_R = T[R]
+        return T_R.T @ (H_R @ T_R)
 
     def _step_bounds(self, y: np.ndarray):
         """Each variable's step bounds (scaled; infinite where none) from the rows of one
         entry linearised at y, and each variable's violation of them there (scaled)."""
-        g, lbg, ubg, c = (np.array(v).ravel() for v in self._single(y, self.p))
+        g, lbg, ubg, c = self._single(y, self.p)
         lbx, ubx = step_bounds(lbg - g, ubg - g, c, self._col, len(y))
         over = np.maximum(0.0, np.maximum(lbx, -ubx))
         return lbx, ubx, over
@@ -322,20 +340,34 @@ class CaseBlock:
         hard = over[~soft]
         return float(self._price[soft] @ over[soft]), float(hard[hard > VIOLATION_FLOOR].sum())
 
+    def _chord(self, y: np.ndarray) -> np.ndarray:
+        """y moved towards the case's equations by chord steps on the Jacobian factorised at
+        the last linearisation, as long as they converge fast (``CHORD_RATE``)."""
+        y = np.array(y, dtype=float)
+        last, before = np.inf, y
+        for _ in range(CHORD_MAX):
+            r = self._residual(y, self.p)[0]
+            size = np.max(np.abs(r))
+            if not np.isfinite(size) or size > last:
+                return before
+            if size < NEWTON_TOL or size > CHORD_RATE * last:
+                return y
+            before, last = y.copy(), size
+            y[self.S] -= self.sx[self.S] * self._solver.solve(self._factors, r)
+        return y
+
     def _restore(self, y: np.ndarray) -> np.ndarray | None:
         """y restored onto the case's equations by Newton's method, its controls and initial
         state fixed; None where it does not converge."""
         y = np.array(y, dtype=float)
-        S = self.S.tolist()
         for _ in range(NEWTON_MAX):
-            r, A_S = self._newton(y, self.p)
-            r = np.array(r).ravel()
+            r = self._residual(y, self.p)[0]
             if not np.all(np.isfinite(r)):
                 return None
             if np.max(np.abs(r)) < NEWTON_TOL:
                 return y
-            self._lu.nfact(A_S)
-            y[S] -= self.sx[S] * np.array(self._lu.solve(A_S, ca.DM(r))).ravel()
+            factors = self._solver.factorise(self._newton(y, self.p)[0])
+            y[self.S] -= self.sx[self.S] * self._solver.solve(factors, r)
         return None
 
 
@@ -519,13 +551,13 @@ class SqpAnswer:
     """The robust NLP's objective at ``z`` (the soft limits' penalties in it)."""
 
 
-def _qp(cache: dict, n: int, m: int):
-    key = (n, m)
+def _qp(cache: dict, n: int, m: int, options: dict):
+    key = (n, m, repr(options))
     if key not in cache:
         with silenced_stdout():   # qpOASES' banner
             cache[key] = ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
                                                           "a": ca.Sparsity.dense(m, n)},
-                                  DENSE_QP_OPTIONS)
+                                  options)
     return cache[key]
 
 
@@ -603,10 +635,13 @@ def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Row
     box = np.full(nz, radius)
     lbx = np.concatenate([np.maximum(lins[0].z_lo, -box), [-np.inf] * nt, np.zeros(m)])
     ubx = np.concatenate([np.minimum(lins[0].z_hi, box), [np.inf] * nt, np.full(m, np.inf)])
-    qp = _qp(cache, nv, len(A))
-    with silenced_stdout():   # qpOASES' banner, printed at its first solve
-        sol = qp(h=Hq, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-    x = np.array(sol["x"]).ravel()
+    for options in DENSE_QP_OPTIONS:
+        qp = _qp(cache, nv, len(A), options)
+        with silenced_stdout():   # qpOASES' banner, printed at its first solve
+            sol = qp(h=Hq, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+        x = np.array(sol["x"]).ravel()
+        if qp.stats().get("success"):
+            break
     if not (qp.stats().get("success") and np.all(np.isfinite(x))):
         return None
     la = np.abs(np.array(sol["lam_a"]).ravel())

@@ -436,7 +436,8 @@ class Nlp:
     # -- reading the answer --------------------------------------------------------------
     def states(self, it: Iterate, case: int = 0) -> np.ndarray:
         """The states at the nodes (rows), of the first case or of case ``case``."""
-        return np.array([np.array(it.value(xk)).ravel() for xk in self.case_phases[case].X])
+        X = self.case_phases[case].X
+        return np.array(it.value(ca.horzcat(*X)), dtype=float).reshape(-1, len(X)).T
 
     def soft_violations(self, it: Iterate) -> dict:
         """Each soft path constraint's violation at the iterate, in its unit
