@@ -65,9 +65,9 @@ PRIMAL_TOL = 1e-8
 #: Newton's method on one case's collocation equations (scaled residual, iterations).
 NEWTON_TOL = 1e-10
 NEWTON_MAX = 12
-#: A trial's restoration first iterates on the Jacobian factorised at the linearisation (the
-#: chord method: one residual and one back-substitution a step, against a Jacobian and a
-#: factorisation for Newton's): while each step cuts the residual by at least this factor,
+#: A trial's restoration first steps on the Jacobian factorised at the linearisation (the
+#: chord method: one residual and one substitution a step, against a Jacobian and a
+#: factorisation for Newton's) while each step cuts the residual by at least this factor,
 #: up to this many steps; then Newton's method from where it stopped.
 CHORD_RATE = 0.5
 CHORD_MAX = 10
@@ -199,7 +199,13 @@ class CaseBlock:
         self._newton = Buffered(ca.Function("case_newton", [X, P], [A_S]))
         self._single = Buffered(ca.Function("case_single", [X, P], [
             sym.g[single] / sg[single], sym.lbg[single] / sg[single],
-            sym.ubg[single] / sg[single], ca.sum2(Js[single, :])]))
+            sym.ubg[single] / sg[single]]))
+        # each such row's coefficient on its variable: constant for a bound on a variable
+        # itself (evaluated once, not the Jacobian at every call)
+        coef = ca.sum2(Js[single, :])
+        self._coef = Buffered(ca.Function("case_coef", [X, P], [coef]))
+        self._coef_fixed = None if ca.depends_on(coef, X) else self._coef(
+            np.zeros(X.numel()), core.parameter_vector())[0]
         self._price = self._soft_prices(soft_weight)
         self.p = core.parameter_vector()
         self._at = None   # the iterate of the last linearisation
@@ -329,7 +335,8 @@ class CaseBlock:
     def _step_bounds(self, y: np.ndarray):
         """Each variable's step bounds (scaled; infinite where none) from the rows of one
         entry linearised at y, and each variable's violation of them there (scaled)."""
-        g, lbg, ubg, c = self._single(y, self.p)
+        g, lbg, ubg = self._single(y, self.p)
+        c = self._coef(y, self.p)[0] if self._coef_fixed is None else self._coef_fixed
         lbx, ubx = step_bounds(lbg - g, ubg - g, c, self._col, len(y))
         over = np.maximum(0.0, np.maximum(lbx, -ubx))
         return lbx, ubx, over
@@ -342,17 +349,19 @@ class CaseBlock:
 
     def _chord(self, y: np.ndarray) -> np.ndarray:
         """y moved towards the case's equations by chord steps on the Jacobian factorised at
-        the last linearisation, as long as they converge fast (``CHORD_RATE``)."""
+        the last linearisation while each halves the residual (``CHORD_RATE``; a step that
+        does not is undone)."""
         y = np.array(y, dtype=float)
         last, before = np.inf, y
         for _ in range(CHORD_MAX):
             r = self._residual(y, self.p)[0]
             size = np.max(np.abs(r))
-            if not np.isfinite(size) or size > last:
+            if not size <= CHORD_RATE * last:   # slower, worse, or not finite
                 return before
-            if size < NEWTON_TOL or size > CHORD_RATE * last:
+            if size < NEWTON_TOL:
                 return y
-            before, last = y.copy(), size
+            before, last = y, size
+            y = y.copy()
             y[self.S] -= self.sx[self.S] * self._solver.solve(self._factors, r)
         return y
 
