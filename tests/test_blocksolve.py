@@ -1,10 +1,13 @@
-"""Linear systems solved through their block triangular form (``ocp/blocksolve.py``).
+"""Linear systems solved through their block triangular form (``ocp/blocksolve.py``), and
+CasADi functions evaluated into numpy buffers (``ocp/buffered.py``): the decomposed robust
+solve's linear algebra.
 
 Asserted: on patterns of each kind the solve gives what a dense solve gives (lower and upper
 block triangular, blocks of one size and of several, one right-hand side and many); a
 factorisation is the matrix it was given, not the last one factorised; a pattern that is
 not block triangular is refused (a case of the default rise, condensed through it:
-test_decomposed.py).
+test_decomposed.py); a buffered function gives what the function gives, in numpy's shapes,
+and a result kept is not overwritten by the next call.
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import numpy as np
 import pytest
 
 from subopt.ocp.blocksolve import BlockTriangular
+from subopt.ocp.buffered import Buffered
 
 
 def block_matrix(sizes, upper=False, seed=0):
@@ -67,3 +71,19 @@ def test_a_factorisation_solves_with_its_own_matrix_after_another_one():
 def test_a_pattern_without_a_block_triangular_form_is_refused():
     with pytest.raises(ValueError, match="structurally singular"):
         BlockTriangular(ca.Sparsity.triplet(3, 3, [0, 1, 2], [0, 0, 1]))
+
+
+def test_a_buffered_function_gives_the_function_s_results_and_keeps_none_of_them():
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 2)
+    f = ca.Function("f", [x, p], [ca.sum1(x) * p[0], x * p[1], ca.vertcat(x.T, 2 * x.T),
+                                  ca.diag(x)])
+    b = Buffered(f)
+    a1, a2 = np.array([1.0, 2.0, 3.0]), np.array([0.5, -2.0])
+    first = b(a1, a2)
+    s, v, M, d = first
+    assert s.shape == () and float(s) == pytest.approx(3.0)
+    np.testing.assert_array_equal(v, [-2.0, -4.0, -6.0])
+    np.testing.assert_array_equal(M, np.array(f(a1, a2)[2]))
+    np.testing.assert_array_equal(d, np.array(ca.DM(f(a1, a2)[3]).nonzeros()))
+    b(2 * a1, a2)
+    np.testing.assert_array_equal(first[1], [-2.0, -4.0, -6.0])
