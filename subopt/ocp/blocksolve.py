@@ -32,11 +32,11 @@ class BlockTriangular:
         if not np.array_equal(rowblock, colblock):
             raise ValueError("a structurally singular matrix (its blocks are not square)")
         # each original row and column -> its block, and its place in the block
+        spans = [(rowperm[rowblock[i]:rowblock[i + 1]], colperm[colblock[i]:colblock[i + 1]])
+                 for i in range(nb)]
         row_of, col_of = np.empty(self.n, dtype=int), np.empty(self.n, dtype=int)
         row_at, col_at = np.empty(self.n, dtype=int), np.empty(self.n, dtype=int)
-        for i in range(nb):
-            r = rowperm[rowblock[i]:rowblock[i + 1]]
-            c = colperm[colblock[i]:colblock[i + 1]]
+        for i, (r, c) in enumerate(spans):
             row_of[r], col_of[c] = i, i
             row_at[r], col_at[c] = np.arange(len(r)), np.arange(len(c))
         rb, cb = row_of[rows], col_of[cols]
@@ -46,65 +46,43 @@ class BlockTriangular:
             order = range(nb - 1, -1, -1)
         else:
             raise ValueError("a pattern with no block triangular form")
-        self._blocks = []
-        for i in order:
-            r = rowperm[rowblock[i]:rowblock[i + 1]]
-            c = colperm[colblock[i]:colblock[i + 1]]
-            mine = np.flatnonzero(rb == i)
-            diag = mine[cb[mine] == i]
-            off = mine[cb[mine] != i]
-            off_cols = np.unique(cols[off])
-            self._blocks.append(_Block(r, c, diag, row_at[rows[diag]], col_at[cols[diag]],
-                                       off, off_cols, row_at[rows[off]],
-                                       np.searchsorted(off_cols, cols[off])))
-        self._gather()
-
-    def _gather(self) -> None:
-        """Where every block's nonzeros go in one array for all diagonal blocks (a stack of
-        equal squares, inverted in one call, or their sizes laid end to end) and one for all
-        couplings (each block's rows by its coupled columns, laid end to end)."""
-        sizes = [len(b.rows) for b in self._blocks]
-        self._equal = len(set(sizes)) == 1
-        diag_at, off_at, diag_nz, off_nz = [], [], [], []
+        # every diagonal block's nonzeros in one array, the blocks' squares laid end to end
+        # (equal squares: a stack, inverted in one call), and every coupling's in another
+        self._blocks, diag_at, off_at, diag_nz, off_nz = [], [], [], [], []
         start = off_start = 0
-        for i, blk in enumerate(self._blocks):
-            s = len(blk.rows)
-            if self._equal:
-                diag_at.append(np.stack([np.full(len(blk.diag), i), blk.diag_r, blk.diag_c]))
-            else:
-                diag_at.append(start + blk.diag_r * s + blk.diag_c)
-                blk.diag_slice = slice(start, start + s * s)
-            start += s * s
-            width = len(blk.off_cols)
-            off_at.append(off_start + blk.off_r * width + blk.off_c)
-            blk.off_slice = slice(off_start, off_start + s * width)
-            off_start += s * width
-            diag_nz.append(blk.diag)
-            off_nz.append(blk.off)
-        if self._equal:
-            self._diag_shape = (len(sizes), sizes[0], sizes[0])
-            self._diag_at = tuple(np.concatenate(diag_at, axis=1))
-        else:
-            self._diag_shape = (start,)
-            self._diag_at = np.concatenate(diag_at)
-        self._off_size, self._off_at = off_start, np.concatenate(off_at)
+        for i in order:
+            r, c = spans[i]
+            mine = np.flatnonzero(rb == i)
+            diag, off = mine[cb[mine] == i], mine[cb[mine] != i]
+            off_cols = np.unique(cols[off])
+            s, width = len(r), len(off_cols)
+            diag_at.append(start + row_at[rows[diag]] * s + col_at[cols[diag]])
+            off_at.append(off_start + row_at[rows[off]] * width
+                          + np.searchsorted(off_cols, cols[off]))
+            diag_nz.append(diag)
+            off_nz.append(off)
+            self._blocks.append(_Block(r, c, off_cols, slice(start, start + s * s),
+                                       slice(off_start, off_start + s * width)))
+            start, off_start = start + s * s, off_start + s * width
+        self._diag_size, self._off_size = start, off_start
+        self._diag_at, self._off_at = np.concatenate(diag_at), np.concatenate(off_at)
         self._diag_nz, self._off_nz = np.concatenate(diag_nz), np.concatenate(off_nz)
-
-    def _diagonal_blocks(self, D: np.ndarray):
-        for blk in self._blocks:
-            s = len(blk.rows)
-            yield D[blk.diag_slice].reshape(s, s)
+        sizes = {len(blk.rows) for blk in self._blocks}
+        self._stack = (nb, *sizes, *sizes) if len(sizes) == 1 else None
 
     def factorise(self, nonzeros: np.ndarray) -> list:
         """A's numbers (its nonzeros in CasADi's column-major order): each diagonal block
         inverted (dense LU with partial pivoting), each block's coupling to the others: the
         factors ``solve`` takes."""
-        D = np.zeros(self._diag_shape)
+        D = np.zeros(self._diag_size)
         D[self._diag_at] = nonzeros[self._diag_nz]
         C = np.zeros(self._off_size)
         C[self._off_at] = nonzeros[self._off_nz]
-        inverses = np.linalg.inv(D) if self._equal else [np.linalg.inv(d) for d in
-                                                         self._diagonal_blocks(D)]
+        if self._stack is not None:
+            inverses = np.linalg.inv(D.reshape(self._stack))
+        else:
+            inverses = [np.linalg.inv(D[blk.diag_slice].reshape(len(blk.rows), -1))
+                        for blk in self._blocks]
         return [(inv, C[blk.off_slice].reshape(len(blk.rows), -1))
                 for blk, inv in zip(self._blocks, inverses)]
 
@@ -120,13 +98,11 @@ class BlockTriangular:
 
 
 class _Block:
-    """One diagonal block: its rows and columns (original numbering), where its own and its
-    coupling nonzeros sit among A's and inside the block's dense matrices."""
+    """One diagonal block: its rows and columns (original numbering), the columns it is
+    coupled to, and where its square and its coupling sit in ``factorise``'s arrays."""
 
-    __slots__ = ("rows", "cols", "diag", "diag_r", "diag_c", "off", "off_cols", "off_r",
-                 "off_c", "diag_slice", "off_slice")
+    __slots__ = ("cols", "diag_slice", "off_cols", "off_slice", "rows")
 
-    def __init__(self, rows, cols, diag, diag_r, diag_c, off, off_cols, off_r, off_c):
-        self.rows, self.cols = rows, cols
-        self.diag, self.diag_r, self.diag_c = diag, diag_r, diag_c
-        self.off, self.off_cols, self.off_r, self.off_c = off, off_cols, off_r, off_c
+    def __init__(self, rows, cols, off_cols, diag_slice, off_slice):
+        self.rows, self.cols, self.off_cols = rows, cols, off_cols
+        self.diag_slice, self.off_slice = diag_slice, off_slice

@@ -15,8 +15,8 @@ import numpy as np
 
 class Buffered:
     """``f``'s evaluation into numpy: ``Buffered(f)(*args)`` -> a list of arrays, each dense
-    result in its matrix's shape (a column a vector's, 1 x 1 a scalar's), each sparse one as its nonzeros in
-    CasADi's (column-major) order."""
+    result in its matrix's shape (a column a vector's, 1 x 1 a scalar's), each sparse one as
+    its nonzeros in CasADi's (column-major) order."""
 
     def __init__(self, f: ca.Function):
         self.f = f

@@ -196,7 +196,7 @@ class CaseBlock:
         self._f = Buffered(ca.Function("case_f", [X, P], [f]))
         r = (sym.g[eq] - sym.lbg[eq]) / sg[eq]
         self._residual = Buffered(ca.Function("case_residual", [X, P], [r]))
-        self._newton = Buffered(ca.Function("case_newton", [X, P], [A_S]))
+        self._jacobian = Buffered(ca.Function("case_jacobian", [X, P], [A_S]))
         self._single = Buffered(ca.Function("case_single", [X, P], [
             sym.g[single] / sg[single], sym.lbg[single] / sg[single],
             sym.ubg[single] / sg[single]]))
@@ -204,10 +204,10 @@ class CaseBlock:
         # itself (evaluated once, not the Jacobian at every call)
         coef = ca.sum2(Js[single, :])
         self._coef = Buffered(ca.Function("case_coef", [X, P], [coef]))
-        self._coef_fixed = None if ca.depends_on(coef, X) else self._coef(
-            np.zeros(X.numel()), core.parameter_vector())[0]
-        self._price = self._soft_prices(soft_weight)
         self.p = core.parameter_vector()
+        self._coef_fixed = None if ca.depends_on(coef, X) else self._coef(
+            np.zeros(X.numel()), self.p)[0]
+        self._price = self._soft_prices(soft_weight)
         self._at = None   # the iterate of the last linearisation
 
     def _soft_prices(self, soft_weight: float) -> np.ndarray:
@@ -375,7 +375,7 @@ class CaseBlock:
                 return None
             if np.max(np.abs(r)) < NEWTON_TOL:
                 return y
-            factors = self._solver.factorise(self._newton(y, self.p)[0])
+            factors = self._solver.factorise(self._jacobian(y, self.p)[0])
             y[self.S] -= self.sx[self.S] * self._solver.solve(factors, r)
         return None
 
