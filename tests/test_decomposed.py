@@ -143,6 +143,25 @@ def test_a_signal_stops_the_solve_at_its_last_iterate():
     assert ans.objective < far
 
 
+class Follows:
+    """A case block whose trial follows a step or not, counting its trials."""
+
+    def __init__(self, follows: bool):
+        self.follows, self.tried = follows, 0
+
+    def trial(self, y, dz):
+        self.tried += 1
+        return dc.Trial(0.0, 0.0, 0.0, y + dz) if self.follows else None
+
+
+def test_a_step_one_case_cannot_follow_is_not_tried_on_the_cases_after_it():
+    blocks = [Follows(True), Follows(False), Follows(True)]
+    out = dc.trials(((b, np.zeros(2)) for b in blocks), np.ones(2))
+    assert out[0] is not None and out[1] is None and out[2] is None
+    assert [b.tried for b in blocks] == [1, 1, 0]
+
+
+
 # -- the boat -----------------------------------------------------------------------------
 def robust(sc, cases, combine="mean", method="decomposed", **changes):
     return robust_of(sc, cases, combine, method=method, **changes)

@@ -429,6 +429,18 @@ def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | 
     return CaseBlock(nlp, opt.weights.rate, opt.soft_weight, run)
 
 
+def trials(blocks_ys, dz: np.ndarray) -> list:
+    """Each (block, iterate)'s trial of the step dz in turn, None for the rest once one
+    fails: a step that one case cannot follow is refused whatever the others give
+    (``_point``), so their restorations would be wasted."""
+    out, pairs = [], list(blocks_ys)
+    for block, y in pairs:
+        out.append(block.trial(y, dz))
+        if out[-1] is None:
+            return out + [None] * (len(pairs) - len(out))
+    return out
+
+
 class LocalCases:
     """The cases' blocks in this process, called one after the other: the master's
     interface to its cases (``sweep/robust.py``'s Dask cases have the same calls)."""
@@ -454,7 +466,7 @@ class LocalCases:
         return [b.broken(y, dz, k) for b, y, k in zip(self.blocks, ys, known)]
 
     def trial(self, ys: list, dz: np.ndarray) -> list:
-        return [b.trial(y, dz) for b, y in zip(self.blocks, ys)]
+        return trials(((b, y) for b, y in zip(self.blocks, ys)), dz)
 
     def finish(self, ys: list, t_grid, Z, scenario, boats) -> list[Finished]:
         return [b.finish(y, t_grid, Z, scenario, boat)
