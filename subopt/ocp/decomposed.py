@@ -391,10 +391,14 @@ class CaseSpec:
     index: int
     t_grid: np.ndarray
     Z: np.ndarray
+    key: tuple = field(init=False, repr=False, compare=False)
+    """The case's name among a worker's blocks: its problem's (``problem_id``) and its
+    index; named once where the spec is made (the scenario's repr takes milliseconds, and
+    every call on a worker looks its block up by it)."""
 
-    @property
-    def key(self) -> tuple:
-        return (problem_id(self.scenario, self.opt, self.Z), self.index)
+    def __post_init__(self):
+        object.__setattr__(self, "key", (problem_id(self.scenario, self.opt, self.Z),
+                                         self.index))
 
 
 def problem_id(scenario: Scenario, opt: Optimisation, Z: np.ndarray) -> str:
