@@ -161,6 +161,12 @@ def test_a_step_one_case_cannot_follow_is_not_tried_on_the_cases_after_it():
     assert [b.tried for b in blocks] == [1, 1, 0]
 
 
+def test_a_worker_without_a_case_s_block_says_so_rather_than_building_nothing():
+    pytest.importorskip("distributed")
+    from subopt.sweep import robust as on_dask
+    answer = on_dask.call_each([(("another problem", 0), None, (np.zeros(3),))], "linearise")
+    assert isinstance(answer, on_dask.Missing) and answer.at == (0,)
+
 
 # -- the boat -----------------------------------------------------------------------------
 def robust(sc, cases, combine="mean", method="decomposed", **changes):

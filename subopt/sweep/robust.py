@@ -1,18 +1,20 @@
 """A decomposed robust plan's cases on Dask workers (``subopt solve`` of a robust scenario).
 
 The master (``ocp/decomposed.py``) keeps every case's iterate and calls its cases once per
-round: linearise, check the rows a step breaks, try a step, finish. Here each call is a task
-on the worker that holds the case (cases dealt round-robin to the workers); that worker keeps
+round: linearise, check the rows a step breaks, try a step, finish. Here each round is one task
+per worker, holding the calls of the cases it holds (cases dealt round-robin); that worker keeps
 the case's built NLP (``_BLOCKS``) between rounds, so an outer iteration moves iterates and
 condensed matrices, never problems. Each task carries the case's iterate, so a case whose
-worker died is rebuilt on another (each task carries its spec) and answers as the
-lost one would: a killed worker costs the rebuild's time, not the answer.
+worker died is rebuilt on another (the worker that has no block for it says so, and the
+case's spec is sent again) and answers as the lost one would: a killed worker costs the
+rebuild's time, not the answer.
 """
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
-from ..ocp.decomposed import CaseSpec, Shared, build_block
+from ..ocp.decomposed import CaseSpec, Shared, build_block, trials
 from ..ocp.robust import Finished
 from .engine import RETRIES_IF_WORKER_DIES, EngineError, client_of, dask_modules
 
@@ -22,26 +24,49 @@ _BLOCKS: dict = {}
 _SHARED: dict = {}
 
 
-def _block(spec: CaseSpec):
-    block = _BLOCKS.get(spec.key)
+def _block(key: tuple, spec: CaseSpec | None):
+    block = _BLOCKS.get(key)
     if block is None:
-        problem = spec.key[0]
+        problem = key[0]
         if problem not in _SHARED:
             _SHARED.clear()   # one robust problem at a time per worker
             _BLOCKS.clear()
             _SHARED[problem] = Shared(spec.scenario, spec.opt)
-        block = _BLOCKS[spec.key] = build_block(spec, _SHARED[problem])
+        block = _BLOCKS[key] = build_block(spec, _SHARED[problem])
     return block
 
 
-def call(spec: CaseSpec, op: str, *args):
-    """A block's call on the worker (the block built there first if it is not yet); a
-    finished case's runs travel without their models' expressions."""
-    out = getattr(_block(spec), op)(*args)
+def _answer(out):
+    """A block's answer as it travels: a finished case's runs without their models'
+    expressions."""
     if isinstance(out, Finished):
         out = dataclasses.replace(out, robust_plan=_portable(out.robust_plan),
                                   nominal_plan=_portable(out.nominal_plan))
     return out
+
+
+@dataclass(frozen=True)
+class Missing:
+    """A worker's answer where it holds no block for some of its cases and was sent no
+    spec to build them (a worker that replaced a killed one): their places in the task."""
+
+    at: tuple
+
+
+def call_each(items: list, op: str, *common):
+    """Each (key, spec or None, args) of one worker's cases called in turn, one task for
+    them all (a task per case costs the scheduler's round trip per case, and a spec's
+    serialisation as much again: a spec travels only until its block is built). A trial
+    stops at the first case that cannot follow the step, as ``decomposed.trials`` does in
+    one process. ``Missing`` where a block is neither held nor buildable here."""
+    lost = tuple(i for i, (key, spec, _) in enumerate(items)
+                 if spec is None and key not in _BLOCKS)
+    if lost:
+        return Missing(lost)
+    blocks = [_block(key, spec) for key, spec, _ in items]
+    if op == "trial":
+        return trials(((b, args[0]) for b, (_, _, args) in zip(blocks, items)), *common)
+    return [_answer(getattr(b, op)(*args, *common)) for b, (_, _, args) in zip(blocks, items)]
 
 
 def _portable(run):
@@ -87,16 +112,43 @@ class DaskCases:
         first = build_block(specs[0], shared, nominal_runs[0])
         self.nlp0, self.controls_at = first.nlp, (first.U, first.sx)
         self._rate = first.rate_hessian()
-        # each task carries its case's spec (15 kB): data scattered once would be
-        # lost with a killed worker that held it, the tasks on it with it
+        # a case's spec (18 kB) travels with its calls until its block is built, never
+        # scattered: data scattered once would be lost with a killed worker that held it
         self.specs = specs
         names = sorted(client.scheduler_info(n_workers=-1)["workers"])
         self.where = [names[i % len(names)] for i in range(len(specs))]
 
     def _map(self, op: str, per_case: list, *common):
-        futures = [self.client.submit(call, spec, op, *args, *common, workers=[w],
-                                      allow_other_workers=True, pure=False)
-                   for spec, w, args in zip(self.specs, self.where, per_case)]
+        """One task per worker holding its cases' calls (``call_each``); a case's spec sent
+        with its first call, and again where a worker answers ``Missing`` (one that replaced
+        a killed worker); the answers in the cases' order."""
+        pending = {w: [i for i, v in enumerate(self.where) if v == w]
+                   for w in dict.fromkeys(self.where)}
+        send = set(range(len(self.where))) if op == "start" else set()
+        out = [None] * len(self.where)
+        for _ in range(RETRIES_IF_WORKER_DIES + 2):
+            done = self._gather({w: self._submit(w, idx, send, op, per_case, common)
+                                 for w, idx in pending.items()})
+            again = {}
+            for w, answers in done.items():
+                if isinstance(answers, Missing):
+                    again[w] = pending[w]
+                    send |= {pending[w][k] for k in answers.at}
+                else:
+                    for i, answer in zip(pending[w], answers):
+                        out[i] = answer
+            if not again:
+                return out
+            pending = again
+        raise EngineError("a robust case's block could not be rebuilt on any worker")
+
+    def _submit(self, w, idx, send, op, per_case, common):
+        items = [(self.specs[i].key, self.specs[i] if i in send else None, per_case[i])
+                 for i in idx]
+        return self.client.submit(call_each, items, op, *common, workers=[w],
+                                  allow_other_workers=True, pure=False)
+
+    def _gather(self, futures: dict) -> dict:
         try:
             return self.client.gather(futures)
         except Exception as exc:
@@ -118,7 +170,7 @@ class DaskCases:
         return self._map("broken", [(y, dz, k) for y, k in zip(ys, known)])
 
     def trial(self, ys: list, dz) -> list:
-        return self._map("trial", [(y, dz) for y in ys])
+        return self._map("trial", [(y,) for y in ys], dz)
 
     def finish(self, ys: list, t_grid, Z, scenario, boats) -> list:
         return self._map("finish", [(y, t_grid, Z, scenario, b) for y, b in zip(ys, boats)])
