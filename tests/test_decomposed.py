@@ -161,6 +161,18 @@ def test_a_step_one_case_cannot_follow_is_not_tried_on_the_cases_after_it():
     assert [b.tried for b in blocks] == [1, 1, 0]
 
 
+def test_a_qp_with_no_answer_leaves_no_solver_behind_for_the_next_of_its_shape():
+    H, A = np.eye(2), np.array([[1.0, 0.0], [1.0, 0.0]])
+    cache = {}
+    x0_at_least_1_and_at_most_0 = {"h": H, "g": np.zeros(2), "a": A, "lba": [1.0, -np.inf],
+                                   "uba": [np.inf, 0.0], "lbx": [-10.0] * 2, "ubx": [10.0] * 2}
+    assert dc._dense_qp(cache, x0_at_least_1_and_at_most_0) is None and not cache
+    # min |x|^2 / 2 + x0 + x1 with -1 <= x0 <= 1: the unconstrained minimum (-1, -1)
+    sol = dc._dense_qp(cache, {**x0_at_least_1_and_at_most_0, "g": np.ones(2),
+                               "lba": [-1.0, -1.0], "uba": [1.0, 1.0]})
+    assert np.allclose(sol["x"], [-1.0, -1.0], atol=1e-12) and len(cache) == 1
+
+
 def test_a_worker_without_a_case_s_block_says_so_rather_than_building_nothing():
     pytest.importorskip("distributed")
     from subopt.sweep import robust as on_dask

@@ -586,6 +586,24 @@ def _qp(cache: dict, n: int, m: int, options: dict):
     return cache[key]
 
 
+def _dense_qp(cache: dict, args: dict):
+    """The QP's answer (a dict of numpy arrays) by the first of ``DENSE_QP_OPTIONS`` that
+    solves it, or None. A solver object is kept per QP shape, since qpOASES called again on
+    a QP of the shape it last solved starts from its last working set; one that failed is
+    dropped, since after some failures (a singular working set) it refuses every later QP
+    ("previous QP is not solved")."""
+    n, m = args["h"].shape[0], args["a"].shape[0]
+    for options in DENSE_QP_OPTIONS:
+        qp = _qp(cache, n, m, options)
+        with silenced_stdout():   # qpOASES' banner, printed at its first solve
+            sol = qp(**args)
+        x = np.array(sol["x"]).ravel()
+        if qp.stats().get("success") and np.all(np.isfinite(x)):
+            return {"x": x, "lam_a": np.array(sol["lam_a"]).ravel()}
+        del cache[(n, m, repr(options))]
+    return None
+
+
 @dataclass
 class Rows:
     """The QP's bounds rows of one case: lo <= D dz <= hi, each row's price (> 0: elastic)."""
@@ -660,16 +678,11 @@ def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Row
     box = np.full(nz, radius)
     lbx = np.concatenate([np.maximum(lins[0].z_lo, -box), [-np.inf] * nt, np.zeros(m)])
     ubx = np.concatenate([np.minimum(lins[0].z_hi, box), [np.inf] * nt, np.full(m, np.inf)])
-    for options in DENSE_QP_OPTIONS:
-        qp = _qp(cache, nv, len(A), options)
-        with silenced_stdout():   # qpOASES' banner, printed at its first solve
-            sol = qp(h=Hq, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-        x = np.array(sol["x"]).ravel()
-        if qp.stats().get("success"):
-            break
-    if not (qp.stats().get("success") and np.all(np.isfinite(x))):
+    sol = _dense_qp(cache, {"h": Hq, "g": gq, "a": A, "lba": lba, "uba": uba, "lbx": lbx,
+                            "ubx": ubx})
+    if sol is None:
         return None
-    la = np.abs(np.array(sol["lam_a"]).ravel())
+    x, la = sol["x"], np.abs(sol["lam_a"])
     dz, e = x[:nz], x[nz + nt:]
     n_hard = int((~el).sum())
     # each row's multiplier: a hard row's own, an elastic row's the sum of its two sides'
