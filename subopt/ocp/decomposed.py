@@ -826,7 +826,9 @@ def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache):
             if soc is not None:
                 better = _point(cases.trial(point.ys, soc["dz"]), point.z + soc["dz"], comb)
                 if better is not None and (merit - better.merit(comb, nu)) / pred > ACCEPT:
-                    return soc, better, radius, nu, n_rows
+                    # taken, but the model failed at the step's length: the radius is cut
+                    # as for a refused step, or the next step lands on it to fail again
+                    return soc, better, CUT * size, nu, n_rows
         if ratio < SHRINK:
             radius = CUT * size
         elif ratio > EXPAND and size >= 0.99 * radius:
