@@ -57,35 +57,29 @@ def record(n_cases: int) -> list[Posed]:
     rb = dataclasses.replace(every, cases=every.cases[:n_cases],
                              weights=(1.0 / n_cases,) * n_cases)
     opt = dataclasses.replace(sc.optimisation, robust=rb)
-    posed, made = [], dc._qp
+    posed, solved = [], dc._dense_qp
 
-    class Recorded:
-        def __init__(self, qp):
-            self.qp = qp
+    def recorded(cache, args):
+        t = time.perf_counter()
+        sol = solved(cache, args)
+        if sol is not None:
+            posed.append(Posed(dict(args), time.perf_counter() - t, sol["x"]))
+        return sol
 
-        def __call__(self, **args):
-            t = time.perf_counter()
-            out = self.qp(**args)
-            posed.append(Posed({k: np.array(v) for k, v in args.items()},
-                               time.perf_counter() - t, np.array(out["x"]).ravel()))
-            return out
-
-        def stats(self):
-            return self.qp.stats()
-
-    dc._qp = lambda cache, n, m, options: Recorded(made(cache, n, m, options))
+    dc._dense_qp = recorded
     try:
         res = dc.solve_decomposed(sc, opt, nominal, QUIET)
     finally:
-        dc._qp = made
+        dc._dense_qp = solved
     print(f"{n_cases} cases: {res.status}, {len(posed)} QPs, "
           f"{sum(p.wall_s for p in posed):.2f} s of qpOASES in the solve")
     return posed
 
 
 def _new(plugin: str, n: int, m: int):
-    return ca.conic("q", plugin, {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)},
-                    OPTIONS[plugin])
+    with silenced_stdout():   # qpOASES' banner
+        return ca.conic("q", plugin, {"h": ca.Sparsity.dense(n, n),
+                                      "a": ca.Sparsity.dense(m, n)}, OPTIONS[plugin])
 
 
 def _padded(args: dict, N: int, M: int) -> dict:

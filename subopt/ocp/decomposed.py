@@ -470,7 +470,7 @@ class LocalCases:
         return [b.broken(y, dz, k) for b, y, k in zip(self.blocks, ys, known)]
 
     def trial(self, ys: list, dz: np.ndarray) -> list:
-        return trials(((b, y) for b, y in zip(self.blocks, ys)), dz)
+        return trials(zip(self.blocks, ys), dz)
 
     def finish(self, ys: list, t_grid, Z, scenario, boats) -> list[Finished]:
         return [b.finish(y, t_grid, Z, scenario, boat)
@@ -576,14 +576,10 @@ class SqpAnswer:
     """The robust NLP's objective at ``z`` (the soft limits' penalties in it)."""
 
 
-def _qp(cache: dict, n: int, m: int, options: dict):
-    key = (n, m, repr(options))
-    if key not in cache:
-        with silenced_stdout():   # qpOASES' banner
-            cache[key] = ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
-                                                          "a": ca.Sparsity.dense(m, n)},
-                                  options)
-    return cache[key]
+def _new_qp(n: int, m: int, options: dict):
+    with silenced_stdout():   # qpOASES' banner
+        return ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
+                                                "a": ca.Sparsity.dense(m, n)}, options)
 
 
 def _dense_qp(cache: dict, args: dict):
@@ -594,13 +590,16 @@ def _dense_qp(cache: dict, args: dict):
     ("previous QP is not solved")."""
     n, m = args["h"].shape[0], args["a"].shape[0]
     for options in DENSE_QP_OPTIONS:
-        qp = _qp(cache, n, m, options)
+        key = (n, m, repr(options))
+        if key not in cache:
+            cache[key] = _new_qp(n, m, options)
+        qp = cache[key]
         with silenced_stdout():   # qpOASES' banner, printed at its first solve
             sol = qp(**args)
         x = np.array(sol["x"]).ravel()
         if qp.stats().get("success") and np.all(np.isfinite(x)):
             return {"x": x, "lam_a": np.array(sol["lam_a"]).ravel()}
-        del cache[(n, m, repr(options))]
+        del cache[key]
     return None
 
 

@@ -116,16 +116,17 @@ class DaskCases:
         # scattered: data scattered once would be lost with a killed worker that held it
         self.specs = specs
         names = sorted(client.scheduler_info(n_workers=-1)["workers"])
-        self.where = [names[i % len(names)] for i in range(len(specs))]
+        # each worker's cases, dealt round-robin
+        self.held = {w: list(range(k, len(specs), len(names)))
+                     for k, w in enumerate(names[:len(specs)])}
 
     def _map(self, op: str, per_case: list, *common):
         """One task per worker holding its cases' calls (``call_each``); a case's spec sent
         with its first call, and again where a worker answers ``Missing`` (one that replaced
         a killed worker); the answers in the cases' order."""
-        pending = {w: [i for i, v in enumerate(self.where) if v == w]
-                   for w in dict.fromkeys(self.where)}
-        send = set(range(len(self.where))) if op == "start" else set()
-        out = [None] * len(self.where)
+        pending = self.held
+        send = set(range(len(self.specs))) if op == "start" else set()
+        out = [None] * len(self.specs)
         for _ in range(RETRIES_IF_WORKER_DIES + 2):
             done = self._gather({w: self._submit(w, idx, send, op, per_case, common)
                                  for w, idx in pending.items()})
@@ -158,7 +159,7 @@ class DaskCases:
             raise
 
     def start(self) -> list:
-        return self._map("start", [()] * len(self.where))
+        return self._map("start", [()] * len(self.specs))
 
     def rate_hessian(self):
         return self._rate
