@@ -22,7 +22,7 @@ import numpy as np
 
 from . import interrupt, writers
 from .errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
-from .model import STATE_COLUMNS, Model, build_model
+from .model import STATE_COLUMNS, Model, build_model, renumbered, same_equations
 from .progress import QUIET, Reporter
 from .scenario.settings import Fault, Scenario
 
@@ -186,6 +186,18 @@ def simulate(scenario: Scenario, model: Model | None = None, controls=None, *,
     sim = Simulator(scenario, model)
     sim.advance(controls, scenario.simulation.duration, report=report, label=label)
     return sim.result()
+
+
+def model_like(run: SimulationResult, sc: Scenario) -> Model | None:
+    """``run``'s model renumbered for ``sc`` where they are one set of equations (they differ
+    in valve and actuator schedules, the start or the coefficients the model takes as inputs:
+    ``model.same_equations``), else None (``simulate`` builds ``sc``'s): no second build of
+    the equations, and ``run``'s integrators with them (``segment_integrator``)."""
+    sc0, m = run.scenario, run.model
+    if not (sc0.is_free and not m.quasi_static and same_equations(sc0, sc)):
+        return None
+    model = renumbered(m, sc)
+    return model if len(model.inputs) == len(m.input_names) else None   # no disturbances
 
 
 def scheduled_controls(scenario: Scenario):

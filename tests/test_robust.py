@@ -244,3 +244,31 @@ def test_coefficient_and_start_cases_share_the_nominal_equations(rise):
     depth = built[0].prob.index("eta.z_n")
     deeper = next(c for c in built if c.name == "deeper")
     assert deeper.prob.x0[depth] == 104.0 and built[0].prob.x0[depth] == 100.0
+
+
+def test_a_case_flown_on_the_standard_run_s_model_flies_as_on_a_model_of_its_own():
+    """A case's re-simulation on the standard run's equations renumbered (``case_run`` with
+    ``like``) is its re-simulation on a model built for it: the same states, for a failed
+    valve, another coefficient and another start (the last two where the scenario takes
+    them as inputs, as ``build_cases`` makes it)."""
+    from subopt.ocp.cases import shared_inputs
+    from subopt.ocp.robust import case_run
+    from subopt.simulate import scheduled_controls, simulate
+    sc = load_scenario(SCENARIOS / "robust_rise.yaml")
+    hydro = dataclasses.replace(sc.vessel.hydro, coefficients={
+        **sc.vessel.hydro.coefficients, "K_vw": 0.05})
+    boats = [Plant(faults=(Fault("MBT3", "blow", "stuck", 4.0),)),
+             Plant(vessel=dataclasses.replace(sc.vessel, hydro=hydro)),
+             Plant(motion=dataclasses.replace(sc.motion, depth=104.0))]
+    cases = [RobustCase("nominal")] + [RobustCase(str(i), b) for i, b in enumerate(boats)]
+    sc = dataclasses.replace(sc, model_parameters=shared_inputs(sc, robust(sc, cases).robust))
+    standard = simulate(sc)
+    commanded = scheduled_controls(sc)
+    for boat in boats:
+        shared, own = case_run(sc, boat, commanded, standard), case_run(sc, boat, commanded)
+        assert shared.model.ode is standard.model.ode and own.model.ode is not standard.model.ode
+        assert shared.status == own.status and len(shared.t) == len(own.t)
+        # to the integrator's tolerance (relative 1e-8) on each state's own scale: two builds
+        # of one set of equations differ in rounding, and so in the steps CVODES takes
+        scale = np.abs(own.x).max(axis=0) + 1e-12
+        assert np.max(np.abs(shared.x - own.x) / scale) < 1e-6

@@ -8,10 +8,10 @@ import numpy as np
 
 from .. import interrupt, units
 from ..metrics import solve_metrics
-from ..model import column_of, renumbered, same_equations
+from ..model import column_of
 from ..progress import Reporter
 from ..scenario.settings import Optimisation, Scenario
-from ..simulate import simulate
+from ..simulate import model_like, simulate
 from .diagnose import diagnose
 from .core import Iterate
 from .nlp import Nlp
@@ -57,7 +57,7 @@ def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
     if res.status == "interrupted":
         interrupt.reset()   # the re-simulation of what there is runs; a second signal stops it
     flown = flown_scenario(res)
-    res.resim = simulate(flown, _standard_model(res.standard, flown),
+    res.resim = simulate(flown, model_like(res.standard, flown),
                          controls=ControlSchedule(res.nlp.prob, res.t_grid, res.Z),
                          report=report, label="re-simulation of the answer")
     if res.status == "interrupted":
@@ -70,17 +70,6 @@ def resimulate(res: OptimalResult, report: Reporter) -> OptimalResult:
         res.status = "inconsistent"
         res.inconsistency = "; ".join(departs)
     return res
-
-
-def _standard_model(standard, flown: Scenario):
-    """The standard run's model renumbered for the flown scenario, when they are one set of
-    equations (they differ in valve and actuator schedules only): no second build, and the
-    standard run's integrators (0.13 s of a re-simulation); else None (``simulate`` builds)."""
-    sc, m = standard.scenario, standard.model
-    if not (sc.is_free and not m.quasi_static and same_equations(sc, flown)):
-        return None
-    model = renumbered(m, flown)
-    return model if len(model.inputs) == len(m.input_names) else None   # no disturbances
 
 
 def flown_scenario(res: OptimalResult) -> Scenario:

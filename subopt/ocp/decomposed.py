@@ -312,7 +312,7 @@ class CaseBlock:
         it = PointIterate(self.nlp.core, y)
         plan = ControlSchedule(self.nlp.prob, t_grid, Z)
         return Finished(self.nlp.states(it), float(it.value(self.nlp.case_J[0])),
-                        case_run(scenario, boat, plan), self.nominal_plan,
+                        case_run(scenario, boat, plan, self.nominal_plan), self.nominal_plan,
                         self.broken_bounds(y))
 
     # -- inside ---------------------------------------------------------------------------
@@ -426,7 +426,8 @@ def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | 
     sc, opt = spec.scenario, spec.opt
     rc, case = opt.robust.cases[spec.index], shared.cases[spec.index]
     plan = ControlSchedule(shared.prob, spec.t_grid, spec.Z)
-    run = nominal_run if nominal_run is not None else case_run(sc, rc.boat, plan)
+    run = (nominal_run if nominal_run is not None
+           else case_run(sc, rc.boat, plan, shared.standard))
     one = dataclasses.replace(opt, robust=Robust((rc,), "mean", (1.0,)))
     nlp = CaseNlp(sc, one, shared.standard, [case], solver=False)
     nlp.set_guess(shared.standard, spec.Z, case_sources=[run])

@@ -22,7 +22,7 @@ from ..metrics import Metrics, manoeuvre, solve_metrics
 from ..model import tank_names
 from ..progress import Reporter
 from ..scenario.settings import Fault, Optimisation, Plant, Scenario
-from ..simulate import SimulationResult, simulate, with_faults
+from ..simulate import SimulationResult, model_like, simulate, with_faults
 from .answer import departures_of, finite, optimal_result, state_gap
 from .cases import Case, build_cases
 from .codegen import merged_info
@@ -185,10 +185,15 @@ class RobustNlp(Nlp):
                    - float(core.at_guess(self.rate)) * self.opt.weights.rate)
 
 
-def case_run(sc: Scenario, boat: Plant, commanded) -> SimulationResult:
-    """A time table of commands (a plan) simulated on a case's boat, through its faults."""
+def case_run(sc: Scenario, boat: Plant, commanded, like: SimulationResult | None = None
+             ) -> SimulationResult:
+    """A time table of commands (a plan) simulated on a case's boat, through its faults; on
+    the model of the run ``like`` where the boat's has its equations (``model_like``: a
+    case is simulated twice, and a robust plan has tens of cases)."""
     case_sc = sc.with_boat(boat)
-    return simulate(case_sc, controls=with_faults(commanded, boat.faults, tank_names(case_sc)[2]))
+    model = model_like(like, case_sc) if like is not None else None
+    return simulate(case_sc, model,
+                    controls=with_faults(commanded, boat.faults, tank_names(case_sc)[2]))
 
 
 def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
@@ -199,7 +204,9 @@ def solve_robust(scenario: Scenario, opt: Optimisation, nominal: OptimalResult,
     boats = [c.boat for c in opt.robust.cases]
     plan = ControlSchedule(nominal.nlp.prob, nominal.t_grid, nominal.Z)
     report.step(f"== the nominal optimum on each of {len(cases)} cases")
-    nominal_runs = [nominal.resim if b == Plant() else case_run(scenario, b, plan) for b in boats]
+    nominal_runs = [nominal.resim if b == Plant() else case_run(scenario, b, plan,
+                                                                 nominal.standard)
+                    for b in boats]
     if interrupt.requested():
         raise interrupt.Interrupted(f"{interrupt.requested()} before the robust solve")
 
@@ -250,7 +257,7 @@ def _resimulate_cases(res: OptimalResult, nlp: Nlp, sol: Iterate, cases: list[Ca
     plan = ControlSchedule(nlp.prob, res.t_grid, res.Z)
     report.step(f"== the robust plan on each of {len(cases)} cases")
     finished = [Finished(nlp.states(sol, i), finite(sol.value(nlp.case_J[i])),
-                         case_run(res.scenario, boat, plan), before)
+                         case_run(res.scenario, boat, plan, before), before)
                 for i, (boat, before) in enumerate(zip(boats, nominal_runs))]
     if res.status == "interrupted":
         interrupt.reset()
