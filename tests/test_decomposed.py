@@ -115,6 +115,50 @@ def test_the_regret_bound_holds_the_nominal_case_on_its_sphere():
     np.testing.assert_allclose(ans.z, [0.5, 0.0], atol=1e-6)
 
 
+class Curved:
+    """|z - a|^2 with the curved row z0 + z1^2 <= 0: a step along z1 that its linearisation
+    holds breaks it by the step's square."""
+
+    def __init__(self, a):
+        self.a = np.asarray(a, float)
+
+    def row(self, z):
+        return z[0] + z[1] ** 2
+
+    def linearise(self, z):
+        g = self.row(z)
+        return dc.Linearised(float((z - self.a) @ (z - self.a)), 2 * (z - self.a),
+                             2 * np.eye(2), np.arange(1), np.array([[1.0, 2 * z[1]]]),
+                             np.array([-np.inf]), np.array([-g]), np.zeros(1), 0.0,
+                             max(0.0, g), np.full(2, -100.0) - z, np.full(2, 100.0) - z)
+
+
+class CurvedCases(Cases):
+    def trial(self, ys, dz):
+        out = []
+        for c, y in zip(self.cases, ys):
+            z, predicted = y + dz, c.row(y) + np.array([1.0, 2 * y[1]]) @ dz
+            out.append(dc.Trial(float((z - c.a) @ (z - c.a)), 0.0, max(0.0, c.row(z)), z,
+                                np.array([c.row(z) - predicted])))
+        return out
+
+
+def test_a_row_worth_more_than_its_penalty_is_not_traded_for_the_objective():
+    # a = (100, 1): at the answer the row's multiplier is about 200, twenty times the
+    # merit's first penalty; the answer on z0 = -z1^2 has z1 = 1 / (1 + lambda), lambda =
+    # 200 + 2 z1^2 (its stationarity), so z1 = 0.0049752
+    ans = master([Curved([100.0, 1.0])], "mean", [0.0, 0.0], on=CurvedCases)
+    assert ans.status == "converged"
+    z1 = 1.0 / 201.0
+    for _ in range(5):
+        z1 = 1.0 / (201.0 + 2.0 * z1 ** 2)
+    np.testing.assert_allclose(ans.z, [-z1 ** 2, z1], atol=1e-4)
+    assert ans.objective == pytest.approx((z1 ** 2 + 100.0) ** 2 + (z1 - 1.0) ** 2, rel=1e-9)
+    # at no iterate is the row broken for the objective (with the penalty at its first
+    # value the iterates went to z0 = 95 and stayed broken by the row's 95)
+    assert max(o.primal for o in ans.history) < 1e-9
+
+
 class Signalled(Cases):
     """Cases that send this process a SIGINT as the third outer iteration begins."""
 

@@ -88,7 +88,11 @@ RADIUS_MIN = 1e-8
 #: rather than feasibility: the steering rule of Byrd, Nocedal & Waltz 2008, "Steering exact
 #: penalty methods for nonlinear programming", Optim. Methods Softw. 23(2), simplified), or
 #: where the iterate is stationary for the merit with a row still violated; at the largest
-#: such an iterate is reported infeasible (Fletcher 1987, section 14.4).
+#: such an iterate is reported infeasible (Fletcher 1987, section 14.4). And it is raised to
+#: the first tenfold above the QP's largest multiplier of a hard row (a row held, not
+#: elastic): below it the merit is not exact (Nocedal & Wright 2006, theorem 17.3), so a step
+#: that breaks the row for the objective is accepted, and the next QPs, pricing the broken row
+#: at nu, break it further while their steps fill the trust region.
 NU = (10.0, 1e7)
 #: A small multiple of the identity added to the QP's Hessian (the combined objective's is
 #: only semi-definite, and DAQP's dual method needs a definite one), and an elastic
@@ -690,7 +694,8 @@ def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Row
     row_lam[~el] = la[:n_hard]
     row_lam[el] = la[n_hard:n_hard + m] + la[n_hard + m:n_hard + 2 * m]
     out = {"dz": dz, "epi": None,
-           "regret": float(row_lam[-1]) if regret else 0.0}
+           "regret": float(row_lam[-1]) if regret else 0.0,
+           "hard_multiplier": float(row_lam[~el].max()) if n_hard else 0.0}
     model = g0 @ dz + 0.5 * dz @ H @ dz + cost @ e
     out["left"] = float(e[price[el] == 0].sum())   # the hard rows' violation after the step
     if worst:
@@ -705,7 +710,7 @@ def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Row
 
 def _step(cases, comb, lins, point: Point, lam, radius, nu, cache):
     """The QP's step on the working rows, the rows the step breaks added until it breaks
-    none: (the QP's answer or None, the number of rows it holds)."""
+    none: (the QP's answer or None, the rows' indices per case, the rows)."""
     known = [L.rows for L in lins]
     rows = [Rows(L.D, L.lo, L.hi, L.price) for L in lins]
     for _ in range(MAX_ROUNDS):
@@ -764,7 +769,7 @@ def sqp(cases, comb: Combination, ys: list, z: np.ndarray, *, tol: float,
         values = [L.value for L in lins]
         point = Point(ys if point is None else point.ys, z, values, sum(L.soft for L in lins),
                       sum(L.violation for L in lins) + comb.regret_violation(values, z))
-        step = _trust_region_step(cases, comb, lins, point, lam, radius, nu, cache)
+        step = _trust_region_step(cases, comb, lins, point, lam, radius, nu, cache, tol)
         if step is None:
             status, message = "error", "the QP on the shared controls failed"
             break
@@ -796,7 +801,7 @@ def sqp(cases, comb: Combination, ys: list, z: np.ndarray, *, tol: float,
     return SqpAnswer(status, message, z, point.ys, history, point.objective(comb))
 
 
-def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache):
+def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache, tol):
     """A step the merit accepts from ``point``: (the QP's answer, the new point or None if
     the step is below tolerance or none is accepted, the next radius, the penalty nu, the
     QP's rows); None if a QP fails."""
@@ -810,9 +815,14 @@ def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache):
         if sol["left"] > PRIMAL_TOL and size < 0.99 * radius and nu < NU[1]:
             nu *= 10.0   # the step could have restored more: the violation dearer
             continue
+        if sol["hard_multiplier"] >= nu and nu < NU[1]:
+            # a hard row worth more than its violation's price: the merit is not exact, and
+            # the next steps would buy the objective with that row's violation
+            nu = min(NU[1], nu * 10.0 ** np.ceil(np.log10(sol["hard_multiplier"] / nu) + 1e-12))
+            continue
         pred = sol["predicted"]
         F = point.objective(comb)
-        if pred <= DUAL_TOL * (1.0 + abs(F)) or radius < RADIUS_MIN:
+        if pred <= tol * (1.0 + abs(F)) or radius < RADIUS_MIN:
             if point.violation >= PRIMAL_TOL and nu < NU[1]:
                 nu *= 10.0   # stationary for the merit, not feasible: the violation dearer
                 continue
