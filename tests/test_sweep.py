@@ -375,6 +375,25 @@ def test_two_local_workers_run_every_case_once(two_workers):
     assert depth == sorted(depth, reverse=True)
 
 
+def test_a_local_cluster_s_workers_keep_the_allocator_s_own_thresholds():
+    """Dask's default worker environment sets MALLOC_TRIM_THRESHOLD_, which makes glibc map
+    and unmap every large numpy temporary anew; a local cluster's workers start without it,
+    with Dask's other defaults (one BLAS thread) kept."""
+    import os
+
+    from dask import distributed
+
+    from subopt.sweep.engine import client_of
+    client, cluster = client_of(distributed, 1, None)
+    try:
+        env = client.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                                  os.environ.get("OPENBLAS_NUM_THREADS")))
+    finally:
+        client.close()
+        cluster.close()
+    assert list(env.values()) == [(None, "1")]
+
+
 @pytest.mark.slow
 def test_an_external_scheduler_gives_the_same_table(two_workers, tmp_path):
     """A scheduler and a worker started on 127.0.0.1, used through --scheduler: the same

@@ -32,6 +32,13 @@ from .store import Store, versions
 
 #: A task is run again this many times when its worker dies (then its row says ``died``).
 RETRIES_IF_WORKER_DIES = 1
+#: What a local cluster's workers start with instead of Dask's default environment: without
+#: its ``MALLOC_TRIM_THRESHOLD_``. Setting that turns off glibc's raising of the size above
+#: which an allocation gets a mapping of its own, so every numpy temporary over 128 kB (a
+#: robust case's condensed matrices are megabytes) is mapped, faulted in page by page and
+#: unmapped again at every call; the memory it would return to the system is a worker's own
+#: working set, allocated again at the next call.
+WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 class EngineError(SuboptError):
@@ -98,10 +105,12 @@ def client_of(distributed, workers: int | None, scheduler: str | None):
             raise EngineError(f"--scheduler {scheduler}: no Dask scheduler answered ({exc}): "
                               "expected the address a running 'dask scheduler' prints, "
                               "tcp://HOST:PORT") from None
+    import dask
     n = workers or os.cpu_count() or 1
-    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+    with dask.config.set(WORKER_CONFIG):   # read as each worker's nanny is made
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           host="127.0.0.1", dashboard_address=None,
+                                           silence_logs=logging.ERROR)
     return distributed.Client(cluster), cluster
 
 
