@@ -217,6 +217,56 @@ def test_a_qp_with_no_answer_leaves_no_solver_behind_for_the_next_of_its_shape()
     assert np.allclose(sol["x"], [-1.0, -1.0], atol=1e-12) and len(cache) == 1
 
 
+def test_a_row_keeps_its_place_in_the_master_qp_until_the_rows_outgrow_the_places():
+    places = dc.Places()
+    assert list(places.of(["a", "b", "c"])) == [0, 1, 2] and places.size == dc.PLACES_QUANTUM
+    assert list(places.of(["c", "d"])) == [2, 3]   # c where it was, d after every other
+    assert list(places.of(["b"])) == [1]
+    more = [("row", i) for i in range(40)]
+    assert list(places.of(more)) == list(range(40))   # laid out anew from these rows
+    assert places.size >= dc.PLACES_GROWTH * 40 and places.size % dc.PLACES_QUANTUM == 0
+
+
+def _one_case(rows: dict) -> dc.Linearised:
+    """|dz - (3, 3)|^2 / 2 with the named rows on dz, lo <= D dz <= hi at price p (0: hard)."""
+    table = {"hard": ([1.0, 0.0], -np.inf, 1.0, 0.0), "soft": ([0.0, 1.0], -np.inf, 0.5, 0.2),
+             "broken": ([0.0, 1.0], 0.5, np.inf, 0.0)}
+    ids = {"hard": 0, "soft": 1, "broken": 2}
+    D, lo, hi, price = (np.array([table[r][k] for r in rows], dtype=float).reshape(len(rows), -1)
+                        for k in range(4))
+    return dc.Linearised(0.0, np.array([-3.0, -3.0]), np.eye(2), np.array([ids[r] for r in rows]),
+                         D, lo.ravel(), hi.ravel(), price.ravel(), 0.0, 0.0,
+                         np.full(2, -100.0), np.full(2, 100.0))
+
+
+@pytest.mark.parametrize("rows, dz", [
+    (["hard"], [1.0, 3.0]),
+    # the elastic row passed while the objective's slope exceeds its price: dz1 - 3 = -0.2
+    (["hard", "soft"], [1.0, 2.8]),
+    # the hard row gone, its place a free row; a row broken at dz = 0 elastic at nu = 10
+    (["soft", "broken"], [3.0, 2.8]),
+    (["broken"], [3.0, 3.0]),
+])
+def test_the_master_qp_s_answer_is_the_hand_solved_one_wherever_its_rows_were_placed(rows, dz):
+    comb = dc.Combination("mean", np.array([1.0]), 0.0, np.zeros((2, 2)))
+    lam = {"epi": np.ones(1), "regret": 0.0}
+    L = _one_case(rows)
+    fresh = dc._master_qp(comb, [L], np.zeros(2), lam, [dc.Rows(L.D, L.lo, L.hi, L.price, L.rows)],
+                          10.0, 10.0, dc.MasterLayout())
+    assert np.allclose(fresh["dz"], dz, atol=1e-6)
+    # the same QP after every other row set of the table, on the places they left behind
+    layout = dc.MasterLayout()
+    for before in (["hard", "soft"], ["soft", "broken"], ["broken"], ["hard"]):
+        B = _one_case(before)
+        dc._master_qp(comb, [B], np.zeros(2), lam, [dc.Rows(B.D, B.lo, B.hi, B.price, B.rows)],
+                      10.0, 10.0, layout)
+    again = dc._master_qp(comb, [L], np.zeros(2), lam, [dc.Rows(L.D, L.lo, L.hi, L.price, L.rows)],
+                          10.0, 10.0, layout)
+    assert np.allclose(again["dz"], dz, atol=1e-6)
+    assert again["predicted"] == pytest.approx(fresh["predicted"], rel=1e-9)
+    assert len(layout.solvers) == 1   # one shape throughout: each QP started from the last
+
+
 def test_a_worker_without_a_case_s_block_says_so_rather_than_building_nothing():
     pytest.importorskip("distributed")
     from subopt.sweep import robust as on_dask

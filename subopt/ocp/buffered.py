@@ -45,3 +45,7 @@ class Buffered:
         self._eval()
         return [r.copy() if s is None else r.reshape(s, order="F").copy()
                 for r, s in zip(self._res, self._shapes)]
+
+    def stats(self) -> dict:
+        """The last evaluation's statistics (a solver's status among them)."""
+        return self._buf.stats()

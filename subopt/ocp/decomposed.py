@@ -581,45 +581,101 @@ class SqpAnswer:
     """The robust NLP's objective at ``z`` (the soft limits' penalties in it)."""
 
 
-def _new_qp(n: int, m: int, options: dict):
-    with silenced_stdout():   # qpOASES' banner
-        return ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
-                                                "a": ca.Sparsity.dense(m, n)}, options)
+class _DenseQp:
+    """One qpOASES object of one QP shape, called through numpy buffers (``Buffered``): the
+    dense matrices of a master QP (a few hundred thousand numbers) cost more to turn into
+    DMs than a hot-started solve takes."""
+
+    def __init__(self, n: int, m: int, options: dict):
+        with silenced_stdout():   # qpOASES' banner
+            self.f = ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
+                                                      "a": ca.Sparsity.dense(m, n)}, options)
+        self.call = Buffered(self.f)
+        self.zeros = {k: np.zeros(self.f.nnz_in(k)) for k in self.f.name_in()}
+
+    def __call__(self, args: dict):
+        """The answer {x, lam_a}, or None where qpOASES fails."""
+        with silenced_stdout():   # qpOASES' banner, printed at its first solve
+            x, _, lam_a, _ = self.call(*(args.get(k, z) for k, z in self.zeros.items()))
+        if self.call.stats().get("success") and np.all(np.isfinite(x)):
+            return {"x": x, "lam_a": lam_a}
+        return None
 
 
 def _dense_qp(cache: dict, args: dict):
     """The QP's answer (a dict of numpy arrays) by the first of ``DENSE_QP_OPTIONS`` that
     solves it, or None. A solver object is kept per QP shape, since qpOASES called again on
     a QP of the shape it last solved starts from its last working set; one that failed is
-    dropped, since after some failures (a singular working set) it refuses every later QP
-    ("previous QP is not solved")."""
+    dropped and the QP tried again from nothing, since after some failures (a singular working
+    set) it refuses every later QP ("previous QP is not solved"), and a working set carried
+    over can be the failure's cause where a cold start succeeds."""
     n, m = args["h"].shape[0], args["a"].shape[0]
     for options in DENSE_QP_OPTIONS:
         key = (n, m, repr(options))
-        if key not in cache:
-            cache[key] = _new_qp(n, m, options)
-        qp = cache[key]
-        with silenced_stdout():   # qpOASES' banner, printed at its first solve
-            sol = qp(**args)
-        x = np.array(sol["x"]).ravel()
-        if qp.stats().get("success") and np.all(np.isfinite(x)):
-            return {"x": x, "lam_a": np.array(sol["lam_a"]).ravel()}
-        del cache[key]
+        for _ in range(2 if key in cache else 1):
+            if key not in cache:
+                cache[key] = _DenseQp(n, m, options)
+            sol = cache[key](args)
+            if sol is not None:
+                return sol
+            del cache[key]
     return None
 
 
 @dataclass
 class Rows:
-    """The QP's bounds rows of one case: lo <= D dz <= hi, each row's price (> 0: elastic)."""
+    """The QP's bounds rows of one case: lo <= D dz <= hi, each row's price (> 0: elastic),
+    and each row's index among the case's bounded states (what names it from QP to QP)."""
 
     D: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
     price: np.ndarray
+    ids: np.ndarray
 
-    def add(self, D, lo, hi, price) -> None:
+    def add(self, ids, D, lo, hi, price) -> None:
         self.D, self.lo = np.vstack([self.D, D]), np.concatenate([self.lo, lo])
         self.hi, self.price = np.concatenate([self.hi, hi]), np.concatenate([self.price, price])
+        self.ids = np.concatenate([self.ids, ids])
+
+
+#: The master QP's places grow to this multiple of the rows (or elastic variables) that
+#: overflowed them, rounded up to a multiple of ``PLACES_QUANTUM``.
+PLACES_GROWTH = 1.25
+PLACES_QUANTUM = 32
+
+
+class Places:
+    """Where each row of the master's QP goes, kept from QP to QP: qpOASES' working set names
+    rows and variables by position, so it means the same constraints at the next QP (and
+    starts it from there: hot) only if each case's row and each elastic variable keep their
+    places. A row takes a place the first time it enters and keeps it; a place left empty
+    holds a free row (no coefficients, no bounds), an elastic variable's a variable fixed at
+    zero. When the rows overflow the places, they are laid out anew from the QP at hand, with
+    room to grow (a new shape: one cold start)."""
+
+    def __init__(self):
+        self.table: dict = {}
+        self.size = 0
+
+    def of(self, ids: list) -> np.ndarray:
+        new = [i for i in ids if i not in self.table]
+        if len(self.table) + len(new) > self.size:
+            self.table.clear()
+            self.size = PLACES_QUANTUM * int(np.ceil(PLACES_GROWTH * len(ids) / PLACES_QUANTUM))
+            new = ids
+        for i in new:
+            self.table[i] = len(self.table)
+        return np.fromiter((self.table[i] for i in ids), dtype=int, count=len(ids))
+
+
+@dataclass
+class MasterLayout:
+    """The master's QP solver objects and the places of its rows and elastic variables."""
+
+    solvers: dict = field(default_factory=dict)
+    rows: Places = field(default_factory=Places)
+    elastic: Places = field(default_factory=Places)
 
 
 def _objective_model(comb: Combination, lins: list[Linearised], z, lam):
@@ -639,68 +695,72 @@ def _objective_model(comb: Combination, lins: list[Linearised], z, lam):
 
 
 def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Rows],
-               radius: float, nu: float, cache, regret_shift: float = 0.0):
+               radius: float, nu: float, layout: MasterLayout, regret_shift: float = 0.0):
     """The QP in dz (with, for ``worst``, the epigraph t; and the elastic rows' violations)
     within the box |dz| <= radius: a dict of the step ``dz``, the epigraph rows' multipliers
-    and the regret row's, and the merit's fall it predicts; None if the QP fails."""
+    and the regret row's, and the merit's fall it predicts; None if the QP fails.
+
+    Its layout (``MasterLayout``): the variables dz, t, then the elastic variables' places;
+    the rows: the epigraph's (one a case), then the bounds rows' places (a hard row lo <= D dz
+    <= hi; an elastic one D dz - e <= hi), then one row an elastic place (D dz + e >= lo)."""
     nz, nc = len(z), len(lins)
     worst = comb.combine == "worst"
     H, g0 = _objective_model(comb, lins, z, lam)
     D = np.vstack([r.D for r in rows])
     lo, hi = np.concatenate([r.lo for r in rows]), np.concatenate([r.hi for r in rows])
     price = np.concatenate([r.price for r in rows])
+    ids = [(c, int(i)) for c, r in enumerate(rows) for i in r.ids]
     regret = comb.regret_bound is not None
     if regret:   # the last row: J_nominal + rate, linearised, <= bound
         L = lins[comb.nominal]
         D = np.vstack([D, L.gradient + comb.rate_hessian @ z])
         lo, price = np.append(lo, -np.inf), np.append(price, 0.0)
         hi = np.append(hi, comb.regret_bound - L.value - comb.rate(z) - regret_shift)
+        ids.append(("regret",))
     violated = (lo > 0) | (hi < 0)   # at dz = 0: elastic, priced at nu
     el = (price > 0) | violated
     cost = np.where(price > 0, price, nu)[el]
-    m, nt = int(el.sum()), 1 if worst else 0
-    nv = nz + nt + m
+    place = layout.rows.of(ids)
+    eplace = layout.elastic.of([i for i, e in zip(ids, el) if e])
+    nt, ne, nr = (1 if worst else 0), layout.elastic.size, layout.rows.size
+    ne0, nr0 = nz + nt, nc if worst else 0   # the first elastic variable's column, bound row
+    nv = ne0 + ne
     Hq = np.zeros((nv, nv))
     Hq[:nz, :nz] = H + REGULARISATION * (1.0 + np.abs(np.diag(H)).max()) * np.eye(nz)
-    Hq[nz:nz + nt, nz:nz + nt] = REGULARISATION
-    Hq[nz + nt:, nz + nt:] = ELASTIC_CURVATURE * np.eye(m)
-    gq = np.concatenate([g0, [1.0] * nt, cost])
-    E = np.zeros((len(D), m))
-    E[np.flatnonzero(el), np.arange(m)] = 1.0
-    zero = np.zeros((len(D), nt))
-    # a hard row: lo <= D dz <= hi; an elastic one: D dz - e <= hi and D dz + e >= lo
-    A = [np.hstack([D[~el], zero[~el], E[~el]]), np.hstack([D[el], zero[el], -E[el]]),
-         np.hstack([D[el], zero[el], E[el]])]
-    lba = [lo[~el], np.full(m, -np.inf), lo[el]]
-    uba = [hi[~el], hi[el], np.full(m, np.inf)]
-    if worst:   # J_c + g_c dz <= t
-        A.append(np.hstack([np.array([L.gradient for L in lins]), -np.ones((nc, 1)),
-                            np.zeros((nc, m))]))
-        lba.append(np.full(nc, -np.inf))
-        uba.append(-np.array([L.value for L in lins]))
-    A, lba, uba = np.vstack(A), np.concatenate(lba), np.concatenate(uba)
+    Hq[nz:ne0, nz:ne0] = REGULARISATION
+    Hq[ne0:, ne0:] = ELASTIC_CURVATURE * np.eye(ne)
+    ecol, rk = ne0 + eplace, nr0 + place
+    erow = nr0 + nr + eplace
+    gq = np.zeros(nv)
+    gq[:nz], gq[nz:ne0], gq[ecol] = g0, 1.0, cost
+    A = np.zeros((nr0 + nr + ne, nv))
+    lba, uba = np.full(len(A), -np.inf), np.full(len(A), np.inf)
+    if worst:   # J_c + g_c dz - t <= 0
+        A[:nc, :nz], A[:nc, nz] = np.array([L.gradient for L in lins]), -1.0
+        uba[:nc] = -np.array([L.value for L in lins])
+    A[rk, :nz] = D
+    lba[rk[~el]], uba[rk] = lo[~el], hi
+    A[rk[el], ecol], A[erow, :nz], A[erow, ecol] = -1.0, D[el], 1.0
+    lba[erow] = lo[el]
     box = np.full(nz, radius)
-    lbx = np.concatenate([np.maximum(lins[0].z_lo, -box), [-np.inf] * nt, np.zeros(m)])
-    ubx = np.concatenate([np.minimum(lins[0].z_hi, box), [np.inf] * nt, np.full(m, np.inf)])
-    sol = _dense_qp(cache, {"h": Hq, "g": gq, "a": A, "lba": lba, "uba": uba, "lbx": lbx,
-                            "ubx": ubx})
+    lbx = np.concatenate([np.maximum(lins[0].z_lo, -box), [-np.inf] * nt, np.zeros(ne)])
+    ubx = np.concatenate([np.minimum(lins[0].z_hi, box), [np.inf] * nt, np.zeros(ne)])
+    ubx[ecol] = np.inf
+    sol = _dense_qp(layout.solvers, {"h": Hq, "g": gq, "a": A, "lba": lba, "uba": uba,
+                                     "lbx": lbx, "ubx": ubx})
     if sol is None:
         return None
     x, la = sol["x"], np.abs(sol["lam_a"])
-    dz, e = x[:nz], x[nz + nt:]
-    n_hard = int((~el).sum())
+    dz, e = x[:nz], x[ecol]
     # each row's multiplier: a hard row's own, an elastic row's the sum of its two sides'
-    row_lam = np.zeros(len(D))
-    row_lam[~el] = la[:n_hard]
-    row_lam[el] = la[n_hard:n_hard + m] + la[n_hard + m:n_hard + 2 * m]
-    out = {"dz": dz, "epi": None,
+    row_lam = la[rk]
+    row_lam[el] += la[erow]
+    out = {"dz": dz, "epi": la[:nc] if worst else None,
            "regret": float(row_lam[-1]) if regret else 0.0,
-           "hard_multiplier": float(row_lam[~el].max()) if n_hard else 0.0}
+           "hard_multiplier": float(row_lam[~el].max()) if (~el).any() else 0.0}
     model = g0 @ dz + 0.5 * dz @ H @ dz + cost @ e
     out["left"] = float(e[price[el] == 0].sum())   # the hard rows' violation after the step
     if worst:
-        k = n_hard + 2 * m
-        out["epi"] = la[k:k + nc]
         model += x[nz] - max(L.value for L in lins)
     # the merit at dz = 0 prices the elastic rows' violations: lo > 0 or hi < 0 there
     now = cost @ np.maximum(np.maximum(lo[el], -hi[el]), 0.0)
@@ -712,7 +772,7 @@ def _step(cases, comb, lins, point: Point, lam, radius, nu, cache):
     """The QP's step on the working rows, the rows the step breaks added until it breaks
     none: (the QP's answer or None, the rows' indices per case, the rows)."""
     known = [L.rows for L in lins]
-    rows = [Rows(L.D, L.lo, L.hi, L.price) for L in lins]
+    rows = [Rows(L.D, L.lo, L.hi, L.price, L.rows) for L in lins]
     for _ in range(MAX_ROUNDS):
         sol = _master_qp(comb, lins, point.z, lam, rows, radius, nu, cache)
         if sol is None:
@@ -722,7 +782,7 @@ def _step(cases, comb, lins, point: Point, lam, radius, nu, cache):
             if len(r):
                 more = True
                 known[c] = np.concatenate([known[c], r])
-                rows[c].add(*parts)
+                rows[c].add(r, *parts)
         if not more:
             return sol, known, rows
     return None, known, rows
@@ -735,7 +795,7 @@ def _corrected(comb, lins, point: Point, lam, radius, nu, cache, known, rows, tr
     its own; the new step's QP answer, or None."""
     if any(t is None or t.shift is None for t in trials):
         return None
-    moved = [Rows(r.D, r.lo - t.shift[k], r.hi - t.shift[k], r.price)
+    moved = [Rows(r.D, r.lo - t.shift[k], r.hi - t.shift[k], r.price, r.ids)
              for r, t, k in zip(rows, trials, known)]
     shifted = [dataclasses.replace(L, value=t.value - L.gradient @ dz)
                for L, t in zip(lins, trials)]
@@ -756,7 +816,7 @@ def sqp(cases, comb: Combination, ys: list, z: np.ndarray, *, tol: float,
     """The robust NLP's KKT point by a trust-region SQP on the shared controls (the
     module's docstring), from every case's iterate ``ys`` on the controls z (scaled)."""
     lam = {"epi": np.full(len(ys), 1.0 / len(ys)), "regret": 0.0}
-    nu, radius, cache, history = NU[0], RADIUS[0], {}, []
+    nu, radius, cache, history = NU[0], RADIUS[0], MasterLayout(), []
     point = None
     status, message = "limit", f"{max_iter} outer iterations"
     report.start(f"robust plan of {len(ys)} cases, decomposed by case")
