@@ -217,6 +217,19 @@ def test_a_qp_with_no_answer_leaves_no_solver_behind_for_the_next_of_its_shape()
     assert np.allclose(sol["x"], [-1.0, -1.0], atol=1e-12) and len(cache) == 1
 
 
+def test_the_master_qp_solver_prints_nothing_to_the_terminal():
+    """qpOASES prints its banner wherever a solver's memory is made: a robust solve's
+    terminal would show it once a QP shape. Run in a process of its own, whose standard
+    output is the terminal's as in a user's run (pytest's capture replaces sys.stdout)."""
+    code = ("import numpy as np\nfrom subopt.ocp import decomposed as dc\n"
+            "sol = dc._dense_qp({}, {'h': np.eye(2), 'g': np.ones(2), 'a': np.ones((1, 2)), "
+            "'lba': [-1.0], 'uba': [1.0], 'lbx': [-10.0] * 2, 'ubx': [10.0] * 2})\n"
+            "print(*sol['x'])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert [float(v) for v in out.split()] == pytest.approx([-0.5, -0.5], abs=1e-12)
+
+
 def test_a_row_keeps_its_place_in_the_master_qp_until_the_rows_outgrow_the_places():
     places = dc.Places()
     assert list(places.of(["a", "b", "c"])) == [0, 1, 2] and places.size == dc.PLACES_QUANTUM

@@ -587,15 +587,15 @@ class _DenseQp:
     DMs than a hot-started solve takes."""
 
     def __init__(self, n: int, m: int, options: dict):
-        with silenced_stdout():   # qpOASES' banner
+        with silenced_stdout():   # qpOASES' banner, printed where its memory is made
             self.f = ca.conic("robust_qp", DENSE_QP, {"h": ca.Sparsity.dense(n, n),
                                                       "a": ca.Sparsity.dense(m, n)}, options)
-        self.call = Buffered(self.f)
+            self.call = Buffered(self.f)
         self.zeros = {k: np.zeros(self.f.nnz_in(k)) for k in self.f.name_in()}
 
     def __call__(self, args: dict):
         """The answer {x, lam_a}, or None where qpOASES fails."""
-        with silenced_stdout():   # qpOASES' banner, printed at its first solve
+        with silenced_stdout():   # qpOASES' banner, where a solve makes its memory anew
             x, _, lam_a, _ = self.call(*(args.get(k, z) for k, z in self.zeros.items()))
         if self.call.stats().get("success") and np.all(np.isfinite(x)):
             return {"x": x, "lam_a": lam_a}
