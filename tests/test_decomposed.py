@@ -358,6 +358,44 @@ def test_a_case_s_condensing_equals_the_sparse_lu_s_and_its_trial_meets_its_equa
 
 THREE = TWO + [fault_case("MBT4", "vent", "stuck")]
 
+#: Cases that share a template two by two: a shut free valve and a scheduled valve's failure
+#: (MBT1's blow, off its schedule), and two valves stuck in one interval.
+ON_TEMPLATES = [RobustCase("nominal"), fault_case("MBT3", "blow", "shut"),
+                fault_case("MBT1", "blow", "open", at=6.0),
+                fault_case("MBT2", "blow", "stuck", at=4.0),
+                fault_case("MBT5", "vent", "stuck", at=4.0)]
+
+
+def test_a_case_on_its_boat_s_shared_nlp_is_the_case_on_an_nlp_of_its_own(rise, nominal):
+    """Every block but the first built on a FaultedNlp (its faults as parameters) gives the
+    numbers of one built on the case's own NLP, to rounding: the same start, linearisation
+    and trial, and the same answer also after another case set its parameters on the shared
+    NLP."""
+    opt = robust(rise, ON_TEMPLATES)
+    shared, own = (dc.Shared(rise, opt, nominal.nlp.prob, nominal.standard) for _ in range(2))
+    own.template_key = lambda index, t_grid: None
+    specs = [dc.CaseSpec(rise, opt, i, nominal.t_grid, nominal.Z)
+             for i in range(len(ON_TEMPLATES))]
+    keys = [shared.template_key(i, nominal.t_grid) for i in range(len(specs))]
+    assert keys[0] is None and keys[1] == keys[2] != keys[3] == keys[4]
+    pairs = [(dc.build_block(s, shared), dc.build_block(s, own)) for s in specs]
+    assert len(shared.templates) == 2
+    same = dict(rtol=1e-12, atol=1e-12)
+    dz = np.full(len(pairs[0][0].U), 1e-3)
+    for a, b in pairs:
+        (ya, ok_a), (yb, ok_b) = a.start(), b.start()
+        assert ok_a and ok_b
+        np.testing.assert_allclose(ya, yb, **same)
+        La, Lb = a.linearise(ya), b.linearise(yb)
+        for name in ("hessian", "gradient", "D", "lo", "hi", "rows"):
+            np.testing.assert_allclose(getattr(La, name), getattr(Lb, name), **same)
+        np.testing.assert_allclose(a.trial(ya, dz).y, b.trial(yb, dz).y, **same)
+    # case 1's template last set to case 2's parameters: its answer is still its own
+    (a, b), boat = pairs[1], opt.robust.cases[1].boat
+    fa, fb = (blk.finish(blk.start()[0], nominal.t_grid, nominal.Z, rise, boat) for blk in (a, b))
+    assert fa.objective == pytest.approx(fb.objective, rel=1e-12)
+    np.testing.assert_allclose(fa.X, fb.X, **same)
+
 
 class KillingReport:
     """A reporter that kills one of the cluster's workers at the second outer iteration."""

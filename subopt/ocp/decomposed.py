@@ -37,6 +37,7 @@ cases; only the QP's rows grow with them.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from dataclasses import dataclass, field
@@ -50,7 +51,7 @@ from ..scenario.settings import Optimisation, Plant, Robust, Scenario
 from ..simulate import SimulationResult, simulate
 from .blocksolve import BlockTriangular
 from .buffered import Buffered
-from .cases import build_cases
+from .cases import Case, build_cases
 from .core import PointIterate, one_entry_rows, silenced_stdout, step_bounds
 from .problem import ControlSchedule, build_problem
 from .result import OptimalResult
@@ -160,6 +161,92 @@ class CaseNlp(RobustNlp):
         return False
 
 
+#: The parameters of a ``FaultedNlp``: interval k's free valves deliver keep_k * z_k + add_k
+#: (+ hold_k * z_f, z_f the commands of the interval f its stuck valves failed in), nz x N
+#: each; and the scheduled valves' apertures, one column an interval.
+FAULT_PARAMETERS = ("fault_keep", "fault_add")
+HOLD_PARAMETER = "fault_hold"
+SCHEDULED_PARAMETER = "fault_u"
+
+
+def stuck_from(case: Case, t_grid: np.ndarray):
+    """The interval a case's stuck free valves failed in (None: none is stuck); "several"
+    where they failed in more than one."""
+    free = {c.name for c in case.prob.free}
+    at = {k for f, k in case.fault_nodes(t_grid) if f.control in free and f.fails == "stuck"}
+    return None if not at else (at.pop() if len(at) == 1 else "several")
+
+
+class FaultedNlp(CaseNlp):
+    """A case's NLP whose valve faults are parameters, not the expressions of
+    ``Case.control_map`` and ``Case.fixed_inputs``: one NLP, differentiated once, serves
+    every case of one boat whose stuck valves (if any) failed in interval ``held_from``
+    (``CaseBlock.like``). A failed valve delivers an affine function of its commands
+    (``Fault.aperture``: 0, 1, or what it was commanded when it failed), so each fault is the
+    same expression with other numbers, and values of 1 and 0 give the case's own NLP's
+    numbers exactly. The stuck valves' interval is the NLP's, not a parameter: as a
+    parameter every interval's equations would depend on every interval's commands, a dense
+    Jacobian that doubled a linearisation's time."""
+
+    def __init__(self, *args, held_from: int | None = None, **kwargs):
+        self.held_from = held_from
+        super().__init__(*args, **kwargs)
+
+    def _stages(self):
+        N, prob, t = self.opt.intervals, self.prob, self._times()
+        U = self.core.parameter(SCHEDULED_PARAMETER, len(prob.fixed_controls(0.0)), N)
+        self.core.parameters[SCHEDULED_PARAMETER] = np.array(
+            [prob.fixed_controls(tk) for tk in t]).T
+        on = [1.0 if tk >= self.opt.pitch_tracking_from else 0.0 for tk in t]
+        return [self.h] * N, lambda k: (U[:, k], prob.inputs(t[k]), on[k])
+
+    def _control_map(self, controls):
+        N, nz = self.opt.intervals, self.prob.nz
+        keep, add = (self.core.parameter(n, nz, N) for n in FAULT_PARAMETERS)
+        self.core.parameters[FAULT_PARAMETERS[0]] = np.ones((nz, N))
+        self.core.parameters[FAULT_PARAMETERS[1]] = np.zeros((nz, N))
+        if self.held_from is None:
+            return lambda k, z: keep[:, k] * z + add[:, k]
+        hold, held = self.core.parameter(HOLD_PARAMETER, nz, N), controls[self.held_from]
+        self.core.parameters[HOLD_PARAMETER] = np.zeros((nz, N))
+        return lambda k, z: keep[:, k] * z + add[:, k] + hold[:, k] * held
+
+    def _times(self) -> list[float]:
+        """Each interval's start as the transcription sums it (``transcribe``)."""
+        t, out = 0.0, []
+        for _ in range(self.opt.intervals):
+            out.append(t)
+            t += self.h
+        return out
+
+    def values_of(self, case: Case) -> dict | None:
+        """This NLP's parameters for ``case`` (on its problem): None where its faults are not
+        of this form (two faults on one free valve; a stuck valve failed in another interval
+        than ``held_from``), or its grid's times are not the sums the faults' stage inputs
+        would be evaluated at."""
+        N, nz, prob = self.opt.intervals, self.prob.nz, self.prob
+        if (not np.array_equal(self._times(), self.t_grid[:-1])
+                or stuck_from(case, self.t_grid) != self.held_from):
+            return None
+        keep, add, hold = np.ones((nz, N)), np.zeros((nz, N)), np.zeros((nz, N))
+        free = [c.name for c in prob.free]
+        acting = [(f, k) for f, k in case.fault_nodes(self.t_grid) if f.control in free]
+        if len({f.control for f, _ in acting}) < len(acting):
+            return None
+        for f, k in acting:
+            i, a0 = free.index(f.control), f.aperture(0.0, 0.0)
+            keep[i, k:] = f.aperture(1.0, 0.0) - a0
+            add[i, k:] = a0
+            hold[i, k:] = f.aperture(0.0, 1.0) - a0
+        fixed = case.fixed_inputs(self.t_grid, self.opt.pitch_tracking_from)
+        u = (self.core.parameters.value(SCHEDULED_PARAMETER) if fixed is None
+             else np.array([np.ravel(fixed(k)[0]) for k in range(N)]).T)
+        out = dict(zip(FAULT_PARAMETERS + (SCHEDULED_PARAMETER,), (keep, add, u)))
+        if self.held_from is not None:
+            out[HOLD_PARAMETER] = hold
+        return out
+
+
 class CaseBlock:
     """One case's NLP (``CaseNlp``), linearised and condensed onto the shared controls, moved
     along a step and restored onto its equations. Every call takes the iterate y (the master
@@ -213,6 +300,28 @@ class CaseBlock:
             np.zeros(X.numel()), self.p)[0]
         self._price = self._soft_prices(soft_weight)
         self._at = None   # the iterate of the last linearisation
+        self._y0 = nlp.core.guess_vector()
+        self._values: dict = {}   # the parameters this case sets on a shared NLP
+
+    def like(self, values: dict, nominal_plan: SimulationResult) -> "CaseBlock":
+        """The block of another case on this block's NLP (a ``FaultedNlp``) and functions:
+        ``values`` its parameters, its guess the NLP's now (its own nominal plan flown, set
+        by ``set_guess``). Only the iterate's state is its own; the functions are shared,
+        which is safe since a process calls its blocks one at a time."""
+        other = copy.copy(self)
+        other._values, other.nominal_plan, other._at = dict(values), nominal_plan, None
+        other._own()
+        other.p, other._y0 = self.nlp.core.parameter_vector(), self.nlp.core.guess_vector()
+        X = self.nlp.core.symbols().x
+        if other._coef_fixed is not None:
+            other._coef_fixed = other._coef(np.zeros(X.numel()), other.p)[0]
+        return other
+
+    def _own(self) -> None:
+        """The shared NLP's parameters set to this case's (for what reads them from the NLP
+        rather than from ``p``: the answer's states and objective)."""
+        for name, v in self._values.items():
+            self.nlp.core.parameters[name] = v
 
     def _soft_prices(self, soft_weight: float) -> np.ndarray:
         """The price of a scaled unit of each variable's violation: ``soft_weight`` per unit
@@ -229,7 +338,7 @@ class CaseBlock:
         """The NLP's guess (the nominal optimum's plan flown by this case's boat) restored
         onto the case's equations, and True; the guess and False where Newton's method does
         not converge."""
-        y = self.nlp.core.guess_vector()
+        y = self._y0
         restored = self._restore(y)
         return (y, False) if restored is None else (restored, True)
 
@@ -313,6 +422,7 @@ class CaseBlock:
                boat) -> Finished:
         """The case at the answer: its states at the nodes, its objective, and the plan
         (commands ``Z`` per interval of ``t_grid``) re-simulated on its boat."""
+        self._own()
         it = PointIterate(self.nlp.core, y)
         plan = ControlSchedule(self.nlp.prob, t_grid, Z)
         return Finished(self.nlp.states(it), float(it.value(self.nlp.case_J[0])),
@@ -421,6 +531,22 @@ class Shared:
         self.prob = (nominal_prob if nominal_prob is not None
                      else build_problem(scenario, nominal_opt))
         self.cases = build_cases(scenario, opt, self.prob)
+        self.templates: dict = {}
+        """A block on a ``FaultedNlp`` for each template that more than one case shares
+        (``template_key``): the NLP and functions their blocks take (``CaseBlock.like``)."""
+
+    def template_key(self, index: int, t_grid: np.ndarray):
+        """The template case ``index`` is built on (``FaultedNlp``): its problem's id and the
+        interval its stuck valves failed in; None where it is built on an NLP of its own: the
+        first case (whose NLP is the result's), a case whose stuck valves failed in several
+        intervals, and a case no other after the first shares a template with."""
+        def key(c):
+            at = stuck_from(c, t_grid)
+            return None if at == "several" else (id(c.prob), at)
+        mine = key(self.cases[index])
+        if index == 0 or mine is None:
+            return None
+        return mine if sum(key(c) == mine for c in self.cases[1:]) > 1 else None
 
 
 def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | None = None
@@ -433,6 +559,19 @@ def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | 
     run = (nominal_run if nominal_run is not None
            else case_run(sc, rc.boat, plan, shared.standard))
     one = dataclasses.replace(opt, robust=Robust((rc,), "mean", (1.0,)))
+    key = shared.template_key(spec.index, spec.t_grid)
+    if key is not None:
+        template = shared.templates.get(key)
+        if template is None:
+            nlp = FaultedNlp(sc, one, shared.standard, [case], solver=False, held_from=key[1])
+            template = shared.templates[key] = CaseBlock(nlp, opt.weights.rate,
+                                                         opt.soft_weight, run)
+        values = template.nlp.values_of(case)
+        if values is not None:
+            for name, v in values.items():   # before the guess, which may read them
+                template.nlp.core.parameters[name] = v
+            template.nlp.set_guess(shared.standard, spec.Z, case_sources=[run])
+            return template.like(values, run)
     nlp = CaseNlp(sc, one, shared.standard, [case], solver=False)
     nlp.set_guess(shared.standard, spec.Z, case_sources=[run])
     return CaseBlock(nlp, opt.weights.rate, opt.soft_weight, run)
