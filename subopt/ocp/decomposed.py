@@ -305,23 +305,21 @@ class CaseBlock:
 
     def like(self, values: dict, nominal_plan: SimulationResult) -> "CaseBlock":
         """The block of another case on this block's NLP (a ``FaultedNlp``) and functions:
-        ``values`` its parameters, its guess the NLP's now (its own nominal plan flown, set
-        by ``set_guess``). Only the iterate's state is its own; the functions are shared,
-        which is safe since a process calls its blocks one at a time."""
+        ``values`` its parameters, which the NLP holds now, with its guess (its own nominal
+        plan flown, set by ``set_guess``: ``build_block``). Only the iterate's state is its
+        own; the functions are shared, which is safe since a process calls its blocks one at
+        a time."""
         other = copy.copy(self)
         other._values, other.nominal_plan, other._at = dict(values), nominal_plan, None
-        other._own()
         other.p, other._y0 = self.nlp.core.parameter_vector(), self.nlp.core.guess_vector()
-        X = self.nlp.core.symbols().x
         if other._coef_fixed is not None:
-            other._coef_fixed = other._coef(np.zeros(X.numel()), other.p)[0]
+            other._coef_fixed = other._coef(np.zeros(len(self.sx)), other.p)[0]
         return other
 
     def _own(self) -> None:
         """The shared NLP's parameters set to this case's (for what reads them from the NLP
-        rather than from ``p``: the answer's states and objective)."""
-        for name, v in self._values.items():
-            self.nlp.core.parameters[name] = v
+        rather than from ``p``: the guess, the answer's states and objective)."""
+        _set_parameters(self.nlp, self._values)
 
     def _soft_prices(self, soft_weight: float) -> np.ndarray:
         """The price of a scaled unit of each variable's violation: ``soft_weight`` per unit
@@ -549,6 +547,11 @@ class Shared:
         return mine if sum(key(c) == mine for c in self.cases[1:]) > 1 else None
 
 
+def _set_parameters(nlp, values: dict) -> None:
+    for name, v in values.items():
+        nlp.core.parameters[name] = v
+
+
 def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | None = None
                 ) -> CaseBlock:
     """The block of case ``spec.index``: its NLP from the nominal plan flown by its boat
@@ -568,8 +571,7 @@ def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | 
                                                          opt.soft_weight, run)
         values = template.nlp.values_of(case)
         if values is not None:
-            for name, v in values.items():   # before the guess, which may read them
-                template.nlp.core.parameters[name] = v
+            _set_parameters(template.nlp, values)   # before the guess, which may read them
             template.nlp.set_guess(shared.standard, spec.Z, case_sources=[run])
             return template.like(values, run)
     nlp = CaseNlp(sc, one, shared.standard, [case], solver=False)
@@ -909,33 +911,32 @@ def _master_qp(comb: Combination, lins: list[Linearised], z, lam, rows: list[Row
 
 def _step(cases, comb, lins, point: Point, lam, radius, nu, cache):
     """The QP's step on the working rows, the rows the step breaks added until it breaks
-    none: (the QP's answer or None, the rows' indices per case, the rows)."""
-    known = [L.rows for L in lins]
+    none: (the QP's answer or None, the rows per case)."""
     rows = [Rows(L.D, L.lo, L.hi, L.price, L.rows) for L in lins]
     for _ in range(MAX_ROUNDS):
         sol = _master_qp(comb, lins, point.z, lam, rows, radius, nu, cache)
         if sol is None:
-            return None, known, rows
+            return None, rows
         more = False
-        for c, (r, *parts) in enumerate(cases.broken(point.ys, sol["dz"], known)):
+        for c, (r, *parts) in enumerate(cases.broken(point.ys, sol["dz"],
+                                                     [rc.ids for rc in rows])):
             if len(r):
                 more = True
-                known[c] = np.concatenate([known[c], r])
                 rows[c].add(r, *parts)
         if not more:
-            return sol, known, rows
-    return None, known, rows
+            return sol, rows
+    return None, rows
 
 
-def _corrected(comb, lins, point: Point, lam, radius, nu, cache, known, rows, trials, dz):
+def _corrected(comb, lins, point: Point, lam, radius, nu, cache, rows, trials, dz):
     """The second-order correction of a refused step dz (Nocedal & Wright 2006, sec. 18.5;
     against the Maratos effect of the merit's kinks): the same QP with every row moved by
     what its value at the trial passed its linearised prediction, and each case's objective by
     its own; the new step's QP answer, or None."""
     if any(t is None or t.shift is None for t in trials):
         return None
-    moved = [Rows(r.D, r.lo - t.shift[k], r.hi - t.shift[k], r.price, r.ids)
-             for r, t, k in zip(rows, trials, known)]
+    moved = [Rows(r.D, r.lo - t.shift[r.ids], r.hi - t.shift[r.ids], r.price, r.ids)
+             for r, t in zip(rows, trials)]
     shifted = [dataclasses.replace(L, value=t.value - L.gradient @ dz)
                for L, t in zip(lins, trials)]
     rate = 0.5 * dz @ comb.rate_hessian @ dz
@@ -1005,8 +1006,8 @@ def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache, 
     the step is below tolerance or none is accepted, the next radius, the penalty nu, the
     QP's rows); None if a QP fails."""
     while True:
-        sol, known, rows = _step(cases, comb, lins, point, lam, radius, nu, cache)
-        n_rows = int(sum(map(len, known)))
+        sol, rows = _step(cases, comb, lins, point, lam, radius, nu, cache)
+        n_rows = int(sum(len(r.ids) for r in rows))
         if sol is None:
             return None
         dz = sol["dz"]
@@ -1031,7 +1032,7 @@ def _trust_region_step(cases, comb, lins, point: Point, lam, radius, nu, cache, 
         merit = point.merit(comb, nu)
         ratio = -np.inf if new is None else (merit - new.merit(comb, nu)) / pred
         if ratio <= ACCEPT and new is not None:   # refused: corrected for the rows' curvature
-            soc = _corrected(comb, lins, point, lam, radius, nu, cache, known, rows, trials, dz)
+            soc = _corrected(comb, lins, point, lam, radius, nu, cache, rows, trials, dz)
             if soc is not None:
                 better = _point(cases.trial(point.ys, soc["dz"]), point.z + soc["dz"], comb)
                 if better is not None and (merit - better.merit(comb, nu)) / pred > ACCEPT:
