@@ -114,11 +114,14 @@ def test_an_impossible_manoeuvre_is_reported_infeasible(rise):
 def test_collocation_and_multiple_shooting_agree(rise):
     """Same problem, same 3 s grid: the optima agree within 0.5 % (measured 0.08 %) and
     their schedules within 0.01 (measured 6e-4). Degree 3: on 3 s intervals degree-2
-    collocation is 2.7 % off (the default degree is for the default 1 s grid)."""
+    collocation is 2.7 % off (the default degree is for the default 1 s grid). Multiple
+    shooting starts from collocation's answer, the same problem's on the same grid: where an
+    NLP's optimum lies does not depend on its start, and each of its iterations costs seconds
+    (the exact Hessian through the inner Newton solves, docs/solving.md)."""
     base = dataclasses.replace(rise.optimisation, controls="blow", intervals=10, degree=3)
     col = solve(rise, base, quiet=True)
     ms = solve(rise, dataclasses.replace(base, transcription="multiple_shooting", shooting_steps=3),
-               quiet=True, standard=col.standard)
+               quiet=True, standard=col.standard, warm_start=WarmStart.from_result(col, near=True))
     assert col.status == ms.status == "converged"
     assert ms.objective == pytest.approx(col.objective, rel=5e-3)
     np.testing.assert_allclose(ms.Z, col.Z, atol=1e-2)
