@@ -129,6 +129,11 @@ class Parameters:
     def __setitem__(self, name: str, value) -> None:
         self._opti.set_value(self._symbols[name], value)
 
+    def update(self, values: dict) -> None:
+        """Set each of ``values`` (name -> value), as a dict's ``update`` does."""
+        for name, value in values.items():
+            self[name] = value
+
     def __contains__(self, name: str) -> bool:
         return name in self._symbols
 

@@ -319,7 +319,7 @@ class CaseBlock:
     def _own(self) -> None:
         """The shared NLP's parameters set to this case's (for what reads them from the NLP
         rather than from ``p``: the guess, the answer's states and objective)."""
-        _set_parameters(self.nlp, self._values)
+        self.nlp.core.parameters.update(self._values)
 
     def _soft_prices(self, soft_weight: float) -> np.ndarray:
         """The price of a scaled unit of each variable's violation: ``soft_weight`` per unit
@@ -547,11 +547,6 @@ class Shared:
         return mine if sum(key(c) == mine for c in self.cases[1:]) > 1 else None
 
 
-def _set_parameters(nlp, values: dict) -> None:
-    for name, v in values.items():
-        nlp.core.parameters[name] = v
-
-
 def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | None = None
                 ) -> CaseBlock:
     """The block of case ``spec.index``: its NLP from the nominal plan flown by its boat
@@ -571,7 +566,7 @@ def build_block(spec: CaseSpec, shared: Shared, nominal_run: SimulationResult | 
                                                          opt.soft_weight, run)
         values = template.nlp.values_of(case)
         if values is not None:
-            _set_parameters(template.nlp, values)   # before the guess, which may read them
+            template.nlp.core.parameters.update(values)   # before the guess, which may read them
             template.nlp.set_guess(shared.standard, spec.Z, case_sources=[run])
             return template.like(values, run)
     nlp = CaseNlp(sc, one, shared.standard, [case], solver=False)
